@@ -1,0 +1,55 @@
+# The Makefile is the manual: README and CI call only these targets.
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+DEMO_LOG := samples/square_room.csv
+
+.PHONY: help install demo test bench lint samples clean
+
+help:
+	@echo "make install  create .venv and install sonarmap into it"
+	@echo "make demo     fuse $(DEMO_LOG) into out/demo/ with the default config"
+	@echo "make test     install test extras and run the whole test suite"
+	@echo "make bench    kernel throughput vs a vectorised-numpy baseline"
+	@echo "make lint     ruff and mypy"
+	@echo "make samples  regenerate the sample logs in samples/"
+	@echo "make clean    remove .venv, out/ and caches"
+
+$(BIN)/python:
+	@$(PYTHON) -c 'import sys; sys.exit(sys.version_info < (3, 11))' || \
+	  { echo "sonarmap needs Python >= 3.11; run: make PYTHON=python3.11 ..." >&2; exit 1; }
+	$(PYTHON) -m venv $(VENV)
+
+$(VENV)/.installed: pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e .
+	@touch $@
+
+$(VENV)/.installed-test: pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e '.[test]'
+	@touch $@ $(VENV)/.installed
+
+$(VENV)/.installed-dev: pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	@touch $@ $(VENV)/.installed-test $(VENV)/.installed
+
+install: $(VENV)/.installed
+
+demo: $(VENV)/.installed
+	$(BIN)/sonarmap fuse $(DEMO_LOG) --out out/demo --overwrite
+
+test: $(VENV)/.installed-test
+	$(BIN)/python -m pytest
+
+bench: $(VENV)/.installed-test
+	$(BIN)/python benchmarks/bench.py
+
+lint: $(VENV)/.installed-dev
+	$(BIN)/ruff check sonarmap tests benchmarks samples
+	$(BIN)/mypy
+
+samples: $(VENV)/.installed
+	$(BIN)/python samples/square_room.py samples/square_room.csv
+
+clean:
+	rm -rf $(VENV) out .pytest_cache .mypy_cache .ruff_cache .hypothesis .numba-cache
+	find . -name __pycache__ -type d -prune -exec rm -rf {} +

@@ -1,0 +1,38 @@
+# Probability addition (§2.1) with the exponential model (§3.2).  p_E and p_O only ever
+# rise (§2.1), so old values are multiplied by a constant before each integration.
+grid:
+  resolution_m: 0.1  # cell size Δ; the paper used 0.1 m (§6)
+  extent: fit  # fit: grow to cover every beam of the logs; fixed: use origin_m, size_m
+  origin_m: [0.0, 0.0]  # fixed extent: world x, y of the lower-left corner
+  size_m: [20.0, 20.0]  # fixed extent: width, height
+  margin_m: 0.5  # fit extent: border of unknown cells around the beams
+  max_cells: 100000000  # refuse larger grids (a guard against wild poses)
+sensors:
+  count: 20  # number of transducers in the ring (§6: 20)
+  first_angle_deg: 0.0  # direction of transducer 0, CCW from the robot's +x (REP 103)
+  spacing_deg: 18.0  # angle from transducer k to k+1, CCW (§6: 18); negative if clockwise
+  radius_m: 0.2  # transducer distance from the robot centre (not given in the paper)
+  beam_width_deg: 30.0  # ω, full width of the main lobe (§3; §6: about 30)
+  min_range_m: 0.2  # shortest measurable range (§6: 0.20 m)
+  max_range_m: 7.0  # longest measurable range; readings >= it mean no echo (§6: 7.0 m)
+  max_error_m: 0.1  # ε, maximum range error (§3; not given in the paper)
+  firing: interlaced  # groups readings without a scan column into scans (§6)
+  no_echo: ignore  # no-echo readings: ignore, or clear the beam to max range (see README)
+  no_echo_weight: 0.5  # clear: scale of a no-echo reading's emptiness
+beam:
+  model: exponential  # quadratic (§3.1), exponential or exponential_simplified (§3.2)
+integrator:
+  method: addition  # bayes (§2.2) or addition (§2.1)
+  max_confidence: 0.95  # c: one reading asserts P(R|Oc) in [1-c, c] (bayes), r_E, r_O <= c (addition)
+decay:
+  kind: constant  # none; constant: multiply by factor; distance: by f(d)
+  factor: 0.95  # constant decay: the multiplier m
+  sigma_m: 1.0  # distance decay: σ of f(d) = 1 - exp(-d²/2σ²)/sqrt(2πσ²)
+decision:
+  occupied_threshold: 0.65  # label occupied above this (map_server default)
+  empty_threshold: 0.25  # label empty below this (nav2 default)
+output:
+  png_scale: 4  # pixels per cell side in map.png and probability.png
+  draw_path: true  # draw the robot's path on map.png
+input:
+  allow_unknown_columns: false  # ignore CSV columns outside the log contract

@@ -1,0 +1,25 @@
+"""The ``sonarmap`` command line: a thin layer over the library, one module per command."""
+
+from __future__ import annotations
+
+import click
+
+from sonarmap import __version__
+from sonarmap.cli.config_cmd import config_group
+from sonarmap.cli.fuse_cmd import fuse_command
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100})
+@click.version_option(__version__, prog_name="sonarmap")
+def main() -> None:
+    """Certainty-grid maps from sonar range readings.
+
+    sonarmap fuses logged sonar readings into an occupancy grid with the beam
+    models and integrators of "Statistical Approach to Range-Data Fusion and
+    Interpretation", and writes maps to look at (PNG) and to load (ROS
+    map_server PGM + YAML, NumPy npz).  Run `sonarmap COMMAND --help` for details.
+    """
+
+
+main.add_command(fuse_command)
+main.add_command(config_group)

@@ -1,0 +1,102 @@
+"""``sonarmap fuse``: logs in, maps out."""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+from typing import Any
+
+import click
+
+from sonarmap.cli.errors import reports_errors
+from sonarmap.cli.options import config_options
+from sonarmap.config import load_config
+from sonarmap.fuse import FuseResult, Progress, fuse
+from sonarmap.io.export import OUTPUT_FILES, StagedOutput
+
+
+@click.command("fuse")
+@click.argument("logs", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option("--out", "-o", "out_dir", required=True,
+              type=click.Path(file_okay=False, path_type=Path),
+              help="Directory for the outputs (created if missing).")
+@config_options
+@click.option("--skip-bad", is_flag=True,
+              help="Skip malformed rows, counting them in summary.json, instead of stopping.")
+@click.option("--overwrite", is_flag=True, help="Replace the outputs of an earlier run in --out.")
+@click.option("--quiet", "-q", is_flag=True, help="No progress bar and no report on stderr.")
+@reports_errors
+def fuse_command(logs: Sequence[Path], out_dir: Path, config_path: Path | None,
+                 overrides: Sequence[str], skip_bad: bool, overwrite: bool, quiet: bool) -> None:
+    """Fuse sonar LOGS into one certainty grid and write the maps to --out.
+
+    \b
+    LOGS are CSV files, one reading a row, with a header naming the columns:
+      time,x,y,theta,sensor,range
+    time in s (non-decreasing); x, y robot position in the world frame, m;
+    theta robot heading, rad, counter-clockwise from +x (REP 103); sensor the
+    transducer index; range in m: empty or inf = no echo, -inf = too close,
+    nan = error (REP 117).  Optional columns: sensor_x,sensor_y,sensor_yaw (the
+    transducer's mount on the robot, overriding the configured ring) and scan.
+    Lines starting with # are comments.  Logs are fused in the order given.
+
+    \b
+    Outputs in --out (all or none: a failed run writes nothing):
+      map.png          labels: white empty, grey unknown, black occupied; robot path
+      probability.png  P(Oc) (Bayes) or (1 + p_O - p_E)/2 (addition) as grey
+      map.pgm, map.yaml  ROS map_server (nav2) trinary map
+      grid.npz         raw grids (float32), labels (int8 -1/0/100), origin, config
+      summary.json     readings read/used/skipped by reason, grid, timings
+
+    \b
+    Exit status: 0 done; 1 bad log or unwritable --out; 2 bad usage or config.
+    """
+    config = load_config(config_path, overrides)
+    with StagedOutput(out_dir, overwrite=overwrite) as staged:
+        with _progress_bar(enabled=not quiet) as progress:
+            result = fuse(logs, config, skip_bad=skip_bad, progress=progress)
+        staged.write(result)
+    if not quiet:
+        _report(result, out_dir)
+    click.echo(f"map: {staged.path_of('map.png')}")
+
+
+@contextlib.contextmanager
+def _progress_bar(enabled: bool) -> Iterator[Progress | None]:
+    """click's progress bar on stderr, when stderr is a terminal."""
+    if not enabled or not sys.stderr.isatty():
+        yield None
+        return
+    bars: list[Any] = []
+
+    def progress(done: int, total: int) -> None:
+        if not bars:
+            bars.append(click.progressbar(length=total, label="fusing readings", file=sys.stderr))
+            bars[0].__enter__()
+        bars[0].update(done - bars[0].pos)
+
+    try:
+        yield progress
+    finally:
+        if bars:
+            bars[0].__exit__(None, None, None)
+
+
+def _report(result: FuseResult, out_dir: Path) -> None:
+    summary = result.summary
+    readings = summary["readings"]
+    skipped = readings["skipped"]
+    why = ", ".join(f"{reason} {count:,}" for reason, count in skipped.items())
+    grid = summary["grid"]
+    click.echo(
+        f"fused {readings['used']:,} of {readings['read']:,} readings"
+        + (f" (skipped: {why})" if why else "")
+        + f" into {grid['width']} x {grid['height']} cells of {grid['resolution_m']:g} m"
+        + f" in {summary['kernel_seconds']:.2f} s",
+        err=True,
+    )
+    for problem in summary["problems"][:3]:
+        click.echo(f"skipped: {problem}", err=True)
+    click.echo(f"wrote {out_dir}: {' '.join(OUTPUT_FILES)}", err=True)

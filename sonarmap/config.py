@@ -1,0 +1,390 @@
+"""Configuration: YAML files and ``--set`` overrides -> frozen dataclasses.
+
+Every default is written once, here, with its unit and its source in the paper;
+``configs/default.yaml`` mirrors these values (a test checks that they agree).
+Keys carry their unit as a suffix (``_m``, ``_deg``); degrees exist only in keys
+that say so and are converted to radians by the ``*_rad`` properties.
+
+This is the only module that reads YAML.  Errors name the file and line (or the
+``--set`` text), the key, what was expected and what is valid.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import enum
+import math
+import typing
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from sonarmap.errors import ConfigError
+
+
+class Extent(enum.StrEnum):
+    """How the grid's extent is chosen."""
+
+    FIT = "fit"
+    FIXED = "fixed"
+
+
+class Firing(enum.StrEnum):
+    """Firing scheme of the ring, used to group readings into scans (§6)."""
+
+    INTERLACED = "interlaced"
+    SEQUENTIAL = "sequential"
+
+
+class NoEcho(enum.StrEnum):
+    """What a reading without an echo (REP 117 ``+inf``) contributes."""
+
+    IGNORE = "ignore"
+    CLEAR = "clear"
+
+
+class BeamModelName(enum.StrEnum):
+    """The spatial interpretation models of §3."""
+
+    QUADRATIC = "quadratic"
+    EXPONENTIAL = "exponential"
+    EXPONENTIAL_SIMPLIFIED = "exponential_simplified"
+
+
+class IntegratorName(enum.StrEnum):
+    """The integration methods of §2."""
+
+    BAYES = "bayes"
+    ADDITION = "addition"
+
+
+class DecayKind(enum.StrEnum):
+    """Decay toward unknown before each integration (§2.1, §2.2)."""
+
+    NONE = "none"
+    CONSTANT = "constant"
+    DISTANCE = "distance"
+
+
+def _key(default: Any, doc: str, **bounds: float) -> Any:
+    """A config field: its default, one line of documentation and numeric bounds."""
+    return field(default=default, metadata={"doc": doc, **bounds})
+
+
+@dataclass(frozen=True)
+class GridConfig:
+    """The certainty grid (§2.1): square cells of side Δ."""
+
+    resolution_m: float = _key(0.1, "cell size Δ; the paper used 0.1 m (§6)", gt=0)
+    extent: Extent = _key(Extent.FIT, "fit: grow to cover every beam of the logs; fixed: use origin_m, size_m")
+    origin_m: tuple[float, float] = _key((0.0, 0.0), "fixed extent: world x, y of the lower-left corner")
+    size_m: tuple[float, float] = _key((20.0, 20.0), "fixed extent: width, height", gt=0)
+    margin_m: float = _key(0.5, "fit extent: border of unknown cells around the beams", ge=0)
+    max_cells: int = _key(100_000_000, "refuse larger grids (a guard against wild poses)", ge=1)
+
+
+@dataclass(frozen=True)
+class SensorConfig:
+    """The transducer ring; defaults are the paper's 20 Polaroid transducers (§6)."""
+
+    count: int = _key(20, "number of transducers in the ring (§6: 20)", ge=1)
+    first_angle_deg: float = _key(0.0, "direction of transducer 0, CCW from the robot's +x (REP 103)")
+    spacing_deg: float = _key(18.0, "angle from transducer k to k+1, CCW (§6: 18); negative if clockwise")
+    radius_m: float = _key(0.2, "transducer distance from the robot centre (not given in the paper)", ge=0)
+    beam_width_deg: float = _key(30.0, "ω, full width of the main lobe (§3; §6: about 30)", gt=0, lt=180)
+    min_range_m: float = _key(0.2, "shortest measurable range (§6: 0.20 m)", ge=0)
+    max_range_m: float = _key(7.0, "longest measurable range; readings >= it mean no echo (§6: 7.0 m)", gt=0)
+    max_error_m: float = _key(0.1, "ε, maximum range error (§3; not given in the paper)", gt=0)
+    firing: Firing = _key(Firing.INTERLACED, "groups readings without a scan column into scans (§6)")
+    no_echo: NoEcho = _key(
+        NoEcho.IGNORE, "no-echo readings: ignore, or clear the beam to max range (see README)"
+    )
+    no_echo_weight: float = _key(0.5, "clear: scale of a no-echo reading's emptiness", gt=0, le=1)
+
+    @property
+    def first_angle_rad(self) -> float:
+        return math.radians(self.first_angle_deg)
+
+    @property
+    def spacing_rad(self) -> float:
+        return math.radians(self.spacing_deg)
+
+    @property
+    def beam_width_rad(self) -> float:
+        """ω in radians."""
+        return math.radians(self.beam_width_deg)
+
+
+@dataclass(frozen=True)
+class BeamConfig:
+    """The spatial interpretation model (§3)."""
+
+    model: BeamModelName = _key(
+        BeamModelName.EXPONENTIAL, "quadratic (§3.1), exponential or exponential_simplified (§3.2)"
+    )
+
+
+@dataclass(frozen=True)
+class IntegratorConfig:
+    """The integration method (§2) and the bound on one reading's evidence."""
+
+    method: IntegratorName = _key(IntegratorName.BAYES, "bayes (§2.2) or addition (§2.1)")
+    max_confidence: float = _key(
+        0.95, "c: one reading asserts P(R|Oc) in [1-c, c] (bayes), r_E, r_O <= c (addition)",
+        gt=0.5, lt=1,
+    )
+
+
+@dataclass(frozen=True)
+class DecayConfig:
+    """Decay toward unknown before each integration (§2.1, §2.2)."""
+
+    kind: DecayKind = _key(DecayKind.NONE, "none; constant: multiply by factor; distance: by f(d)")
+    factor: float = _key(0.99, "constant decay: the multiplier m", gt=0, le=1)
+    sigma_m: float = _key(1.0, "distance decay: σ of f(d) = 1 - exp(-d²/2σ²)/sqrt(2πσ²)", gt=0)
+
+
+@dataclass(frozen=True)
+class DecisionConfig:
+    """Decision making (§2): thresholds on P(Oc), or on (1 + p_O - p_E)/2 for addition."""
+
+    occupied_threshold: float = _key(0.65, "label occupied above this (map_server default)", gt=0.5, lt=1)
+    empty_threshold: float = _key(0.25, "label empty below this (nav2 default)", gt=0, lt=0.5)
+
+
+@dataclass(frozen=True)
+class OutputConfig:
+    """Pictures written by ``fuse``."""
+
+    png_scale: int = _key(4, "pixels per cell side in map.png and probability.png", ge=1, le=64)
+    draw_path: bool = _key(True, "draw the robot's path on map.png")
+
+
+@dataclass(frozen=True)
+class InputConfig:
+    """Reading logs."""
+
+    allow_unknown_columns: bool = _key(False, "ignore CSV columns outside the log contract")
+
+
+@dataclass(frozen=True)
+class Config:
+    """The whole effective configuration of one run."""
+
+    grid: GridConfig = field(default_factory=GridConfig)
+    sensors: SensorConfig = field(default_factory=SensorConfig)
+    beam: BeamConfig = field(default_factory=BeamConfig)
+    integrator: IntegratorConfig = field(default_factory=IntegratorConfig)
+    decay: DecayConfig = field(default_factory=DecayConfig)
+    decision: DecisionConfig = field(default_factory=DecisionConfig)
+    output: OutputConfig = field(default_factory=OutputConfig)
+    input: InputConfig = field(default_factory=InputConfig)
+
+
+Path_ = tuple[str, ...]
+
+
+def load_config(path: str | Path | None = None, overrides: Sequence[str] = ()) -> Config:
+    """Read a YAML file (or start from the defaults) and apply ``key.path=value`` overrides.
+
+    Parameters
+    ----------
+    path
+        A YAML file; keys it omits keep their defaults.  ``None`` means the defaults.
+    overrides
+        ``--set`` texts such as ``grid.resolution_m=0.05``; values are parsed as YAML.
+
+    Raises
+    ------
+    ConfigError
+        For unreadable files, unknown keys, wrong types and out-of-range values.
+    """
+    tree: dict[str, Any] = {}
+    origin: dict[Path_, str] = {}
+    if path is not None:
+        tree = _read_yaml_file(Path(path), origin)
+    for text in overrides:
+        _merge_override(tree, origin, text)
+    config = _build(Config, tree, (), origin, "")
+    _check_consistency(config, origin)
+    return config
+
+
+def _read_yaml_file(path: Path, origin: dict[Path_, str]) -> dict[str, Any]:
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as err:
+        raise ConfigError(str(path), "", f"cannot read the file: {err.strerror}") from err
+    except UnicodeDecodeError as err:
+        raise ConfigError(str(path), "", "not UTF-8 text") from err
+    try:
+        node = yaml.compose(text, Loader=yaml.SafeLoader)
+    except yaml.YAMLError as err:
+        mark = getattr(err, "problem_mark", None)
+        where = f"{path}:{mark.line + 1}" if mark is not None else str(path)
+        problem = getattr(err, "problem", None) or str(err)
+        raise ConfigError(where, "", f"not valid YAML: {problem}") from err
+    if node is None:
+        return {}
+    return _node_to_tree(node, (), str(path), origin)
+
+
+def _node_to_tree(node: yaml.Node, at: Path_, source: str, origin: dict[Path_, str]) -> Any:
+    """Turn a composed YAML node into plain data, remembering the line of each key."""
+    if isinstance(node, yaml.MappingNode):
+        out: dict[str, Any] = {}
+        for key_node, value_node in node.value:
+            key = str(key_node.value)
+            here = (*at, key)
+            origin[here] = f"{source}:{key_node.start_mark.line + 1}"
+            if key in out:
+                raise ConfigError(origin[here], ".".join(here), "key given twice")
+            out[key] = _node_to_tree(value_node, here, source, origin)
+        return out
+    loader = yaml.SafeLoader("")
+    try:
+        return loader.construct_object(node, deep=True)
+    finally:
+        loader.dispose()
+
+
+def _merge_override(tree: dict[str, Any], origin: dict[Path_, str], text: str) -> None:
+    source = f"--set {text}"
+    key, sep, raw = text.partition("=")
+    key = key.strip()
+    if not sep or not key or not raw.strip():
+        raise ConfigError(source, "", "expected KEY=VALUE, e.g. --set grid.resolution_m=0.05")
+    try:
+        value = yaml.safe_load(raw)
+    except yaml.YAMLError as err:
+        raise ConfigError(source, key, f"value is not valid YAML: {raw!r}") from err
+    parts = tuple(key.split("."))
+    node = tree
+    for depth, part in enumerate(parts[:-1]):
+        child = node.setdefault(part, {})
+        if not isinstance(child, dict):
+            raise ConfigError(source, ".".join(parts[: depth + 1]), "is a value, not a section")
+        node = child
+    node[parts[-1]] = value
+    origin[parts] = source
+
+
+def _build(cls: type, raw: Any, at: Path_, origin: dict[Path_, str], parent_source: str) -> Any:
+    """Build dataclass ``cls`` from a mapping, checking keys, types and bounds."""
+    name = ".".join(at)
+    if not isinstance(raw, Mapping):
+        raise ConfigError(origin.get(at, parent_source), name or "(top level)", "expected a mapping of keys")
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    hints = typing.get_type_hints(cls)
+    for key in raw:
+        if key not in fields:
+            raise ConfigError(origin.get((*at, key), parent_source), ".".join((*at, key)),
+                              _unknown_key_message(key, list(fields)))
+    values: dict[str, Any] = {}
+    for key, f in fields.items():
+        if key not in raw:
+            continue
+        here = (*at, key)
+        source = origin.get(here, parent_source)
+        hint = hints[key]
+        if dataclasses.is_dataclass(hint):
+            values[key] = _build(typing.cast(type, hint), raw[key], here, origin, source)
+        else:
+            values[key] = _convert(raw[key], hint, f.metadata, source, ".".join(here))
+    return cls(**values)
+
+
+def _unknown_key_message(key: str, valid: list[str]) -> str:
+    close = difflib.get_close_matches(key, valid, n=1)
+    hint = f" (did you mean '{close[0]}'?)" if close else ""
+    return f"unknown key{hint}; valid keys here: {', '.join(valid)}"
+
+
+def _convert(value: Any, hint: Any, meta: Mapping[str, Any], source: str, key: str) -> Any:
+    if isinstance(hint, type) and issubclass(hint, enum.Enum):
+        choices = [m.value for m in hint]
+        if not isinstance(value, str) or value not in choices:
+            raise ConfigError(source, key, f"expected one of {', '.join(choices)}; got {value!r}")
+        return hint(value)
+    if hint is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(source, key, f"expected true or false; got {value!r}")
+        return value
+    if typing.get_origin(hint) is tuple:
+        arity = len(typing.get_args(hint))
+        if not isinstance(value, list | tuple) or len(value) != arity:
+            raise ConfigError(source, key, f"expected a list of {arity} numbers; got {value!r}")
+        return tuple(_number(v, float, meta, source, key) for v in value)
+    return _number(value, hint, meta, source, key)
+
+
+def _number(value: Any, kind: type, meta: Mapping[str, Any], source: str, key: str) -> Any:
+    if kind is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(source, key, f"expected an integer; got {value!r}")
+    elif isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ConfigError(source, key, f"expected a finite number; got {value!r}")
+    checks = (("gt", lambda b: value > b, ">"), ("ge", lambda b: value >= b, ">="),
+              ("lt", lambda b: value < b, "<"), ("le", lambda b: value <= b, "<="))
+    for name, ok, symbol in checks:
+        if name in meta and not ok(meta[name]):
+            raise ConfigError(source, key, f"expected a value {symbol} {meta[name]}; got {value!r}")
+    return kind(value)
+
+
+def _check_consistency(config: Config, origin: dict[Path_, str]) -> None:
+    """Checks that involve more than one key."""
+    sensors, grid = config.sensors, config.grid
+    if sensors.min_range_m >= sensors.max_range_m:
+        raise ConfigError(origin.get(("sensors", "min_range_m"), "defaults"), "sensors.min_range_m",
+                          f"must be below sensors.max_range_m ({sensors.max_range_m}); "
+                          f"got {sensors.min_range_m}")
+    if sensors.max_error_m < grid.resolution_m / 2:
+        raise ConfigError(
+            origin.get(("sensors", "max_error_m"), origin.get(("grid", "resolution_m"), "defaults")),
+            "sensors.max_error_m",
+            f"must be at least half of grid.resolution_m ({grid.resolution_m / 2:g} m), or the "
+            f"occupied arc [R-ε, R+ε] can fall between cell centres; got {sensors.max_error_m}",
+        )
+
+
+def config_to_dict(config: Any) -> dict[str, Any]:
+    """Plain, YAML- and JSON-ready data: enums as their names, tuples as lists."""
+    out: dict[str, Any] = {}
+    for f in dataclasses.fields(config):
+        value = getattr(config, f.name)
+        if dataclasses.is_dataclass(value):
+            out[f.name] = config_to_dict(value)
+        elif isinstance(value, enum.Enum):
+            out[f.name] = value.value
+        elif isinstance(value, tuple):
+            out[f.name] = list(value)
+        else:
+            out[f.name] = value
+    return out
+
+
+def config_to_yaml(config: Config, *, comments: bool = True) -> str:
+    """The effective configuration as YAML, each key followed by its documentation."""
+    if not comments:
+        return yaml.safe_dump(config_to_dict(config), sort_keys=False)
+    lines: list[str] = []
+    for section in dataclasses.fields(config):
+        part = getattr(config, section.name)
+        lines.append(f"{section.name}:")
+        for f in dataclasses.fields(part):
+            value = config_to_dict(part)[f.name]
+            text = yaml.safe_dump(value, default_flow_style=True).strip()
+            text = text.removesuffix("\n...").removesuffix("...").strip()
+            lines.append(f"  {f.name}: {text}  # {f.metadata['doc']}")
+    return "\n".join(lines) + "\n"
+
+
+__all__ = [
+    "BeamModelName", "Config", "DecayKind", "Extent", "Firing", "IntegratorName", "NoEcho",
+    "config_to_dict", "config_to_yaml", "load_config",
+]

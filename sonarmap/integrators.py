@@ -1,0 +1,116 @@
+"""Integration methods (§2): how one reading's evidence changes a cell.
+
+"The internal structure of the map depends on the used integration method"
+(§2), so each integrator owns its cell state: a float32 array of shape
+(layers, height, width).  An :class:`Integrator` is
+
+- ``layers`` / ``initial``: the names of the state layers and their start values;
+- ``update(state, j, i, f_empty, f_occ, c)``: integrate one reading's f_E, f_O
+  (from :mod:`sonarmap.beams`) into cell (j, i), c being the maximum confidence;
+- ``decay(state, j, i, m)``: move cell (j, i) toward unknown by multiplier m;
+- ``occupancy(state)``: a map in [0, 1] with 0.5 as the unknown level, the
+  quantity the decision thresholds of :mod:`sonarmap.decision` apply to.
+
+``update`` and ``decay`` are numba-compilable and inlined into the cone walker.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+from numba.extending import register_jitable
+
+from sonarmap.config import IntegratorName
+
+State = npt.NDArray[np.float32]
+
+
+@register_jitable
+def bayes_evidence(f_empty: float, f_occ: float, max_confidence: float) -> float:
+    """P(R|Oc) = 0.5 + (c - 0.5)·(f_O - f_E) (§2.2 with Fig. 2).
+
+    0.5 is the unknown level; occupancy lifts the value above it, emptiness
+    lowers it below, and c < 1 keeps it inside [1-c, c], so no single reading
+    can drive a cell to 0 or 1.
+    """
+    return 0.5 + (max_confidence - 0.5) * (f_occ - f_empty)
+
+
+@register_jitable
+def bayes_update(state: Any, j: int, i: int, f_empty: float, f_occ: float, c: float) -> None:
+    """Bayes' rule of §2.2 in log-odds: logit P(Oc|R) = logit P(Oc) + logit P(R|Oc).
+
+    Exactly the paper's P(Oc|R) = P(R|Oc)P(Oc) / (P(R|Oc)P(Oc) + (1-P(R|Oc))(1-P(Oc)));
+    stored as log-odds so that a cell never rounds to exactly 0 or 1 however
+    many readings agree, and any later reading can still move it.
+    """
+    p = bayes_evidence(f_empty, f_occ, c)
+    state[0, j, i] += math.log(p / (1.0 - p))
+
+
+@register_jitable
+def bayes_decay(state: Any, j: int, i: int, m: float) -> None:
+    """P_new = P_old·m + 0.5·(1 - m) (§2.2), in log-odds: L_new = 2·atanh(m·tanh(L/2))."""
+    if m < 1.0:
+        state[0, j, i] = 2.0 * math.atanh(m * math.tanh(0.5 * state[0, j, i]))
+
+
+def bayes_occupancy(state: State) -> npt.NDArray[np.float64]:
+    """P(Oc) from the log-odds layer."""
+    return 1.0 / (1.0 + np.exp(-state[0].astype(np.float64)))
+
+
+@register_jitable
+def addition_update(state: Any, j: int, i: int, f_empty: float, f_occ: float, c: float) -> None:
+    """p = p + r - p·r for p_E and p_O with r_E = c·f_E, r_O = c·f_O (§2.1)."""
+    r_empty = c * f_empty
+    r_occ = c * f_occ
+    p_empty = state[0, j, i]
+    p_occ = state[1, j, i]
+    state[0, j, i] = p_empty + r_empty - p_empty * r_empty
+    state[1, j, i] = p_occ + r_occ - p_occ * r_occ
+
+
+@register_jitable
+def addition_decay(state: Any, j: int, i: int, m: float) -> None:
+    """Multiply old p_E and p_O by m before integration (§2.1)."""
+    state[0, j, i] *= m
+    state[1, j, i] *= m
+
+
+def addition_occupancy(state: State) -> npt.NDArray[np.float64]:
+    """(1 + p_O - p_E)/2: the relative strength of occupancy over emptiness, 0.5 = unknown."""
+    return 0.5 * (1.0 + state[1].astype(np.float64) - state[0].astype(np.float64))
+
+
+@dataclass(frozen=True)
+class Integrator:
+    """One integration method: its state layout and its per-cell operations."""
+
+    layers: tuple[str, ...]
+    initial: tuple[float, ...]
+    update: Callable[..., None]
+    decay: Callable[..., None]
+    occupancy: Callable[[State], npt.NDArray[np.float64]]
+
+    def create(self, height: int, width: int) -> State:
+        """A fresh state: every cell unknown."""
+        state = np.empty((len(self.layers), height, width), dtype=np.float32)
+        for layer, value in enumerate(self.initial):
+            state[layer].fill(value)
+        return state
+
+
+INTEGRATORS: dict[IntegratorName, Integrator] = {
+    IntegratorName.BAYES: Integrator(
+        ("log_odds",), (0.0,), bayes_update, bayes_decay, bayes_occupancy
+    ),
+    IntegratorName.ADDITION: Integrator(
+        ("p_empty", "p_occupied"), (0.0, 0.0), addition_update, addition_decay, addition_occupancy
+    ),
+}

@@ -1,0 +1,222 @@
+"""The CSV log contract: one reading a row.
+
+Columns (a header row names them, in any order; ``#`` lines are comments):
+
+=============  =============================================================
+``time``       seconds, finite, non-decreasing
+``x``, ``y``   robot position in the world frame, metres
+``theta``      robot heading, radians, counter-clockwise from +x (REP 103)
+``sensor``     integer index of the transducer (0-based)
+``range``      metres; empty or ``inf``: no echo, ``-inf``: too close, ``nan``:
+               erroneous (REP 117)
+=============  =============================================================
+
+Optional: ``sensor_x``, ``sensor_y``, ``sensor_yaw`` (all three: the
+transducer's mount in the robot frame, metres and radians, overriding the
+configured ring) and ``scan`` (an integer grouping readings fired together,
+non-decreasing).  Any other column is an error unless unknown columns are allowed.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from sonarmap.errors import InputError, LogFormatError
+from sonarmap.readings import SonarLog
+
+POSE_COLUMNS = ("time", "x", "y", "theta")
+REQUIRED_COLUMNS = (*POSE_COLUMNS, "sensor", "range")
+MOUNT_COLUMNS = ("sensor_x", "sensor_y", "sensor_yaw")
+SCAN_COLUMN = "scan"
+KNOWN_COLUMNS = (*REQUIRED_COLUMNS, *MOUNT_COLUMNS, SCAN_COLUMN)
+MAX_PROBLEMS_KEPT = 20
+
+
+@dataclass(frozen=True)
+class LogOptions:
+    """How strictly to read a log."""
+
+    sensor_count: int
+    allow_unknown_columns: bool = False
+    skip_bad: bool = False
+
+
+def read_csv_log(path: Path, options: LogOptions) -> SonarLog:
+    """Read a CSV log; raise :class:`LogFormatError` naming the line, column and value."""
+    lines = _numbered_lines(path)
+    header = next(lines, None)
+    if header is None:
+        raise InputError(f"{path}: empty log (no header row, no readings)")
+    columns = _parse_header(path, *header, options)
+    parser = _RowParser(str(path), columns, options)
+    for number, text in lines:
+        try:
+            parser.parse(number, text)
+        except LogFormatError as err:
+            if not options.skip_bad:
+                raise
+            parser.skip(err)
+    if not parser.rows["time"]:
+        raise InputError(f"{path}: no readings after the header (line {header[0]})")
+    return parser.log()
+
+
+def _numbered_lines(path: Path) -> Iterator[tuple[int, str]]:
+    """(line number, text) of each non-blank, non-comment line."""
+    try:
+        handle = path.open(encoding="utf-8-sig", newline="")
+    except FileNotFoundError as err:
+        raise InputError(f"{path}: no such file") from err
+    except IsADirectoryError as err:
+        raise InputError(f"{path}: is a directory, not a log file") from err
+    except OSError as err:
+        raise InputError(f"{path}: cannot read: {err.strerror}") from err
+    with handle:
+        number = 0
+        try:
+            for number, raw in enumerate(handle, start=1):
+                text = raw.strip()
+                if text and not text.startswith("#"):
+                    yield number, text
+        except UnicodeDecodeError as err:
+            raise LogFormatError(str(path), number + 1, "not UTF-8 text") from err
+
+
+def _parse_header(path: Path, number: int, text: str, options: LogOptions) -> list[str | None]:
+    """Column names in file order; ``None`` for an allowed unknown column."""
+    names = [name.strip() for name in text.split(",")]
+    where = str(path)
+    seen: set[str] = set()
+    for name in names:
+        if name in seen:
+            raise LogFormatError(where, number, f"column '{name}' appears twice in the header")
+        seen.add(name)
+    missing = [c for c in REQUIRED_COLUMNS if c not in seen]
+    if missing:
+        raise LogFormatError(
+            where, number,
+            f"header lacks {', '.join(missing)}; a log needs {','.join(REQUIRED_COLUMNS)}"
+            f" (optional: {','.join((*MOUNT_COLUMNS, SCAN_COLUMN))}); got {text!r}",
+        )
+    mounts = [c for c in MOUNT_COLUMNS if c in seen]
+    if mounts and len(mounts) != len(MOUNT_COLUMNS):
+        raise LogFormatError(where, number, f"give all of {', '.join(MOUNT_COLUMNS)} or none; "
+                                            f"got only {', '.join(mounts)}")
+    unknown = [name for name in names if name not in KNOWN_COLUMNS]
+    if unknown and not options.allow_unknown_columns:
+        raise LogFormatError(
+            where, number,
+            f"unknown column(s) {', '.join(repr(u) for u in unknown)}; known columns are "
+            f"{', '.join(KNOWN_COLUMNS)} (set input.allow_unknown_columns=true to ignore others)",
+        )
+    return [name if name in KNOWN_COLUMNS else None for name in names]
+
+
+class _RowParser:
+    """Parses rows one by one, keeping the columns and the ordering checks."""
+
+    def __init__(self, path: str, columns: list[str | None], options: LogOptions) -> None:
+        self.path = path
+        self.columns = columns
+        self.options = options
+        self.has_mounts = MOUNT_COLUMNS[0] in columns
+        self.rows: dict[str, list[float]] = {c: [] for c in columns if c is not None}
+        self.last_time = -math.inf
+        self.last_time_line = 0
+        self.last_scan = -math.inf
+        self.skipped: Counter[str] = Counter()
+        self.problems: list[str] = []
+
+    def parse(self, number: int, text: str) -> None:
+        fields = text.split(",")
+        if len(fields) != len(self.columns):
+            raise LogFormatError(self.path, number, f"expected {len(self.columns)} fields, "
+                                                    f"got {len(fields)}")
+        values: dict[str, float] = {}
+        for name, raw in zip(self.columns, fields, strict=True):
+            if name is not None:
+                values[name] = self._value(number, name, raw.strip())
+        if values["time"] < self.last_time:
+            raise LogFormatError(self.path, number, f"time goes backwards (line "
+                                 f"{self.last_time_line} has {self.last_time!r})", "time",
+                                 fields[self.columns.index("time")].strip())
+        if SCAN_COLUMN in values and values[SCAN_COLUMN] < self.last_scan:
+            raise LogFormatError(self.path, number, "scan numbers must not decrease", SCAN_COLUMN,
+                                 fields[self.columns.index(SCAN_COLUMN)].strip())
+        self.last_time, self.last_time_line = values["time"], number
+        self.last_scan = values.get(SCAN_COLUMN, self.last_scan)
+        for name, value in values.items():
+            self.rows[name].append(value)
+
+    def _value(self, number: int, name: str, raw: str) -> float:
+        if name == "range":
+            return self._range(number, raw)
+        if name in ("sensor", SCAN_COLUMN):
+            return self._index(number, name, raw)
+        try:
+            value = float(raw)
+        except ValueError:
+            raise LogFormatError(self.path, number, "not a number", name, raw) from None
+        if not math.isfinite(value):
+            raise LogFormatError(self.path, number, "must be a finite number", name, raw)
+        return value
+
+    def _range(self, number: int, raw: str) -> float:
+        if not raw:
+            return math.inf
+        try:
+            value = float(raw)
+        except ValueError:
+            raise LogFormatError(self.path, number, "not a number; expected metres, or empty, "
+                                 "inf, -inf or nan (REP 117)", "range", raw) from None
+        if value < 0 and value != -math.inf:
+            raise LogFormatError(self.path, number, "a range cannot be negative; use -inf for "
+                                 "'too close' (REP 117)", "range", raw)
+        return value
+
+    def _index(self, number: int, name: str, raw: str) -> float:
+        try:
+            value = int(raw)
+        except ValueError:
+            raise LogFormatError(self.path, number, "not an integer", name, raw) from None
+        if value < 0:
+            raise LogFormatError(self.path, number, "must not be negative", name, raw)
+        count = self.options.sensor_count
+        if name == "sensor" and not self.has_mounts and value >= count:
+            raise LogFormatError(
+                self.path, number,
+                f"unknown transducer: the configured ring has {count} (0..{count - 1}); "
+                f"set sensors.count, or give the mount in {','.join(MOUNT_COLUMNS)} columns",
+                name, raw,
+            )
+        return value
+
+    def skip(self, err: LogFormatError) -> None:
+        self.skipped["malformed_row"] += 1
+        if len(self.problems) < MAX_PROBLEMS_KEPT:
+            self.problems.append(str(err))
+
+    def log(self) -> SonarLog:
+        rows = self.rows
+        floats = {name: np.asarray(values, dtype=np.float64) for name, values in rows.items()}
+        return SonarLog(
+            source=self.path,
+            time_s=floats["time"],
+            robot_x_m=floats["x"],
+            robot_y_m=floats["y"],
+            robot_theta_rad=floats["theta"],
+            sensor=np.asarray(rows["sensor"], dtype=np.int64),
+            range_m=floats["range"],
+            mount_x_m=floats.get("sensor_x"),
+            mount_y_m=floats.get("sensor_y"),
+            mount_yaw_rad=floats.get("sensor_yaw"),
+            scan=np.asarray(rows[SCAN_COLUMN], dtype=np.int64) if SCAN_COLUMN in rows else None,
+            skipped=self.skipped,
+            problems=tuple(self.problems),
+        )

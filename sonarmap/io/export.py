@@ -1,0 +1,204 @@
+"""Writing a fused map: pictures, ROS map_server files, raw grids and a summary.
+
+All files of a run are first written into a staging directory inside ``--out``
+and moved into place only once every one of them is complete, so a failed run
+leaves no partial output (and the previous run's files, if any, intact).
+
+Orientation: grid arrays have row 0 at the lowest y (as ``nav_msgs/OccupancyGrid``);
+images have row 0 at the top, i.e. north (+y) up, as map_server expects.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import tempfile
+from pathlib import Path
+from types import TracebackType
+from typing import TYPE_CHECKING
+
+import numpy as np
+import numpy.typing as npt
+import yaml
+from PIL import Image, ImageDraw
+
+from sonarmap.config import config_to_yaml
+from sonarmap.decision import Label
+from sonarmap.errors import OutputError
+
+if TYPE_CHECKING:
+    from sonarmap.fuse import FuseResult
+
+OUTPUT_FILES = ("map.png", "probability.png", "map.pgm", "map.yaml", "grid.npz", "summary.json")
+
+# The paper's figures: white empty, grey unknown, black occupied (§6).
+LABEL_RGB = {Label.EMPTY: (255, 255, 255), Label.UNKNOWN: (160, 160, 160), Label.OCCUPIED: (0, 0, 0)}
+PATH_RGB = (214, 39, 40)
+# map_server trinary values as nav2's map_saver writes them.
+LABEL_PGM = {Label.EMPTY: 254, Label.UNKNOWN: 205, Label.OCCUPIED: 0}
+# map_server reads occ = (255 - v)/255 and labels occupied if occ > occupied_thresh,
+# free if occ < free_thresh: 0 -> 1.0, 205 -> 0.196078..., 254 -> 0.0039.  These
+# thresholds (ROS 1 map_saver's) load our three values back exactly.
+MAP_YAML_OCCUPIED_THRESH = 0.65
+MAP_YAML_FREE_THRESH = 0.196
+
+
+class StagedOutput:
+    """Context manager owning ``--out`` for one run; see the module docstring.
+
+    Entering checks that the directory can be created and written and that no
+    earlier output would be overwritten (unless ``overwrite``).  Leaving without
+    an exception moves the written files into place; leaving with one deletes them.
+    """
+
+    def __init__(self, out_dir: str | Path, *, overwrite: bool = False) -> None:
+        self.out_dir = Path(out_dir)
+        self.overwrite = overwrite
+        self.staging: Path | None = None
+        self.created_dir = False
+        self.written: list[str] = []
+
+    def __enter__(self) -> StagedOutput:
+        out = self.out_dir
+        if out.exists() and not out.is_dir():
+            raise OutputError(f"--out {out}: exists and is not a directory")
+        existing = [name for name in OUTPUT_FILES if (out / name).exists()]
+        if existing and not self.overwrite:
+            raise OutputError(f"--out {out}: would overwrite {', '.join(existing)}; "
+                              f"pass --overwrite to replace them")
+        try:
+            self.created_dir = not out.exists()
+            out.mkdir(parents=True, exist_ok=True)
+            self.staging = Path(tempfile.mkdtemp(prefix=".sonarmap-staging-", dir=out))
+        except OSError as err:
+            raise OutputError(f"--out {out}: cannot write there: {err.strerror}") from err
+        return self
+
+    def write(self, result: FuseResult) -> None:
+        """Write every output of ``result`` into the staging directory."""
+        assert self.staging is not None, "use StagedOutput as a context manager"
+        stage = self.staging
+        try:
+            write_map_png(stage / "map.png", result)
+            write_probability_png(stage / "probability.png", result)
+            write_map_server(stage / "map.pgm", stage / "map.yaml", result)
+            write_grid_npz(stage / "grid.npz", result)
+            write_summary(stage / "summary.json", result)
+        except OSError as err:
+            raise OutputError(f"--out {self.out_dir}: writing failed: {err}") from err
+        self.written = list(OUTPUT_FILES)
+
+    def __exit__(self, kind: type[BaseException] | None, error: BaseException | None,
+                 trace: TracebackType | None) -> None:
+        assert self.staging is not None
+        try:
+            if kind is None and self.written:
+                self._commit()
+        finally:
+            shutil.rmtree(self.staging, ignore_errors=True)
+            if kind is not None and self.created_dir and not any(self.out_dir.iterdir()):
+                self.out_dir.rmdir()
+
+    def _commit(self) -> None:
+        assert self.staging is not None
+        try:
+            for name in self.written:
+                with open(self.staging / name, "rb") as handle:
+                    os.fsync(handle.fileno())
+            for name in self.written:
+                os.replace(self.staging / name, self.out_dir / name)
+            directory = os.open(self.out_dir, os.O_RDONLY)
+            try:
+                os.fsync(directory)
+            finally:
+                os.close(directory)
+        except OSError as err:
+            raise OutputError(f"--out {self.out_dir}: could not move outputs into place: "
+                              f"{err}") from err
+
+    def path_of(self, name: str) -> Path:
+        """Where output ``name`` will be once the run completes."""
+        return self.out_dir / name
+
+
+def _north_up(cells: npt.NDArray[np.generic]) -> npt.NDArray[np.generic]:
+    """Grid rows (row 0 = lowest y) to image rows (row 0 = top)."""
+    return np.ascontiguousarray(cells[::-1])
+
+
+def _scaled(image: Image.Image, scale: int) -> Image.Image:
+    if scale == 1:
+        return image
+    return image.resize((image.width * scale, image.height * scale), Image.Resampling.NEAREST)
+
+
+def write_map_png(path: Path, result: FuseResult) -> None:
+    """The labelled map, as in the paper's figures, with the robot's path."""
+    rgb = np.zeros((*result.labels.shape, 3), dtype=np.uint8)
+    for label, colour in LABEL_RGB.items():
+        rgb[result.labels == label] = colour
+    scale = result.config.output.png_scale
+    image = _scaled(Image.fromarray(_north_up(rgb), mode="RGB"), scale)
+    if result.config.output.draw_path:
+        _draw_path(image, result, scale)
+    image.save(path, format="PNG")
+
+
+def _draw_path(image: Image.Image, result: FuseResult, scale: int) -> None:
+    grid = result.grid
+    draw = ImageDraw.Draw(image)
+    radius = max(1, scale // 2)
+    for path in result.path_m:
+        px = (path[:, 0] - grid.origin_x_m) / grid.resolution_m * scale
+        py = (grid.height - (path[:, 1] - grid.origin_y_m) / grid.resolution_m) * scale
+        points = list(zip(px.tolist(), py.tolist(), strict=True))
+        if len(points) > 1:
+            draw.line(points, fill=PATH_RGB, width=max(1, scale // 2))
+        for x, y in points:
+            draw.ellipse((x - radius, y - radius, x + radius, y + radius), fill=PATH_RGB)
+
+
+def write_probability_png(path: Path, result: FuseResult) -> None:
+    """The occupancy values as grey: black = surely occupied, white = surely empty."""
+    grey = np.rint(255.0 * (1.0 - result.occupancy)).astype(np.uint8)
+    image = Image.fromarray(_north_up(grey), mode="L")
+    _scaled(image, result.config.output.png_scale).save(path, format="PNG")
+
+
+def write_map_server(pgm_path: Path, yaml_path: Path, result: FuseResult) -> None:
+    """map.pgm + map.yaml in ROS map_server's trinary format (loads as is in nav2)."""
+    pixels = np.zeros(result.labels.shape, dtype=np.uint8)
+    for label, value in LABEL_PGM.items():
+        pixels[result.labels == label] = value
+    Image.fromarray(_north_up(pixels), mode="L").save(pgm_path, format="PPM")
+    meta = {
+        "image": pgm_path.name,
+        "mode": "trinary",
+        "resolution": result.grid.resolution_m,
+        "origin": [result.grid.origin_x_m, result.grid.origin_y_m, 0.0],
+        "negate": 0,
+        "occupied_thresh": MAP_YAML_OCCUPIED_THRESH,
+        "free_thresh": MAP_YAML_FREE_THRESH,
+    }
+    yaml_path.write_text(yaml.safe_dump(meta, sort_keys=False), encoding="utf-8")
+
+
+def write_grid_npz(path: Path, result: FuseResult) -> None:
+    """Raw grids (float32), labels (int8: -1/0/100), geometry and the effective config."""
+    layers = {name: result.state[k] for k, name in enumerate(result.layers)}
+    with open(path, "wb") as handle:
+        np.savez_compressed(
+            handle,
+            occupancy=result.occupancy.astype(np.float32),
+            labels=result.labels,
+            resolution_m=np.float64(result.grid.resolution_m),
+            origin_m=np.array([result.grid.origin_x_m, result.grid.origin_y_m]),
+            config_yaml=np.array(config_to_yaml(result.config)),
+            **layers,
+        )
+
+
+def write_summary(path: Path, result: FuseResult) -> None:
+    """Counts, grid size and timings of the run, as JSON."""
+    path.write_text(json.dumps(result.summary, indent=2) + "\n", encoding="utf-8")

@@ -1,0 +1,169 @@
+"""The cone walker: where a beam model meets an integrator (§2, §6).
+
+A reading covers the sector of points within r_max of the transducer and within
+ω/2 of its axis, r_max = R + ε (or R - ε when the reading carries no occupancy).
+The walker visits exactly the cells whose centres lie in that sector, by the
+paper's scan-line arc filling (§6): for each grid row crossing the sector, the
+sector cuts the row's centre line in one interval (the sector is convex for
+ω < 180°), which gives a contiguous span of columns.  No cell outside the beam
+is touched, and the cost per reading is the number of cells in the beam.
+
+``build_sweep(model, method)`` composes a beam model of :mod:`sonarmap.beams`
+with an integrator of :mod:`sonarmap.integrators` into one compiled kernel.
+Numbers (ε, ω, c, resolution, decay) are runtime arguments, so a config change
+never recompiles; the factory is memoised and numba caches its output on disk.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Callable
+
+import numba
+import numpy as np
+import numpy.typing as npt
+from numba.extending import register_jitable
+
+from sonarmap.beams import BEAM_MODELS, angular
+from sonarmap.config import BeamModelName, IntegratorName
+from sonarmap.decay import decay_multiplier
+from sonarmap.integrators import INTEGRATORS
+from sonarmap.readings import BeamBatch
+
+FloatArray = npt.NDArray[np.float64]
+
+
+@register_jitable
+def reach_m(range_m: float, max_error_m: float, occ_weight: float) -> float:
+    """r_max: how far from the transducer a reading has any evidence."""
+    return range_m + max_error_m if occ_weight > 0.0 else range_m - max_error_m
+
+
+@register_jitable
+def sector_interval(
+    dy: float, r_max: float, lx: float, ly: float, rx: float, ry: float
+) -> tuple[float, float]:
+    """The x interval (relative to the transducer) of the sector on the line y = dy.
+
+    (lx, ly) and (rx, ry) are unit vectors along the sector's left (axis + ω/2) and
+    right (axis - ω/2) edges.  A point v is inside iff |v| <= r_max,
+    cross(right, v) >= 0 and cross(v, left) >= 0.  Returns lo > hi when empty.
+    """
+    if dy * dy > r_max * r_max:
+        return 1.0, -1.0
+    half_chord = math.sqrt(r_max * r_max - dy * dy)
+    lo, hi = -half_chord, half_chord
+    # cross(right, v) = rx·dy - ry·x >= 0
+    if ry > 0.0:
+        hi = min(hi, rx * dy / ry)
+    elif ry < 0.0:
+        lo = max(lo, rx * dy / ry)
+    elif rx * dy < 0.0:
+        return 1.0, -1.0
+    # cross(v, left) = x·ly - dy·lx >= 0
+    if ly > 0.0:
+        lo = max(lo, lx * dy / ly)
+    elif ly < 0.0:
+        hi = min(hi, lx * dy / ly)
+    elif lx * dy > 0.0:
+        return 1.0, -1.0
+    return lo, hi
+
+
+@register_jitable
+def centre_span(lo_m: float, hi_m: float, origin_m: float, resolution_m: float, count: int
+                ) -> tuple[int, int]:
+    """Indices first..last of the cells whose centres lie in [lo, hi], clipped to the grid."""
+    first = math.ceil((lo_m - origin_m) / resolution_m - 0.5)
+    last = math.floor((hi_m - origin_m) / resolution_m - 0.5)
+    return max(first, 0), min(last, count - 1)
+
+
+@register_jitable
+def sector_y_range(sy: float, r_max: float, uy: float, ly: float, ry: float, half_width_rad: float
+                   ) -> tuple[float, float]:
+    """Lowest and highest y of the sector: its apex, edge ends and, if inside, the arc's poles."""
+    y_lo = min(sy, sy + r_max * ly, sy + r_max * ry)
+    y_hi = max(sy, sy + r_max * ly, sy + r_max * ry)
+    cos_half = math.cos(half_width_rad)
+    if uy >= cos_half:
+        y_hi = sy + r_max
+    if -uy >= cos_half:
+        y_lo = sy - r_max
+    return y_lo, y_hi
+
+
+Sweep = Callable[..., int]
+
+
+@functools.cache
+def build_sweep(model: BeamModelName, method: IntegratorName) -> Sweep:
+    """The compiled cone walker for one beam model and one integrator.
+
+    The kernel ``sweep(state, origin_x_m, origin_y_m, resolution_m, <the eight
+    BeamBatch arrays in field order>, beam_width_rad, max_error_m,
+    max_confidence, decay_amplitude, decay_inv_two_sigma_sq)`` integrates every
+    reading in order into ``state`` (see :mod:`sonarmap.integrators`) and returns
+    the number of cell updates.  Decay (see :mod:`sonarmap.decay`) is applied to
+    each cell just before its update when ``decay_amplitude > 0``.
+    """
+    emptiness = BEAM_MODELS[model].emptiness
+    occupancy = BEAM_MODELS[model].occupancy
+    update = INTEGRATORS[method].update
+    forget = INTEGRATORS[method].decay
+
+    @numba.njit(cache=True, nogil=True)
+    def sweep(state, origin_x_m, origin_y_m, resolution_m, sensor_x_m, sensor_y_m,  # type: ignore[no-untyped-def]
+              sensor_yaw_rad, range_m, empty_weight, occ_weight, robot_x_m, robot_y_m,
+              beam_width_rad, max_error_m, max_confidence, decay_amplitude, decay_inv_two_sigma_sq):
+        height, width = state.shape[1], state.shape[2]
+        half = 0.5 * beam_width_rad
+        cells = 0
+        for k in range(range_m.size):
+            sx, sy, yaw, r = sensor_x_m[k], sensor_y_m[k], sensor_yaw_rad[k], range_m[k]
+            r_max = reach_m(r, max_error_m, occ_weight[k])
+            ux, uy = math.cos(yaw), math.sin(yaw)
+            lx, ly = math.cos(yaw + half), math.sin(yaw + half)
+            rx, ry = math.cos(yaw - half), math.sin(yaw - half)
+            y_lo, y_hi = sector_y_range(sy, r_max, uy, ly, ry, half)
+            j0, j1 = centre_span(y_lo, y_hi, origin_y_m, resolution_m, height)
+            for j in range(j0, j1 + 1):
+                dy = origin_y_m + (j + 0.5) * resolution_m - sy
+                lo, hi = sector_interval(dy, r_max, lx, ly, rx, ry)
+                i0, i1 = centre_span(sx + lo, sx + hi, origin_x_m, resolution_m, width)
+                for i in range(i0, i1 + 1):
+                    dx = origin_x_m + (i + 0.5) * resolution_m - sx
+                    delta = math.sqrt(dx * dx + dy * dy)
+                    an = angular(math.atan2(ux * dy - uy * dx, ux * dx + uy * dy), beam_width_rad)
+                    f_empty = empty_weight[k] * an * emptiness(delta, r, max_error_m)
+                    f_occ = occ_weight[k] * an * occupancy(delta, r, max_error_m)
+                    if decay_amplitude > 0.0:
+                        ddx, ddy = dx + sx - robot_x_m[k], dy + sy - robot_y_m[k]
+                        forget(state, j, i, decay_multiplier(
+                            ddx * ddx + ddy * ddy, decay_amplitude, decay_inv_two_sigma_sq))
+                    update(state, j, i, f_empty, f_occ, max_confidence)
+                cells += max(0, i1 - i0 + 1)
+        return cells
+
+    return sweep  # type: ignore[no-any-return]
+
+
+def sector_bounds(batch: BeamBatch, beam_width_rad: float, max_error_m: float
+                  ) -> tuple[float, float, float, float]:
+    """(x_min, x_max, y_min, y_max) of every cell any reading of ``batch`` can touch."""
+    half = 0.5 * beam_width_rad
+    r_max = np.where(batch.occ_weight > 0, batch.range_m + max_error_m,
+                     batch.range_m - max_error_m)
+    xs = [batch.sensor_x_m]
+    ys = [batch.sensor_y_m]
+    for edge in (-half, half):
+        xs.append(batch.sensor_x_m + r_max * np.cos(batch.sensor_yaw_rad + edge))
+        ys.append(batch.sensor_y_m + r_max * np.sin(batch.sensor_yaw_rad + edge))
+    cos_half = math.cos(half)
+    ux, uy = np.cos(batch.sensor_yaw_rad), np.sin(batch.sensor_yaw_rad)
+    for pole, facing, coords, base in ((1, ux, xs, batch.sensor_x_m), (-1, -ux, xs, batch.sensor_x_m),
+                                       (1, uy, ys, batch.sensor_y_m), (-1, -uy, ys, batch.sensor_y_m)):
+        coords.append(np.where(facing >= cos_half, base + pole * r_max, base))
+    x_all, y_all = np.concatenate(xs), np.concatenate(ys)
+    return float(x_all.min()), float(x_all.max()), float(y_all.min()), float(y_all.max())
