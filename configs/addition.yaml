@@ -26,7 +26,7 @@ integrator:
   max_confidence: 0.95  # c: one reading asserts P(R|Oc) in [1-c, c] (bayes), r_E, r_O <= c (addition)
 decay:
   kind: constant  # none; constant: multiply by factor; distance: by f(d)
-  factor: 0.95  # constant decay: the multiplier m
+  factor: 0.99  # constant decay: the multiplier m
   sigma_m: 1.0  # distance decay: σ of f(d) = 1 - exp(-d²/2σ²)/sqrt(2πσ²)
 decision:
   occupied_threshold: 0.65  # label occupied above this (map_server default)

@@ -1,0 +1,186 @@
+"""Kernel throughput against the vectorised-numpy baseline (``make bench``).
+
+The workload of the "Speed" facts the project measures against: a robot at
+random poses in a 10 m × 10 m room, the default ring (20 sonars 18° apart, 30°
+beams, 0.2-7.0 m), each range the distance along the beam axis to the walls.
+For every beam model × integrator and resolution, the compiled cone walker of
+:mod:`sonarmap.sweep` and :mod:`numpy_baseline` integrate the same readings
+into the same fitted grid, one thread, in one process; readings/s is comparable
+across reading counts, so the slow baseline runs on fewer readings.
+
+Targets (reported, never enforced): at least 100 M cell updates/s on one core
+for the default model, and at least 20 times the numpy baseline.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from numpy_baseline import numpy_sweep
+from sonarmap.config import BeamModelName, Config, IntegratorName, SensorConfig, load_config
+from sonarmap.decay import decay_parameters
+from sonarmap.grid import GridGeometry, grid_for
+from sonarmap.integrators import INTEGRATORS
+from sonarmap.readings import BeamBatch
+from sonarmap.ring import ring_mounts
+from sonarmap.sweep import Sweep, build_sweep, sector_bounds
+
+ROOM_M = 10.0
+WALL_CLEARANCE_M = 0.5  # robot centres stay this far from the walls, so the ring is inside
+TARGET_CELLS_PER_S = 100e6
+TARGET_RATIO = 20.0
+REPEATS = 3
+
+
+@dataclass(frozen=True)
+class Plan:
+    """How much work one run does: readings generated, kernel seconds, baseline readings."""
+
+    readings: int
+    kernel_min_s: float
+    numpy_readings: dict[float, int]
+
+
+FULL = Plan(400_000, 0.5, {0.1: 500, 0.05: 200, 0.02: 100})
+QUICK = Plan(5_000, 0.01, {0.1: 20, 0.05: 10, 0.02: 5})
+
+
+def room_workload(readings: int, sensors: SensorConfig, seed: int = 0) -> BeamBatch:
+    """``readings`` echoes of the ring at random poses in the room, world frame, in firing order.
+
+    Each range is the distance from the transducer to the first wall along its
+    axis, clipped to [min_range, max_range]; every reading is an echo (weights 1).
+    """
+    rng = np.random.default_rng(seed)
+    poses = math.ceil(readings / sensors.count)
+    robot_x, robot_y = rng.uniform(WALL_CLEARANCE_M, ROOM_M - WALL_CLEARANCE_M, (2, poses, 1))
+    theta = rng.uniform(-math.pi, math.pi, (poses, 1))
+    mount_x, mount_y, mount_yaw = ring_mounts(sensors)
+    cos_t, sin_t = np.cos(theta), np.sin(theta)
+    sensor_x = robot_x + cos_t * mount_x - sin_t * mount_y
+    sensor_y = robot_y + sin_t * mount_x + cos_t * mount_y
+    yaw = theta + mount_yaw
+    ux, uy = np.cos(yaw), np.sin(yaw)
+    with np.errstate(divide="ignore"):  # an axis parallel to a pair of walls meets them at inf
+        to_x_wall = np.where(ux > 0, ROOM_M - sensor_x, sensor_x) / np.abs(ux)
+        to_y_wall = np.where(uy > 0, ROOM_M - sensor_y, sensor_y) / np.abs(uy)
+    range_m = np.clip(np.minimum(to_x_wall, to_y_wall), sensors.min_range_m, sensors.max_range_m)
+    ones = np.ones_like(range_m)
+    robot_x, robot_y = np.broadcast_to(robot_x, yaw.shape), np.broadcast_to(robot_y, yaw.shape)
+    columns = (sensor_x, sensor_y, yaw, range_m, ones, ones, robot_x, robot_y)
+    return BeamBatch(*(column.ravel()[:readings] for column in columns))
+
+
+def room_grid(batch: BeamBatch, config: Config, resolution_m: float) -> GridGeometry:
+    """The grid ``fuse`` would fit around every beam of ``batch`` at ``resolution_m``."""
+    grid_config = dataclasses.replace(config.grid, resolution_m=resolution_m)
+    bounds = sector_bounds(batch, config.sensors.beam_width_rad, config.sensors.max_error_m)
+    return grid_for(grid_config, bounds)
+
+
+def best_seconds(call: Callable[[], int], repeats: int = REPEATS) -> tuple[float, int]:
+    """The fastest of ``repeats`` calls, in seconds, and what the call returned."""
+    best, result = math.inf, 0
+    for _ in range(repeats):
+        started = time.perf_counter()
+        result = call()
+        best = min(best, time.perf_counter() - started)
+    return best, result
+
+
+@dataclass(frozen=True)
+class Row:
+    """One line of the table."""
+
+    model: BeamModelName
+    method: IntegratorName
+    resolution_m: float
+    kernel_readings: int
+    kernel_s: float
+    kernel_cells: int
+    numpy_readings: int
+    numpy_s: float
+
+    @property
+    def cells_per_s(self) -> float:
+        return self.kernel_cells / self.kernel_s
+
+    @property
+    def ratio(self) -> float:
+        return (self.kernel_readings / self.kernel_s) / (self.numpy_readings / self.numpy_s)
+
+
+def measure(model: BeamModelName, method: IntegratorName, resolution_m: float, batch: BeamBatch,
+            config: Config, plan: Plan) -> Row:
+    """Time the kernel and the numpy baseline on one grid, each best of :data:`REPEATS`."""
+    grid = room_grid(batch, config, resolution_m)
+    place = (grid.origin_x_m, grid.origin_y_m, grid.resolution_m)
+    constants = (config.sensors.beam_width_rad, config.sensors.max_error_m,
+                 config.integrator.max_confidence, *decay_parameters(config.decay))
+
+    def runner(sweep: Sweep, part: BeamBatch) -> Callable[[], int]:
+        state = INTEGRATORS[method].create(grid.height, grid.width)
+        arrays = [getattr(part, name) for name in BeamBatch.__dataclass_fields__]
+        return lambda: int(sweep(state, *place, *arrays, *constants))
+
+    kernel = build_sweep(model, method)
+    runner(kernel, batch[:0])()  # compiles, or loads from numba's cache
+    probe = min(len(batch), 1_000)
+    probe_s, _ = best_seconds(runner(kernel, batch[:probe]), 1)
+    count = min(len(batch), max(probe, math.ceil(probe * 1.2 * plan.kernel_min_s / probe_s)))
+    kernel_s, kernel_cells = best_seconds(runner(kernel, batch[:count]))
+    numpy_count = plan.numpy_readings[resolution_m]
+    numpy_s, _ = best_seconds(runner(numpy_sweep(model, method), batch[:numpy_count]))
+    return Row(model, method, resolution_m, count, kernel_s, kernel_cells, numpy_count, numpy_s)
+
+
+def report(rows: list[Row], default: tuple[BeamModelName, IntegratorName]) -> None:
+    """Print the table, each row marked against both targets, and the default model's verdict."""
+    print(f"{'model':<23} {'integrator':<9} {'res m':>5} {'cells/rd':>8} {'kernel rd/s':>12} "
+          f"{'M cells/s':>9} {'numpy rd/s':>10} {'ratio':>6}  >=100M  >=20x")
+    for row in rows:
+        print(f"{row.model.value:<23} {row.method.value:<9} {row.resolution_m:>5.2f} "
+              f"{row.kernel_cells / row.kernel_readings:>8.0f} "
+              f"{row.kernel_readings / row.kernel_s:>12,.0f} {row.cells_per_s / 1e6:>9.1f} "
+              f"{row.numpy_readings / row.numpy_s:>10,.0f} {row.ratio:>6.1f}  "
+              f"{_mark(row.cells_per_s >= TARGET_CELLS_PER_S):<6}  "
+              f"{_mark(row.ratio >= TARGET_RATIO)}")
+    print(f"\ntargets for the default model ({default[0].value} + {default[1].value}): "
+          f">= {TARGET_CELLS_PER_S / 1e6:.0f} M cell updates/s on one core, "
+          f">= {TARGET_RATIO:.0f}x the numpy baseline")
+    for row in rows:
+        if (row.model, row.method) == default:
+            print(f"  {row.resolution_m:.2f} m: {row.cells_per_s / 1e6:.1f} M cells/s "
+                  f"({_mark(row.cells_per_s >= TARGET_CELLS_PER_S)}), {row.ratio:.1f}x numpy "
+                  f"({_mark(row.ratio >= TARGET_RATIO)})")
+
+
+def _mark(met: bool) -> str:
+    return "met" if met else "MISSED"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description="Kernel throughput against a numpy baseline.")
+    parser.add_argument("--quick", action="store_true", help="a smoke run with tiny counts")
+    args = parser.parse_args()
+    plan = QUICK if args.quick else FULL
+    # one core: the kernel is serial today; this keeps it so should it ever use prange
+    numba.set_num_threads(1)
+    config = load_config()
+    batch = room_workload(plan.readings, config.sensors)
+    rows = [measure(model, method, resolution_m, batch, config, plan)
+            for resolution_m in plan.numpy_readings
+            for model in BeamModelName for method in IntegratorName]
+    report(rows, (config.beam.model, config.integrator.method))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,142 @@
+"""The cone walker: sector geometry by hand, and the kernel against the slow reference."""
+
+from __future__ import annotations
+
+import math
+import zlib
+
+import numpy as np
+import pytest
+
+from reference import fuse_reference, random_readings
+from sonarmap.config import BeamModelName, DecayConfig, DecayKind, IntegratorName
+from sonarmap.decay import decay_parameters
+from sonarmap.integrators import INTEGRATORS
+from sonarmap.readings import BeamBatch
+from sonarmap.sweep import build_sweep, centre_span, sector_bounds, sector_interval
+
+OMEGA = math.radians(30.0)
+EPS = 0.1
+C = 0.95
+
+
+def unit(angle: float) -> tuple[float, float]:
+    return math.cos(angle), math.sin(angle)
+
+
+def test_sector_interval_of_a_right_angle_beam_along_x() -> None:
+    lx, ly = unit(math.radians(45))
+    rx, ry = unit(math.radians(-45))
+    assert sector_interval(0.0, 1.0, lx, ly, rx, ry) == pytest.approx((0.0, 1.0))
+    # on y = 0.5 the left edge starts the interval at x = 0.5 and the circle ends it at sqrt(0.75)
+    assert sector_interval(0.5, 1.0, lx, ly, rx, ry) == pytest.approx((0.5, math.sqrt(0.75)))
+    assert sector_interval(-0.5, 1.0, lx, ly, rx, ry) == pytest.approx((0.5, math.sqrt(0.75)))
+    lo, hi = sector_interval(1.5, 1.0, lx, ly, rx, ry)
+    assert lo > hi  # the line misses the circle
+
+
+def test_sector_interval_of_a_beam_pointing_up_and_with_a_horizontal_edge() -> None:
+    lx, ly = unit(math.radians(90 + 15))
+    rx, ry = unit(math.radians(90 - 15))
+    lo, hi = sector_interval(2.0, 3.0, lx, ly, rx, ry)
+    assert (lo, hi) == pytest.approx((-2.0 * math.tan(OMEGA / 2), 2.0 * math.tan(OMEGA / 2)))
+    lo, hi = sector_interval(-1.0, 3.0, lx, ly, rx, ry)
+    assert lo > hi  # behind the transducer
+    # a beam from 0 to 90 degrees: its right edge is the +x axis itself
+    lx, ly = unit(math.radians(90))
+    lo, hi = sector_interval(0.0, 2.0, lx, ly, 1.0, 0.0)
+    assert (lo, hi) == pytest.approx((0.0, 2.0))
+    lo, hi = sector_interval(-0.1, 2.0, lx, ly, 1.0, 0.0)
+    assert lo > hi
+
+
+def test_centre_span_takes_cells_whose_centres_lie_inside_and_clips_to_the_grid() -> None:
+    # cells of 0.1 m from x = 0: centres 0.05, 0.15, ...
+    assert centre_span(0.05, 0.25, 0.0, 0.1, 100) == (0, 2)
+    assert centre_span(0.06, 0.24, 0.0, 0.1, 100) == (1, 1)
+    assert centre_span(-5.0, 0.24, 0.0, 0.1, 100) == (0, 1)
+    assert centre_span(9.0, 20.0, 0.0, 0.1, 100) == (90, 99)
+    first, last = centre_span(0.06, 0.14, 0.0, 0.1, 100)
+    assert first > last
+
+
+def batch_of(readings: list[dict]) -> BeamBatch:
+    def column(key: str) -> np.ndarray:
+        return np.array([r[key] for r in readings], dtype=np.float64)
+    return BeamBatch(column("sx"), column("sy"), column("yaw"), column("r"), column("we"),
+                     column("wo"), column("rx"), column("ry"))
+
+
+def run_kernel(model, method, readings, shape, res, decay=(0.0, 0.0)) -> tuple[np.ndarray, int]:
+    state = INTEGRATORS[method].create(*shape)
+    batch = batch_of(readings)
+    arrays = [getattr(batch, name) for name in BeamBatch.__dataclass_fields__]
+    cells = build_sweep(model, method)(state, 0.0, 0.0, res, *arrays, OMEGA, EPS, C, *decay)
+    return state, cells
+
+
+DECAYS = {
+    "none": DecayConfig(),
+    "constant": DecayConfig(kind=DecayKind.CONSTANT, factor=0.9),
+    "distance": DecayConfig(kind=DecayKind.DISTANCE, sigma_m=0.3),
+}
+
+
+@pytest.mark.parametrize("model", list(BeamModelName))
+@pytest.mark.parametrize("method", list(IntegratorName))
+@pytest.mark.parametrize("decay", list(DECAYS))
+def test_kernel_matches_the_reference_on_random_readings(model, method, decay) -> None:
+    """float32 state against a float64 reference: float32 keeps 24 bits (6e-8 relative);
+    a cell here takes at most a few dozen updates, so 1e-5 bounds the accumulated rounding."""
+    rng = np.random.default_rng(zlib.crc32(f"{model}-{method}-{decay}".encode()))
+    res, shape = 0.1, (30, 30)
+    readings = random_readings(rng, 25, extent_m=3.0)
+    a, k = decay_parameters(DECAYS[decay])
+    state, cells = run_kernel(model, method, readings, shape, res, (a, k))
+    expected = INTEGRATORS[method].create(*shape).astype(np.float64)
+    expected_cells = fuse_reference(expected, 0.0, 0.0, res, readings, model.value, method.value,
+                                    OMEGA, EPS, C, a, k)
+    assert cells == expected_cells
+    np.testing.assert_allclose(state, expected, rtol=1e-5, atol=1e-5)
+    assert np.any(state != INTEGRATORS[method].create(*shape))
+
+
+def test_kernel_touches_only_cells_inside_the_beam() -> None:
+    """Decay marks every visited cell, even those with no evidence; none lies outside."""
+    res, shape = 0.05, (80, 80)
+    reading = {"sx": 2.0, "sy": 2.0, "yaw": 0.7, "r": 1.5, "we": 1.0, "wo": 1.0,
+               "rx": 2.0, "ry": 2.0}
+    state, cells = run_kernel(BeamModelName.QUADRATIC, IntegratorName.ADDITION, [reading],
+                              shape, res)
+    touched = np.argwhere(state[0] + state[1] > 0)
+    inside = np.zeros(shape, dtype=bool)
+    for j in range(shape[0]):
+        for i in range(shape[1]):
+            dx, dy = (i + 0.5) * res - 2.0, (j + 0.5) * res - 2.0
+            bearing = math.atan2(dy, dx) - 0.7
+            inside[j, i] = (math.hypot(dx, dy) <= 1.6
+                            and abs(math.atan2(math.sin(bearing), math.cos(bearing))) <= OMEGA / 2)
+    assert all(inside[j, i] for j, i in touched)
+    assert cells == np.count_nonzero(inside)
+    assert len(touched) > 0.8 * cells  # all but the zero-evidence rim got evidence
+
+
+def test_readings_beyond_the_grid_are_clipped() -> None:
+    reading = {"sx": -1.0, "sy": 0.5, "yaw": 0.0, "r": 3.0, "we": 1.0, "wo": 1.0,
+               "rx": -1.0, "ry": 0.5}
+    state, cells = run_kernel(BeamModelName.EXPONENTIAL, IntegratorName.BAYES, [reading],
+                              (10, 10), 0.1)
+    assert cells > 0
+    assert np.all(np.isfinite(state))
+
+
+def test_sector_bounds_contain_every_cell_a_reading_touches() -> None:
+    rng = np.random.default_rng(7)
+    readings = random_readings(rng, 40, extent_m=3.0)
+    for reading in readings:
+        state, _ = run_kernel(BeamModelName.QUADRATIC, IntegratorName.ADDITION, [reading],
+                              (30, 30), 0.1)
+        x0, x1, y0, y1 = sector_bounds(batch_of([reading]), OMEGA, EPS)
+        for j, i in np.argwhere(state[0] + state[1] > 0):
+            x, y = (i + 0.5) * 0.1, (j + 0.5) * 0.1
+            assert x0 - 1e-9 <= x <= x1 + 1e-9 and y0 - 1e-9 <= y <= y1 + 1e-9
