@@ -266,6 +266,7 @@ def _merge_override(tree: dict[str, Any], origin: dict[Path_, str], text: str) -
     node = tree
     for depth, part in enumerate(parts[:-1]):
         child = node.setdefault(part, {})
+        origin.setdefault(parts[: depth + 1], source)
         if not isinstance(child, dict):
             raise ConfigError(source, ".".join(parts[: depth + 1]), "is a value, not a section")
         node = child

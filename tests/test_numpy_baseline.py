@@ -35,9 +35,12 @@ DECAYS = {
     "constant": DecayConfig(kind=DecayKind.CONSTANT, factor=0.9),
     "distance": DecayConfig(kind=DecayKind.DISTANCE, sigma_m=0.8),
 }
-# float32 state: one rounding (~6e-8 relative) per update, and numpy's vectorised exp, log,
-# atan2 and tanh may differ from numba's libm by an ulp; over ~30 readings that stays far below
-# 1e-5, while any difference in the formulas or in which cells are touched is far above it.
+# Both round every update to the float32 state from the same float64 formulas, and here they
+# agree bit for bit; but numpy's SIMD exp, log, arctan2 and tanh need not match numba's libm to
+# the last bit on every machine, and one float64 ulp can flip a float32 rounding (seen once, on
+# the benchmark room: one ulp of a log-odds near 20).  A few float32 ulps over ~30 readings stay
+# far below 1e-5; a wrong formula or cell set is far above it (and changes the count, checked
+# exactly).
 TOLERANCE = {"rtol": 1e-5, "atol": 1e-5}
 
 

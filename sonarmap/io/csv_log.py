@@ -70,7 +70,7 @@ def read_csv_log(path: Path, options: LogOptions) -> SonarLog:
 def _numbered_lines(path: Path) -> Iterator[tuple[int, str]]:
     """(line number, text) of each non-blank, non-comment line."""
     try:
-        handle = path.open(encoding="utf-8-sig", newline="")
+        handle = path.open("rb")
     except FileNotFoundError as err:
         raise InputError(f"{path}: no such file") from err
     except IsADirectoryError as err:
@@ -78,14 +78,13 @@ def _numbered_lines(path: Path) -> Iterator[tuple[int, str]]:
     except OSError as err:
         raise InputError(f"{path}: cannot read: {err.strerror}") from err
     with handle:
-        number = 0
-        try:
-            for number, raw in enumerate(handle, start=1):
-                text = raw.strip()
-                if text and not text.startswith("#"):
-                    yield number, text
-        except UnicodeDecodeError as err:
-            raise LogFormatError(str(path), number + 1, "not UTF-8 text") from err
+        for number, raw in enumerate(handle, start=1):
+            try:
+                text = raw.decode("utf-8-sig" if number == 1 else "utf-8").strip()
+            except UnicodeDecodeError as err:
+                raise LogFormatError(str(path), number, "not UTF-8 text") from err
+            if text and not text.startswith("#"):
+                yield number, text
 
 
 def _parse_header(path: Path, number: int, text: str, options: LogOptions) -> list[str | None]:
