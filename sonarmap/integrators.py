@@ -67,13 +67,15 @@ def bayes_occupancy(state: State) -> npt.NDArray[np.float64]:
 
 @register_jitable
 def addition_update(state: Any, j: int, i: int, f_empty: float, f_occ: float, c: float) -> None:
-    """p = p + r - p·r for p_E and p_O with r_E = c·f_E, r_O = c·f_O (§2.1)."""
-    r_empty = c * f_empty
-    r_occ = c * f_occ
+    """p = p + r - p·r for p_E and p_O with r_E = c·f_E, r_O = c·f_O (§2.1).
+
+    Evaluated as p + r·(1 - p), the same value, which in floating point never
+    decreases p and never exceeds 1.
+    """
     p_empty = state[0, j, i]
     p_occ = state[1, j, i]
-    state[0, j, i] = p_empty + r_empty - p_empty * r_empty
-    state[1, j, i] = p_occ + r_occ - p_occ * r_occ
+    state[0, j, i] = p_empty + c * f_empty * (1.0 - p_empty)
+    state[1, j, i] = p_occ + c * f_occ * (1.0 - p_occ)
 
 
 @register_jitable
