@@ -23,8 +23,8 @@ from dataclasses import dataclass
 
 import numba
 import numpy as np
-
 from numpy_baseline import numpy_sweep
+
 from sonarmap.config import BeamModelName, Config, IntegratorName, SensorConfig, load_config
 from sonarmap.decay import decay_parameters
 from sonarmap.grid import GridGeometry, grid_for
@@ -153,6 +153,11 @@ def report(rows: list[Row], default: tuple[BeamModelName, IntegratorName]) -> No
               f"{row.numpy_readings / row.numpy_s:>10,.0f} {row.ratio:>6.1f}  "
               f"{_mark(row.cells_per_s >= TARGET_CELLS_PER_S):<6}  "
               f"{_mark(row.ratio >= TARGET_RATIO)}")
+    kernel_counts = sorted(row.kernel_readings for row in rows)
+    numpy_counts = sorted(row.numpy_readings for row in rows)
+    print(f"best of {REPEATS}: kernel over {kernel_counts[0]:,}-{kernel_counts[-1]:,} readings "
+          f"(fastest repeat {min(row.kernel_s for row in rows):.2f} s), numpy over "
+          f"{numpy_counts[0]:,}-{numpy_counts[-1]:,}")
     print(f"\ntargets for the default model ({default[0].value} + {default[1].value}): "
           f">= {TARGET_CELLS_PER_S / 1e6:.0f} M cell updates/s on one core, "
           f">= {TARGET_RATIO:.0f}x the numpy baseline")

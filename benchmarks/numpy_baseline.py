@@ -90,13 +90,12 @@ def bayes_update(state: State, jj: npt.NDArray[np.intp], ii: npt.NDArray[np.intp
 
 def addition_update(state: State, jj: npt.NDArray[np.intp], ii: npt.NDArray[np.intp],
                     f_empty: FloatArray, f_occ: FloatArray, m: FloatArray | None, c: float) -> None:
-    """Decay p_E, p_O by m, then p = p + r - p·r with r = c·f (§2.1)."""
+    """Decay p_E, p_O by m, then p = p + r - p·r with r = c·f, as p + r·(1 - p) (§2.1)."""
     for layer, f in ((0, f_empty), (1, f_occ)):
         if m is not None:
             state[layer, jj, ii] = state[layer, jj, ii].astype(np.float64) * m
         p = state[layer, jj, ii].astype(np.float64)
-        r = c * f
-        state[layer, jj, ii] = p + r - p * r
+        state[layer, jj, ii] = p + c * f * (1.0 - p)
 
 
 UPDATES: dict[IntegratorName, Update] = {

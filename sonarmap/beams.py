@@ -6,7 +6,8 @@ only in the radial functions E_r and O_r, so a :class:`BeamModel` is that pair;
 the angular term An is shared.  Every function here is a plain Python function
 that numba can also compile (``register_jitable``), so the formulas can be
 checked by hand in Python and are inlined into the cone walker of
-:mod:`sonarmap.sweep`.
+:mod:`sonarmap.sweep`; e^{-x} comes from :mod:`sonarmap.vecmath` so that the
+walker's loop over a beam's cells vectorises.
 
 Units: δ, R and ε in metres, θ and ω in radians, as in the paper.  The
 exponential functions use e^{-δ} with δ in metres, exactly as printed.
@@ -14,42 +15,40 @@ exponential functions use e^{-δ} with δ in metres, exactly as printed.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
 from numba.extending import register_jitable
 
 from sonarmap.config import BeamModelName
+from sonarmap.vecmath import exp_neg
 
 RadialFunction = Callable[[float, float, float], float]
 
 
-@register_jitable
+@register_jitable(inline='always')
 def angular(theta_rad: float, beam_width_rad: float) -> float:
     """An(θ) = 1 - (2θ/ω)² for |θ| <= ω/2, else 0 (§3.1)."""
     t = 2.0 * theta_rad / beam_width_rad
     return max(0.0, 1.0 - t * t)
 
 
-@register_jitable
+@register_jitable(inline='always')
 def quadratic_emptiness(delta_m: float, range_m: float, max_error_m: float) -> float:
     """E_r(δ) = 1 - (δ/(R-ε))² for δ in [0, R-ε], else 0 (§3.1)."""
     reach = range_m - max_error_m
-    if reach <= 0.0 or delta_m > reach:
-        return 0.0
-    t = delta_m / reach
-    return 1.0 - t * t
+    t = delta_m / max(reach, 1e-300)
+    return 1.0 - t * t if delta_m <= reach else 0.0
 
 
-@register_jitable
+@register_jitable(inline='always')
 def quadratic_occupancy(delta_m: float, range_m: float, max_error_m: float) -> float:
     """O_r(δ) = 1 - ((δ-R)/ε)² for δ in [R-ε, R+ε], else 0 (§3.1)."""
     t = (delta_m - range_m) / max_error_m
     return max(0.0, 1.0 - t * t)
 
 
-@register_jitable
+@register_jitable(inline='always')
 def exponential_emptiness(delta_m: float, range_m: float, max_error_m: float) -> float:
     """E_r(δ) = (e^{-δ} - e^{ε-R}) / (1 - e^{ε-R}) for δ in [0, R-ε], else 0 (§3.2).
 
@@ -57,21 +56,18 @@ def exponential_emptiness(delta_m: float, range_m: float, max_error_m: float) ->
     constant whatever R is.
     """
     reach = range_m - max_error_m
-    if reach <= 0.0 or delta_m > reach:
-        return 0.0
-    floor = math.exp(-reach)
-    return (math.exp(-delta_m) - floor) / (1.0 - floor)
+    floor = exp_neg(reach)
+    value = (exp_neg(delta_m) - floor) / max(1.0 - floor, 1e-300)
+    return value if delta_m <= reach else 0.0
 
 
-@register_jitable
+@register_jitable(inline='always')
 def simplified_emptiness(delta_m: float, range_m: float, max_error_m: float) -> float:
     """E_rs(δ) = e^{-δ} for δ in [0, R-ε], else 0: the simplified form of §3.2."""
-    if delta_m > range_m - max_error_m:
-        return 0.0
-    return math.exp(-delta_m)
+    return exp_neg(delta_m) if delta_m <= range_m - max_error_m else 0.0
 
 
-@register_jitable
+@register_jitable(inline='always')
 def exponential_occupancy(delta_m: float, range_m: float, max_error_m: float) -> float:
     """O_r(δ) = 1/(R+1) · (1 - ((δ-R)/ε)²) for δ in [R-ε, R+ε], else 0 (§3.2)."""
     t = (delta_m - range_m) / max_error_m

@@ -95,7 +95,7 @@ class SensorConfig:
     first_angle_deg: float = _key(0.0, "direction of transducer 0, CCW from the robot's +x (REP 103)")
     spacing_deg: float = _key(18.0, "angle from transducer k to k+1, CCW (§6: 18); negative if clockwise")
     radius_m: float = _key(0.2, "transducer distance from the robot centre (not given in the paper)", ge=0)
-    beam_width_deg: float = _key(30.0, "ω, full width of the main lobe (§3; §6: about 30)", gt=0, lt=180)
+    beam_width_deg: float = _key(30.0, "ω, full width of the main lobe (§3; §6: about 30)", gt=0, lt=90)
     min_range_m: float = _key(0.2, "shortest measurable range (§6: 0.20 m)", ge=0)
     max_range_m: float = _key(7.0, "longest measurable range; readings >= it mean no echo (§6: 7.0 m)", gt=0)
     max_error_m: float = _key(0.1, "ε, maximum range error (§3; not given in the paper)", gt=0)
@@ -135,7 +135,7 @@ class IntegratorConfig:
     method: IntegratorName = _key(IntegratorName.BAYES, "bayes (§2.2) or addition (§2.1)")
     max_confidence: float = _key(
         0.95, "c: one reading asserts P(R|Oc) in [1-c, c] (bayes), r_E, r_O <= c (addition)",
-        gt=0.5, lt=1,
+        gt=0.5, le=0.99,
     )
 
 

@@ -5,8 +5,11 @@
 (layers, height, width).  An :class:`Integrator` is
 
 - ``layers`` / ``initial``: the names of the state layers and their start values;
-- ``update(state, j, i, f_empty, f_occ, c)``: integrate one reading's f_E, f_O
-  (from :mod:`sonarmap.beams`) into cell (j, i), c being the maximum confidence;
+- ``evidence(f_empty, f_occ, c)``: one reading's f_E, f_O at a cell (from
+  :mod:`sonarmap.beams`) in the integrator's own terms, two numbers, c being the
+  maximum confidence.  It touches no state, so the walker computes it for all
+  cells of a beam in one vectorised loop;
+- ``update(state, j, i, e0, e1)``: integrate that evidence into cell (j, i);
 - ``decay(state, j, i, m)``: move cell (j, i) toward unknown by multiplier m;
 - ``occupancy(state)``: a map in [0, 1] with 0.5 as the unknown level, the
   quantity the decision thresholds of :mod:`sonarmap.decision` apply to.
@@ -26,6 +29,7 @@ import numpy.typing as npt
 from numba.extending import register_jitable
 
 from sonarmap.config import IntegratorName
+from sonarmap.vecmath import atanh2
 
 State = npt.NDArray[np.float32]
 
@@ -42,15 +46,20 @@ def bayes_evidence(f_empty: float, f_occ: float, max_confidence: float) -> float
 
 
 @register_jitable
-def bayes_update(state: Any, j: int, i: int, f_empty: float, f_occ: float, c: float) -> None:
+def bayes_log_evidence(f_empty: float, f_occ: float, max_confidence: float) -> tuple[float, float]:
+    """(logit P(R|Oc), 0): logit(0.5 + (c - 0.5)·x) = 2·atanh((2c - 1)·x), x = f_O - f_E."""
+    return atanh2((2.0 * max_confidence - 1.0) * (f_occ - f_empty)), 0.0
+
+
+@register_jitable
+def bayes_update(state: Any, j: int, i: int, log_evidence: float, _unused: float) -> None:
     """Bayes' rule of §2.2 in log-odds: logit P(Oc|R) = logit P(Oc) + logit P(R|Oc).
 
     Exactly the paper's P(Oc|R) = P(R|Oc)P(Oc) / (P(R|Oc)P(Oc) + (1-P(R|Oc))(1-P(Oc)));
     stored as log-odds so that a cell never rounds to exactly 0 or 1 however
     many readings agree, and any later reading can still move it.
     """
-    p = bayes_evidence(f_empty, f_occ, c)
-    state[0, j, i] += math.log(p / (1.0 - p))
+    state[0, j, i] += log_evidence
 
 
 @register_jitable
@@ -66,16 +75,22 @@ def bayes_occupancy(state: State) -> npt.NDArray[np.float64]:
 
 
 @register_jitable
-def addition_update(state: Any, j: int, i: int, f_empty: float, f_occ: float, c: float) -> None:
-    """p = p + r - p·r for p_E and p_O with r_E = c·f_E, r_O = c·f_O (§2.1).
+def addition_evidence(f_empty: float, f_occ: float, max_confidence: float) -> tuple[float, float]:
+    """(r_E, r_O) = (c·f_E, c·f_O): the reading's emptiness and occupancy, below c < 1 (§2.1)."""
+    return max_confidence * f_empty, max_confidence * f_occ
+
+
+@register_jitable
+def addition_update(state: Any, j: int, i: int, r_empty: float, r_occ: float) -> None:
+    """p = p + r - p·r for p_E and p_O (§2.1).
 
     Evaluated as p + r·(1 - p), the same value, which in floating point never
     decreases p and never exceeds 1.
     """
     p_empty = state[0, j, i]
     p_occ = state[1, j, i]
-    state[0, j, i] = p_empty + c * f_empty * (1.0 - p_empty)
-    state[1, j, i] = p_occ + c * f_occ * (1.0 - p_occ)
+    state[0, j, i] = p_empty + r_empty * (1.0 - p_empty)
+    state[1, j, i] = p_occ + r_occ * (1.0 - p_occ)
 
 
 @register_jitable
@@ -96,6 +111,7 @@ class Integrator:
 
     layers: tuple[str, ...]
     initial: tuple[float, ...]
+    evidence: Callable[[float, float, float], tuple[float, float]]
     update: Callable[..., None]
     decay: Callable[..., None]
     occupancy: Callable[[State], npt.NDArray[np.float64]]
@@ -110,9 +126,10 @@ class Integrator:
 
 INTEGRATORS: dict[IntegratorName, Integrator] = {
     IntegratorName.BAYES: Integrator(
-        ("log_odds",), (0.0,), bayes_update, bayes_decay, bayes_occupancy
+        ("log_odds",), (0.0,), bayes_log_evidence, bayes_update, bayes_decay, bayes_occupancy
     ),
     IntegratorName.ADDITION: Integrator(
-        ("p_empty", "p_occupied"), (0.0, 0.0), addition_update, addition_decay, addition_occupancy
+        ("p_empty", "p_occupied"), (0.0, 0.0), addition_evidence, addition_update,
+        addition_decay, addition_occupancy,
     ),
 }

@@ -19,6 +19,7 @@ from __future__ import annotations
 import functools
 import math
 from collections.abc import Callable
+from typing import Any
 
 import numba
 import numpy as np
@@ -30,6 +31,7 @@ from sonarmap.config import BeamModelName, IntegratorName
 from sonarmap.decay import decay_multiplier
 from sonarmap.integrators import INTEGRATORS
 from sonarmap.readings import BeamBatch
+from sonarmap.vecmath import bearing
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -94,7 +96,61 @@ def sector_y_range(sy: float, r_max: float, uy: float, ly: float, ry: float, hal
     return y_lo, y_hi
 
 
+@register_jitable
+def max_sector_cells(r_max_m: float, beam_width_rad: float, resolution_m: float) -> int:
+    """An upper bound on the number of cell centres inside a sector of radius r_max.
+
+    Each such cell (a square of side Δ) lies inside the sector grown by Δ/√2, and
+    cells do not overlap, so their number is at most the grown area over Δ²;
+    for a convex set that area is A + P·Δ/√2 + πΔ²/2 (Steiner's formula), with
+    A = ω r²/2 and P = (2 + ω) r.
+    """
+    rho = max(r_max_m, 0.0) / resolution_m
+    grown = 0.5 * beam_width_rad * rho * rho + (2.0 + beam_width_rad) * rho / math.sqrt(2.0)
+    return int(grown + 0.5 * math.pi) + 1
+
+
+@register_jitable
+def sector_spans(spans: Any, sx: float, sy: float, r_max: float, uy: float, lx: float,
+                 ly: float, rx: float, ry: float, half_width_rad: float, origin_x_m: float,
+                 origin_y_m: float, resolution_m: float, width: int, height: int
+                 ) -> tuple[int, int, int]:
+    """Scan-line arc filling (§6): per grid row j, the columns spans[j] = (first, last).
+
+    Returns (j0, j1, cells): the rows crossing the sector and the number of cells.
+    """
+    if r_max <= 0.0:  # a no-echo reading shorter than ε: no empty region, no cells
+        return 0, -1, 0
+    y_lo, y_hi = sector_y_range(sy, r_max, uy, ly, ry, half_width_rad)
+    j0, j1 = centre_span(y_lo, y_hi, origin_y_m, resolution_m, height)
+    cells = 0
+    for j in range(j0, j1 + 1):
+        lo, hi = sector_interval(origin_y_m + (j + 0.5) * resolution_m - sy, r_max,
+                                 lx, ly, rx, ry)
+        first, last = centre_span(sx + lo, sx + hi, origin_x_m, resolution_m, width)
+        spans[j, 0], spans[j, 1] = first, last
+        cells += max(0, last - first + 1)
+    return j0, j1, cells
+
+
+@register_jitable
+def fill_offsets(offsets: Any, spans: Any, j0: int, j1: int, sx: float, sy: float,
+                 origin_x_m: float, origin_y_m: float, resolution_m: float) -> None:
+    """offsets[0 or 1, q]: x and y from the transducer to the q-th cell centre, row by row."""
+    q = 0
+    for j in range(j0, j1 + 1):
+        dy = origin_y_m + (j + 0.5) * resolution_m - sy
+        for i in range(spans[j, 0], spans[j, 1] + 1):
+            offsets[0, q] = origin_x_m + (i + 0.5) * resolution_m - sx
+            offsets[1, q] = dy
+            q += 1
+
+
 Sweep = Callable[..., int]
+
+# No NaN/inf assumptions ("nnan"/"ninf"): inputs are validated, but the flags
+# would license the compiler to drop the guards in vecmath.
+_FASTMATH = {"contract", "arcp", "nsz"}
 
 
 @functools.cache
@@ -105,45 +161,59 @@ def build_sweep(model: BeamModelName, method: IntegratorName) -> Sweep:
     BeamBatch arrays in field order>, beam_width_rad, max_error_m,
     max_confidence, decay_amplitude, decay_inv_two_sigma_sq)`` integrates every
     reading in order into ``state`` (see :mod:`sonarmap.integrators`) and returns
-    the number of cell updates.  Decay (see :mod:`sonarmap.decay`) is applied to
-    each cell just before its update when ``decay_amplitude > 0``.
+    the number of cell updates.  Per reading it finds the beam's cells
+    (:func:`sector_spans`), evaluates the evidence of all of them in one flat
+    loop the compiler vectorises, then updates the cells; decay (see
+    :mod:`sonarmap.decay`) is applied to each cell just before its update when
+    ``decay_amplitude > 0``.
     """
     emptiness = BEAM_MODELS[model].emptiness
     occupancy = BEAM_MODELS[model].occupancy
+    evidence = INTEGRATORS[method].evidence
     update = INTEGRATORS[method].update
     forget = INTEGRATORS[method].decay
 
-    @numba.njit(cache=True, nogil=True)
+    @numba.njit(cache=True, nogil=True, error_model="numpy", fastmath=_FASTMATH)
     def sweep(state, origin_x_m, origin_y_m, resolution_m, sensor_x_m, sensor_y_m,  # type: ignore[no-untyped-def]
               sensor_yaw_rad, range_m, empty_weight, occ_weight, robot_x_m, robot_y_m,
               beam_width_rad, max_error_m, max_confidence, decay_amplitude, decay_inv_two_sigma_sq):
         height, width = state.shape[1], state.shape[2]
         half = 0.5 * beam_width_rad
+        spans = np.zeros((height, 2), dtype=np.int64)
+        longest = 0.0
+        for k in range(range_m.size):
+            longest = max(longest, reach_m(range_m[k], max_error_m, occ_weight[k]))
+        # per beam cell: dx, dy, evidence 0, evidence 1; allocated once, so the loop
+        # over a beam's cells stays free of allocation (and vectorises)
+        work = np.empty((4, max_sector_cells(longest, beam_width_rad, resolution_m)))
         cells = 0
         for k in range(range_m.size):
             sx, sy, yaw, r = sensor_x_m[k], sensor_y_m[k], sensor_yaw_rad[k], range_m[k]
-            r_max = reach_m(r, max_error_m, occ_weight[k])
+            we, wo = empty_weight[k], occ_weight[k]
             ux, uy = math.cos(yaw), math.sin(yaw)
             lx, ly = math.cos(yaw + half), math.sin(yaw + half)
             rx, ry = math.cos(yaw - half), math.sin(yaw - half)
-            y_lo, y_hi = sector_y_range(sy, r_max, uy, ly, ry, half)
-            j0, j1 = centre_span(y_lo, y_hi, origin_y_m, resolution_m, height)
+            j0, j1, count = sector_spans(spans, sx, sy, reach_m(r, max_error_m, wo), uy, lx, ly,
+                                         rx, ry, half, origin_x_m, origin_y_m, resolution_m,
+                                         width, height)
+            fill_offsets(work, spans, j0, j1, sx, sy, origin_x_m, origin_y_m, resolution_m)
+            for q in range(count):  # the vectorised loop: no state, no branches that stay
+                dx, dy = work[0, q], work[1, q]
+                delta = math.sqrt(dx * dx + dy * dy)
+                an = angular(bearing(ux * dy - uy * dx, ux * dx + uy * dy, delta), beam_width_rad)
+                work[2, q], work[3, q] = evidence(we * an * emptiness(delta, r, max_error_m),
+                                                  wo * an * occupancy(delta, r, max_error_m),
+                                                  max_confidence)
+            q = 0
             for j in range(j0, j1 + 1):
-                dy = origin_y_m + (j + 0.5) * resolution_m - sy
-                lo, hi = sector_interval(dy, r_max, lx, ly, rx, ry)
-                i0, i1 = centre_span(sx + lo, sx + hi, origin_x_m, resolution_m, width)
-                for i in range(i0, i1 + 1):
-                    dx = origin_x_m + (i + 0.5) * resolution_m - sx
-                    delta = math.sqrt(dx * dx + dy * dy)
-                    an = angular(math.atan2(ux * dy - uy * dx, ux * dx + uy * dy), beam_width_rad)
-                    f_empty = empty_weight[k] * an * emptiness(delta, r, max_error_m)
-                    f_occ = occ_weight[k] * an * occupancy(delta, r, max_error_m)
+                for i in range(spans[j, 0], spans[j, 1] + 1):
                     if decay_amplitude > 0.0:
-                        ddx, ddy = dx + sx - robot_x_m[k], dy + sy - robot_y_m[k]
+                        ddx, ddy = work[0, q] + sx - robot_x_m[k], work[1, q] + sy - robot_y_m[k]
                         forget(state, j, i, decay_multiplier(
                             ddx * ddx + ddy * ddy, decay_amplitude, decay_inv_two_sigma_sq))
-                    update(state, j, i, f_empty, f_occ, max_confidence)
-                cells += max(0, i1 - i0 + 1)
+                    update(state, j, i, work[2, q], work[3, q])
+                    q += 1
+            cells += count
         return cells
 
     return sweep  # type: ignore[no-any-return]
@@ -153,8 +223,8 @@ def sector_bounds(batch: BeamBatch, beam_width_rad: float, max_error_m: float
                   ) -> tuple[float, float, float, float]:
     """(x_min, x_max, y_min, y_max) of every cell any reading of ``batch`` can touch."""
     half = 0.5 * beam_width_rad
-    r_max = np.where(batch.occ_weight > 0, batch.range_m + max_error_m,
-                     batch.range_m - max_error_m)
+    r_max = np.maximum(0.0, np.where(batch.occ_weight > 0, batch.range_m + max_error_m,
+                                     batch.range_m - max_error_m))
     xs = [batch.sensor_x_m]
     ys = [batch.sensor_y_m]
     for edge in (-half, half):

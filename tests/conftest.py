@@ -16,7 +16,8 @@ def _numba_cache_dir() -> Path:
     numba keys a cached kernel on the file that defines it, but the cone walker
     inlines beam models and integrators from other modules; after editing those,
     a cache in ``__pycache__`` would replay stale code.  Keying the directory on
-    a digest of all sources makes every cached kernel current.
+    a digest of all sources makes every cached kernel current.  ``make`` exports
+    the same variable for every target; this covers running pytest directly.
     """
     sources = sorted((ROOT / "sonarmap").rglob("*.py"))
     digest = hashlib.sha256(b"".join(p.read_bytes() for p in sources)).hexdigest()[:16]
@@ -28,4 +29,5 @@ def _numba_cache_dir() -> Path:
     return base / digest
 
 
-os.environ.setdefault("NUMBA_CACHE_DIR", str(_numba_cache_dir()))
+if "NUMBA_CACHE_DIR" not in os.environ:
+    os.environ["NUMBA_CACHE_DIR"] = str(_numba_cache_dir())

@@ -79,7 +79,8 @@ def test_partial_files_keep_defaults_and_overrides_win(tmp_path: Path) -> None:
     ("grid: [unclosed\n", ["c.yaml:2", "not valid YAML"]),
     ("sensors:\n  min_range_m: 8\n", ["sensors.min_range_m", "below sensors.max_range_m"]),
     ("grid:\n  resolution_m: 0.5\n", ["sensors.max_error_m", "half of grid.resolution_m"]),
-    ("integrator:\n  max_confidence: 1.0\n", ["integrator.max_confidence", "< 1"]),
+    ("integrator:\n  max_confidence: 0.995\n", ["integrator.max_confidence", "<= 0.99"]),
+    ("sensors:\n  beam_width_deg: 90\n", ["sensors.beam_width_deg", "< 90"]),
     ("decision:\n  empty_threshold: 0.6\n", ["decision.empty_threshold", "< 0.5"]),
 ])
 def test_file_errors_name_file_line_key_and_what_is_valid(tmp_path: Path, text: str,
@@ -120,5 +121,6 @@ def test_empty_file_means_defaults(tmp_path: Path) -> None:
 
 
 def test_degrees_become_radians_only_through_the_named_properties() -> None:
-    sensors = load_config(None, ["sensors.beam_width_deg=90"]).sensors
-    assert sensors.beam_width_rad == pytest.approx(1.5707963267948966)
+    sensors = load_config(None, ["sensors.beam_width_deg=60", "sensors.spacing_deg=-15"]).sensors
+    assert sensors.beam_width_rad == pytest.approx(1.0471975511965976)
+    assert sensors.spacing_rad == pytest.approx(-0.2617993877991494)

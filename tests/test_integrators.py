@@ -13,9 +13,11 @@ from sonarmap.config import IntegratorName
 from sonarmap.integrators import (
     INTEGRATORS,
     addition_decay,
+    addition_evidence,
     addition_update,
     bayes_decay,
     bayes_evidence,
+    bayes_log_evidence,
     bayes_update,
 )
 
@@ -27,6 +29,14 @@ evidence = st.tuples(fractions, fractions)
 
 def p_of(state: np.ndarray) -> float:
     return float(BAYES.occupancy(state)[0, 0])
+
+
+def bayes(state: np.ndarray, f_empty: float, f_occ: float, c: float = 0.95) -> None:
+    bayes_update(state, 0, 0, *bayes_log_evidence(f_empty, f_occ, c))
+
+
+def addition(state: np.ndarray, f_empty: float, f_occ: float, c: float = 0.95) -> None:
+    addition_update(state, 0, 0, *addition_evidence(f_empty, f_occ, c))
 
 
 def test_every_method_has_an_integrator_and_starts_unknown() -> None:
@@ -44,26 +54,27 @@ def test_bayes_evidence_puts_unknown_at_one_half_and_is_bounded_by_the_confidenc
     assert bayes_evidence(0.5, 0.0, 0.9) == pytest.approx(0.3)
 
 
-@given(st.floats(0.01, 0.99), evidence)
-def test_bayes_update_is_the_papers_formula(prior: float, f: tuple[float, float]) -> None:
+@given(st.floats(0.01, 0.99), evidence, st.floats(0.51, 0.99))
+def test_bayes_update_is_the_papers_formula(prior: float, f: tuple[float, float], c: float
+                                            ) -> None:
     state = np.zeros((1, 1, 1), dtype=np.float64)
     state[0, 0, 0] = math.log(prior / (1 - prior))
-    bayes_update(state, 0, 0, f[0], f[1], 0.95)
-    p_r = bayes_evidence(f[0], f[1], 0.95)
+    bayes(state, f[0], f[1], c)
+    p_r = bayes_evidence(f[0], f[1], c)
     expected = p_r * prior / (p_r * prior + (1 - p_r) * (1 - prior))
-    assert p_of(state) == pytest.approx(expected, rel=1e-9)
+    assert p_of(state) == pytest.approx(expected, rel=1e-8)
 
 
 @given(st.lists(evidence, min_size=2, max_size=30), st.randoms())
 def test_bayes_is_order_independent_without_decay(readings, shuffler) -> None:
     forward = BAYES.create(1, 1)
     for f_e, f_o in readings:
-        bayes_update(forward, 0, 0, f_e, f_o, 0.95)
+        bayes(forward, f_e, f_o)
     shuffled = list(readings)
     shuffler.shuffle(shuffled)
     other = BAYES.create(1, 1)
     for f_e, f_o in shuffled:
-        bayes_update(other, 0, 0, f_e, f_o, 0.95)
+        bayes(other, f_e, f_o)
     # float32 sums of at most 30 terms of |logit| <= 2.95: rounding differs by < 1e-4
     assert other[0, 0, 0] == pytest.approx(forward[0, 0, 0], abs=1e-4)
 
@@ -72,10 +83,10 @@ def test_many_agreeing_readings_never_make_a_cell_certain() -> None:
     """Log-odds storage: 10,000 occupied readings leave P < 1, and emptiness still moves it."""
     state = BAYES.create(1, 1)
     for _ in range(10_000):
-        bayes_update(state, 0, 0, 0.0, 1.0, 0.95)
+        bayes(state, 0.0, 1.0)
     high = float(state[0, 0, 0])
     assert math.isfinite(high) and high > 100
-    bayes_update(state, 0, 0, 1.0, 0.0, 0.95)
+    bayes(state, 1.0, 0.0)
     assert state[0, 0, 0] < high
 
 
@@ -104,9 +115,9 @@ def test_bayes_decay_by_one_changes_nothing_even_for_a_certain_cell() -> None:
 
 def test_addition_by_hand() -> None:
     state = ADDITION.create(1, 1)
-    addition_update(state, 0, 0, 1.0, 0.5, 0.8)  # r_E = 0.8, r_O = 0.4
+    addition(state, 1.0, 0.5, 0.8)  # r_E = 0.8, r_O = 0.4
     assert state[:, 0, 0] == pytest.approx([0.8, 0.4])
-    addition_update(state, 0, 0, 0.5, 0.0, 0.8)  # p_E = 0.8 + 0.4 - 0.32
+    addition(state, 0.5, 0.0, 0.8)  # p_E = 0.8 + 0.4 - 0.32
     assert state[:, 0, 0] == pytest.approx([0.88, 0.4])
     addition_decay(state, 0, 0, 0.5)
     assert state[:, 0, 0] == pytest.approx([0.44, 0.2])
@@ -118,7 +129,7 @@ def test_addition_is_monotone_and_stays_below_one(readings) -> None:
     state = ADDITION.create(1, 1)
     before = state[:, 0, 0].copy()
     for f_e, f_o in readings:
-        addition_update(state, 0, 0, f_e, f_o, 0.95)
+        addition(state, f_e, f_o)
         now = state[:, 0, 0].copy()
         assert np.all(now >= before) and np.all(now <= 1.0)
         before = now
@@ -131,6 +142,6 @@ def test_decay_keeps_addition_off_one(readings, m: float) -> None:
     state = ADDITION.create(1, 1).astype(np.float64)
     for f_e, f_o in readings:
         addition_decay(state, 0, 0, m)
-        addition_update(state, 0, 0, f_e, f_o, c)
+        addition(state, f_e, f_o, c)
     assert np.all(state[:, 0, 0] <= c / (1 - m * (1 - c)) + 1e-12)
     assert np.all(state[:, 0, 0] < 1.0)

@@ -13,6 +13,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 
 from bench import room_grid, room_workload  # noqa: E402
 from numpy_baseline import numpy_sweep  # noqa: E402
+
 from sonarmap.config import (  # noqa: E402
     BeamModelName,
     DecayConfig,
@@ -35,13 +36,11 @@ DECAYS = {
     "constant": DecayConfig(kind=DecayKind.CONSTANT, factor=0.9),
     "distance": DecayConfig(kind=DecayKind.DISTANCE, sigma_m=0.8),
 }
-# Both round every update to the float32 state from the same float64 formulas, and here they
-# agree bit for bit; but numpy's SIMD exp, log, arctan2 and tanh need not match numba's libm to
-# the last bit on every machine, and one float64 ulp can flip a float32 rounding (seen once, on
-# the benchmark room: one ulp of a log-odds near 20).  A few float32 ulps over ~30 readings stay
-# far below 1e-5; a wrong formula or cell set is far above it (and changes the count, checked
-# exactly).
-TOLERANCE = {"rtol": 1e-5, "atol": 1e-5}
+# Both round every update to float32 from the same float64 formulas and here agree bit for bit,
+# but numpy's SIMD exp, log, arctan2 and tanh need not match numba's libm to the last bit on every
+# machine, and one float64 ulp can flip a float32 rounding.  A few float32 ulps over ~30 readings
+# stay far below 1e-5; a wrong formula or cell set is far above it (and changes the count).
+RTOL = ATOL = 1e-5
 
 
 def random_batch(rng: np.random.Generator, readings: int) -> BeamBatch:
@@ -81,7 +80,7 @@ def test_baseline_makes_the_kernels_grid(model: BeamModelName, method: Integrato
     got, got_cells = run(numpy_sweep(model, method), method, batch, SHAPE, place, constants)
     assert want_cells > 0
     assert got_cells == want_cells
-    np.testing.assert_allclose(got, want, **TOLERANCE)
+    np.testing.assert_allclose(got, want, rtol=RTOL, atol=ATOL)
 
 
 def test_baseline_makes_the_kernels_grid_on_the_benchmark_room() -> None:
@@ -95,7 +94,7 @@ def test_baseline_makes_the_kernels_grid_on_the_benchmark_room() -> None:
     want, want_cells = run(build_sweep(model, method), method, batch, grid.shape, place, constants)
     got, got_cells = run(numpy_sweep(model, method), method, batch, grid.shape, place, constants)
     assert got_cells == want_cells
-    np.testing.assert_allclose(got, want, **TOLERANCE)
+    np.testing.assert_allclose(got, want, rtol=RTOL, atol=ATOL)
 
 
 def test_room_workload_ranges_reach_the_walls() -> None:

@@ -121,6 +121,15 @@ def test_kernel_touches_only_cells_inside_the_beam() -> None:
     assert len(touched) > 0.8 * cells  # all but the zero-evidence rim got evidence
 
 
+def test_a_no_echo_reading_shorter_than_its_error_touches_nothing() -> None:
+    for yaw in (0.0, 1.0, 2.5, -2.0):
+        reading = {"sx": 1.0, "sy": 1.0, "yaw": yaw, "r": 0.05, "we": 0.5, "wo": 0.0,
+                   "rx": 1.0, "ry": 1.0}
+        state, cells = run_kernel(BeamModelName.QUADRATIC, IntegratorName.ADDITION, [reading],
+                                  (20, 20), 0.1, (0.5, 0.0))
+        assert cells == 0 and not state.any()
+
+
 def test_readings_beyond_the_grid_are_clipped() -> None:
     reading = {"sx": -1.0, "sy": 0.5, "yaw": 0.0, "r": 3.0, "we": 1.0, "wo": 1.0,
                "rx": -1.0, "ry": 0.5}
