@@ -44,10 +44,10 @@ test: $(VENV)/.installed-test
 	$(BIN)/python -m pytest
 
 bench: $(VENV)/.installed-test
-	$(BIN)/python benchmarks/bench.py
+	$(BIN)/python tests/bench/bench.py
 
 lint: $(VENV)/.installed-dev
-	$(BIN)/ruff check sonarmap tests benchmarks samples
+	$(BIN)/ruff check sonarmap tests samples
 	$(BIN)/mypy
 
 samples: $(VENV)/.installed

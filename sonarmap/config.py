@@ -15,6 +15,7 @@ import dataclasses
 import difflib
 import enum
 import math
+import operator
 import typing
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -80,7 +81,7 @@ class GridConfig:
     """The certainty grid (§2.1): square cells of side Δ."""
 
     resolution_m: float = _key(0.1, "cell size Δ; the paper used 0.1 m (§6)", gt=0)
-    extent: Extent = _key(Extent.FIT, "fit: grow to cover every beam of the logs; fixed: use origin_m, size_m")
+    extent: Extent = _key(Extent.FIT, "fit: grow to cover every beam in the logs; fixed: origin_m, size_m")
     origin_m: tuple[float, float] = _key((0.0, 0.0), "fixed extent: world x, y of the lower-left corner")
     size_m: tuple[float, float] = _key((20.0, 20.0), "fixed extent: width, height", gt=0)
     margin_m: float = _key(0.5, "fit extent: border of unknown cells around the beams", ge=0)
@@ -209,7 +210,7 @@ def load_config(path: str | Path | None = None, overrides: Sequence[str] = ()) -
         tree = _read_yaml_file(Path(path), origin)
     for text in overrides:
         _merge_override(tree, origin, text)
-    config = _build(Config, tree, (), origin, "")
+    config: Config = _build(Config, tree, (), origin, "")
     _check_consistency(config, origin)
     return config
 
@@ -230,7 +231,10 @@ def _read_yaml_file(path: Path, origin: dict[Path_, str]) -> dict[str, Any]:
         raise ConfigError(where, "", f"not valid YAML: {problem}") from err
     if node is None:
         return {}
-    return _node_to_tree(node, (), str(path), origin)
+    tree = _node_to_tree(node, (), str(path), origin)
+    if not isinstance(tree, dict):
+        raise ConfigError(str(path), "", "expected a mapping of sections (grid:, sensors:, ...)")
+    return tree
 
 
 def _node_to_tree(node: yaml.Node, at: Path_, source: str, origin: dict[Path_, str]) -> Any:
@@ -329,12 +333,12 @@ def _number(value: Any, kind: type, meta: Mapping[str, Any], source: str, key: s
             raise ConfigError(source, key, f"expected an integer; got {value!r}")
     elif isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
         raise ConfigError(source, key, f"expected a finite number; got {value!r}")
-    checks = (("gt", lambda b: value > b, ">"), ("ge", lambda b: value >= b, ">="),
-              ("lt", lambda b: value < b, "<"), ("le", lambda b: value <= b, "<="))
-    for name, ok, symbol in checks:
-        if name in meta and not ok(meta[name]):
+    checks = (("gt", operator.gt, ">"), ("ge", operator.ge, ">="),
+              ("lt", operator.lt, "<"), ("le", operator.le, "<="))
+    for name, holds, symbol in checks:
+        if name in meta and not holds(value, meta[name]):
             raise ConfigError(source, key, f"expected a value {symbol} {meta[name]}; got {value!r}")
-    return kind(value)
+    return int(value) if kind is int else float(value)
 
 
 def _check_consistency(config: Config, origin: dict[Path_, str]) -> None:

@@ -71,7 +71,8 @@ def bayes_decay(state: Any, j: int, i: int, m: float) -> None:
 
 def bayes_occupancy(state: State) -> npt.NDArray[np.float64]:
     """P(Oc) from the log-odds layer."""
-    return 1.0 / (1.0 + np.exp(-state[0].astype(np.float64)))
+    p_occ: npt.NDArray[np.float64] = 1.0 / (1.0 + np.exp(-state[0].astype(np.float64)))
+    return p_occ
 
 
 @register_jitable
@@ -102,7 +103,9 @@ def addition_decay(state: Any, j: int, i: int, m: float) -> None:
 
 def addition_occupancy(state: State) -> npt.NDArray[np.float64]:
     """(1 + p_O - p_E)/2: the relative strength of occupancy over emptiness, 0.5 = unknown."""
-    return 0.5 * (1.0 + state[1].astype(np.float64) - state[0].astype(np.float64))
+    strength: npt.NDArray[np.float64] = 0.5 * (1.0 + state[1].astype(np.float64)
+                                               - state[0].astype(np.float64))
+    return strength
 
 
 @dataclass(frozen=True)

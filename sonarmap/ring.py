@@ -16,5 +16,7 @@ def ring_mounts(config: SensorConfig) -> tuple[FloatArray, FloatArray, FloatArra
     Transducer k looks along first_angle + k·spacing (counter-clockwise, REP 103)
     and sits ``radius_m`` from the robot centre in that direction.
     """
-    yaw = config.first_angle_rad + config.spacing_rad * np.arange(config.count)
-    return config.radius_m * np.cos(yaw), config.radius_m * np.sin(yaw), yaw
+    yaw = config.first_angle_rad + config.spacing_rad * np.arange(config.count, dtype=np.float64)
+    x: FloatArray = config.radius_m * np.cos(yaw)
+    y: FloatArray = config.radius_m * np.sin(yaw)
+    return x, y, yaw

@@ -216,7 +216,7 @@ def build_sweep(model: BeamModelName, method: IntegratorName) -> Sweep:
             cells += count
         return cells
 
-    return sweep  # type: ignore[no-any-return]
+    return sweep
 
 
 def sector_bounds(batch: BeamBatch, beam_width_rad: float, max_error_m: float

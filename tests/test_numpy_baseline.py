@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+sys.path.insert(0, str(Path(__file__).resolve().parent / "bench"))
 
 from bench import room_grid, room_workload  # noqa: E402
 from numpy_baseline import numpy_sweep  # noqa: E402

@@ -7,8 +7,8 @@ import zlib
 
 import numpy as np
 import pytest
-
 from reference import fuse_reference, random_readings
+
 from sonarmap.config import BeamModelName, DecayConfig, DecayKind, IntegratorName
 from sonarmap.decay import decay_parameters
 from sonarmap.integrators import INTEGRATORS

@@ -21,24 +21,28 @@ EXIT_BAD_INPUT = 1
 EXIT_USAGE = 2
 
 
-class CommandError(click.ClickException):
-    """A sonarmap error as click prints it: ``Error: <message>``."""
+class BadInput(click.ClickException):
+    """Bad input data, or an output that cannot be written: ``Error: <message>``, exit 1."""
 
-    def __init__(self, message: str, exit_code: int) -> None:
-        super().__init__(message)
-        self.exit_code = exit_code
+    exit_code = EXIT_BAD_INPUT
+
+
+class BadUsage(click.ClickException):
+    """An invalid configuration: ``Error: <message>``, exit 2 like click's own usage errors."""
+
+    exit_code = EXIT_USAGE
 
 
 def reports_errors(command: Callable[P, R]) -> Callable[P, R]:
-    """Turn :class:`SonarmapError` raised by ``command`` into a :class:`CommandError`."""
+    """Turn :class:`SonarmapError` raised by ``command`` into :class:`BadUsage` or :class:`BadInput`."""
 
     @functools.wraps(command)
     def wrapper(*args: P.args, **kwargs: P.kwargs) -> R:
         try:
             return command(*args, **kwargs)
         except ConfigError as err:
-            raise CommandError(str(err), EXIT_USAGE) from err
+            raise BadUsage(str(err)) from err
         except SonarmapError as err:
-            raise CommandError(str(err), EXIT_BAD_INPUT) from err
+            raise BadInput(str(err)) from err
 
     return wrapper
