@@ -71,7 +71,8 @@ def bayes_decay(state: Any, j: int, i: int, m: float) -> None:
 
 def bayes_occupancy(state: State) -> npt.NDArray[np.float64]:
     """P(Oc) from the log-odds layer."""
-    p_occ: npt.NDArray[np.float64] = 1.0 / (1.0 + np.exp(-state[0].astype(np.float64)))
+    # the logistic function, as tanh so that no log-odds overflows
+    p_occ: npt.NDArray[np.float64] = 0.5 + 0.5 * np.tanh(0.5 * state[0].astype(np.float64))
     return p_occ
 
 

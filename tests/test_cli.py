@@ -140,3 +140,22 @@ def test_help_explains_the_log_format_outputs_and_exit_codes() -> None:
         assert words in text
     assert "fuse" in run("--help").stdout
     assert run("--version").stdout.startswith("sonarmap, version ")
+
+
+def test_progress_bar_runs_only_on_a_terminal(monkeypatch: pytest.MonkeyPatch,
+                                              capsys: pytest.CaptureFixture[str]) -> None:
+    import sys
+
+    from sonarmap.cli.fuse_cmd import _progress_bar
+
+    with _progress_bar(enabled=True) as progress:
+        assert progress is None  # captured stderr is not a terminal
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True)
+    with _progress_bar(enabled=False) as progress:
+        assert progress is None  # --quiet
+    with _progress_bar(enabled=True) as progress:
+        assert progress is not None
+        progress(500, 1000)
+        progress(1000, 1000)
+    shown = capsys.readouterr().err
+    assert "fusing readings" in shown and "100%" in shown
