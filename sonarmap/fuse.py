@@ -20,6 +20,7 @@ from sonarmap import __version__
 from sonarmap.config import Config, config_to_dict
 from sonarmap.decay import decay_parameters
 from sonarmap.decision import Label, label_cells
+from sonarmap.errors import InputError
 from sonarmap.grid import GridGeometry, grid_for
 from sonarmap.integrators import INTEGRATORS, State
 from sonarmap.io import LogOptions, read_log
@@ -61,6 +62,8 @@ def fuse(
         A log is missing, empty or malformed (unless ``skip_bad``), or the grid
         would exceed ``grid.max_cells``.
     """
+    if not logs:
+        raise InputError("no logs to fuse")
     options = LogOptions(config.sensors.count, config.input.allow_unknown_columns, skip_bad)
     sonar_logs = [read_log(path, options) for path in logs]
     beams = beams_from_logs(sonar_logs, config.sensors)

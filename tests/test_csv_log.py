@@ -87,6 +87,12 @@ def test_skip_bad_counts_and_describes_what_it_skipped(tmp_path: Path) -> None:
     assert log.problems == (f"{path}:3: column 'x' = 'oops': not a number",)
 
 
+def test_a_log_of_only_malformed_rows_says_so(tmp_path: Path) -> None:
+    path = log_file(tmp_path, HEADER, "0.0,x,2.0,0.5,3,1.0", "0.1,y,2.0,0.5,3,1.0")
+    with pytest.raises(InputError, match="all 2 rows are malformed; the first: .*:2: column 'x'"):
+        read_log(path, LogOptions(sensor_count=20, skip_bad=True))
+
+
 def test_decreasing_scan_numbers_are_an_error(tmp_path: Path) -> None:
     path = log_file(tmp_path, HEADER + ",scan", "0,0,0,0,1,1.0,5", "0,0,0,0,2,1.0,4")
     with pytest.raises(LogFormatError, match="scan numbers must not decrease"):

@@ -63,6 +63,9 @@ def read_csv_log(path: Path, options: LogOptions) -> SonarLog:
                 raise
             parser.skip(err)
     if not parser.rows["time"]:
+        if parser.problems:
+            raise InputError(f"{path}: no usable readings: all {parser.skipped.total()} rows "
+                             f"are malformed; the first: {parser.problems[0]}")
         raise InputError(f"{path}: no readings after the header (line {header[0]})")
     return parser.log()
 
