@@ -1,10 +1,10 @@
 # sonarmap's default: the paper's final choice (§6): Bayesian integration (§2.2) with the
-# exponential model (§3.2).  These values are the built-in defaults; `sonarmap config show`
-# prints them with the meaning of every key.  (The safety circle and doorway exemption of
-# §4-5 join this file when they are implemented.)
+# exponential model (§3.2) and the safety circle that removes multiple reflections (§4).
+# These values are the built-in defaults; `sonarmap config show` prints them with the meaning
+# of every key.  (The doorway exemption of §5 joins this file when it is implemented.)
 grid:
   resolution_m: 0.1  # cell size Δ; the paper used 0.1 m (§6)
-  extent: fit  # fit: grow to cover every beam of the logs; fixed: use origin_m, size_m
+  extent: fit  # fit: grow to cover every beam in the logs; fixed: origin_m, size_m
   origin_m: [0.0, 0.0]  # fixed extent: world x, y of the lower-left corner
   size_m: [20.0, 20.0]  # fixed extent: width, height
   margin_m: 0.5  # fit extent: border of unknown cells around the beams
@@ -23,6 +23,10 @@ sensors:
   no_echo_weight: 0.5  # clear: scale of a no-echo reading's emptiness
 beam:
   model: exponential  # quadratic (§3.1), exponential or exponential_simplified (§3.2)
+safety_circle:
+  enabled: true  # replace E_r by e^(-δ/M), M the half-scan's minimum range (§4)
+  window_s: 1.0  # the current scan: each transducer's latest reading at most this old
+  confine: true  # end emptiness at the circle, δ <= min(R, M) - ε (beyond the paper)
 integrator:
   method: bayes  # bayes (§2.2) or addition (§2.1)
   max_confidence: 0.95  # c: one reading asserts P(R|Oc) in [1-c, c] (bayes), r_E, r_O <= c (addition)

@@ -1,7 +1,7 @@
-# Bayesian integration (§2.2) with the quadratic model (§3.1): the paper's Fig. 7.
+# Bayesian integration (§2.2) with the quadratic model (§3.1), no heuristics: the paper's Fig. 7.
 grid:
   resolution_m: 0.1  # cell size Δ; the paper used 0.1 m (§6)
-  extent: fit  # fit: grow to cover every beam of the logs; fixed: use origin_m, size_m
+  extent: fit  # fit: grow to cover every beam in the logs; fixed: origin_m, size_m
   origin_m: [0.0, 0.0]  # fixed extent: world x, y of the lower-left corner
   size_m: [20.0, 20.0]  # fixed extent: width, height
   margin_m: 0.5  # fit extent: border of unknown cells around the beams
@@ -20,6 +20,10 @@ sensors:
   no_echo_weight: 0.5  # clear: scale of a no-echo reading's emptiness
 beam:
   model: quadratic  # quadratic (§3.1), exponential or exponential_simplified (§3.2)
+safety_circle:
+  enabled: false  # replace E_r by e^(-δ/M), M the half-scan's minimum range (§4)
+  window_s: 1.0  # the current scan: each transducer's latest reading at most this old
+  confine: true  # end emptiness at the circle, δ <= min(R, M) - ε (beyond the paper)
 integrator:
   method: bayes  # bayes (§2.2) or addition (§2.1)
   max_confidence: 0.95  # c: one reading asserts P(R|Oc) in [1-c, c] (bayes), r_E, r_O <= c (addition)

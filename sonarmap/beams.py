@@ -74,6 +74,22 @@ def exponential_occupancy(delta_m: float, range_m: float, max_error_m: float) ->
     return max(0.0, 1.0 - t * t) / (range_m + 1.0)
 
 
+@register_jitable(inline='always')
+def safety_emptiness(delta_m: float, range_m: float, max_error_m: float, safe_radius_m: float,
+                     confine: bool) -> float:
+    """E_r(δ) = e^{-δ/M} for δ in [0, R-ε], else 0: the safety-circle model of §4.
+
+    M is the minimum range over the half-scan (:mod:`sonarmap.heuristics.safety_circle`);
+    it replaces the emptiness of whichever model is chosen, occupancy unchanged.
+    With ``confine`` (beyond the paper) emptiness also ends at the circle, on
+    [0, min(R, M) - ε]: the circle of radius M is the area §4 proves free, and
+    e^{-δ/M} past it would let a too-long reading clear space behind a wall a
+    little at a time, from every position that sees it.
+    """
+    end = min(range_m, safe_radius_m) if confine else range_m
+    return exp_neg(delta_m / safe_radius_m) if delta_m <= end - max_error_m else 0.0
+
+
 @dataclass(frozen=True)
 class BeamModel:
     """A spatial interpretation model: the radial emptiness E_r and occupancy O_r."""

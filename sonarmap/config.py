@@ -130,6 +130,17 @@ class BeamConfig:
 
 
 @dataclass(frozen=True)
+class SafetyCircleConfig:
+    """The safety circle (§4): emptiness bounded by the minimum range over the half-scan."""
+
+    enabled: bool = _key(True, "replace E_r by e^(-δ/M), M the half-scan's minimum range (§4)")
+    window_s: float = _key(
+        1.0, "the current scan: each transducer's latest reading at most this old", gt=0
+    )
+    confine: bool = _key(True, "end emptiness at the circle, δ <= min(R, M) - ε (beyond the paper)")
+
+
+@dataclass(frozen=True)
 class IntegratorConfig:
     """The integration method (§2) and the bound on one reading's evidence."""
 
@@ -179,6 +190,7 @@ class Config:
     grid: GridConfig = field(default_factory=GridConfig)
     sensors: SensorConfig = field(default_factory=SensorConfig)
     beam: BeamConfig = field(default_factory=BeamConfig)
+    safety_circle: SafetyCircleConfig = field(default_factory=SafetyCircleConfig)
     integrator: IntegratorConfig = field(default_factory=IntegratorConfig)
     decay: DecayConfig = field(default_factory=DecayConfig)
     decision: DecisionConfig = field(default_factory=DecisionConfig)

@@ -17,6 +17,7 @@ import numpy as np
 import numpy.typing as npt
 
 from sonarmap import __version__
+from sonarmap.batch import BeamBatch, Beams, beams_from_logs
 from sonarmap.config import Config, config_to_dict
 from sonarmap.decay import decay_parameters
 from sonarmap.decision import Label, label_cells
@@ -24,7 +25,6 @@ from sonarmap.errors import InputError
 from sonarmap.grid import GridGeometry, grid_for
 from sonarmap.integrators import INTEGRATORS, State
 from sonarmap.io import LogOptions, read_log
-from sonarmap.readings import BeamBatch, Beams, beams_from_logs
 from sonarmap.sweep import build_sweep, sector_bounds
 
 Progress = Callable[[int, int], None]
@@ -66,7 +66,7 @@ def fuse(
         raise InputError("no logs to fuse")
     options = LogOptions(config.sensors.count, config.input.allow_unknown_columns, skip_bad)
     sonar_logs = [read_log(path, options) for path in logs]
-    beams = beams_from_logs(sonar_logs, config.sensors)
+    beams = beams_from_logs(sonar_logs, config.sensors, config.safety_circle)
     grid = grid_for(config.grid, _bounds(beams, config))
     integrator = INTEGRATORS[config.integrator.method]
     state = integrator.create(grid.height, grid.width)
@@ -90,13 +90,19 @@ def _bounds(beams: Beams, config: Config) -> tuple[float, float, float, float]:
     return min(x0, bx0), max(x1, bx1), min(y0, by0), max(y1, by1)
 
 
+def kernel_constants(config: Config) -> tuple[float, ...]:
+    """The kernel's trailing scalar arguments (see :func:`sonarmap.sweep.build_sweep`)."""
+    amplitude, inv_two_sigma_sq = decay_parameters(config.decay)
+    return (config.sensors.beam_width_rad, config.sensors.max_error_m,
+            config.integrator.max_confidence, amplitude, inv_two_sigma_sq,
+            float(config.safety_circle.confine))
+
+
 def _integrate(state: State, grid: GridGeometry, batch: BeamBatch, config: Config,
                progress: Progress | None) -> tuple[int, float, float]:
     """Run the kernel over the batch in chunks; (cell updates, kernel s, compile/load s)."""
     sweep = build_sweep(config.beam.model, config.integrator.method)
-    amplitude, inv_two_sigma_sq = decay_parameters(config.decay)
-    constants = (config.sensors.beam_width_rad, config.sensors.max_error_m,
-                 config.integrator.max_confidence, amplitude, inv_two_sigma_sq)
+    constants = kernel_constants(config)
     place = (grid.origin_x_m, grid.origin_y_m, grid.resolution_m)
 
     def run(part: BeamBatch) -> int:

@@ -26,11 +26,11 @@ import numpy as np
 import numpy.typing as npt
 from numba.extending import register_jitable
 
-from sonarmap.beams import BEAM_MODELS, angular
+from sonarmap.batch import BeamBatch
+from sonarmap.beams import BEAM_MODELS, angular, safety_emptiness
 from sonarmap.config import BeamModelName, IntegratorName
 from sonarmap.decay import decay_multiplier
 from sonarmap.integrators import INTEGRATORS
-from sonarmap.readings import BeamBatch
 from sonarmap.vecmath import bearing
 
 FloatArray = npt.NDArray[np.float64]
@@ -157,15 +157,17 @@ _FASTMATH = {"contract", "arcp", "nsz"}
 def build_sweep(model: BeamModelName, method: IntegratorName) -> Sweep:
     """The compiled cone walker for one beam model and one integrator.
 
-    The kernel ``sweep(state, origin_x_m, origin_y_m, resolution_m, <the eight
+    The kernel ``sweep(state, origin_x_m, origin_y_m, resolution_m, <the nine
     BeamBatch arrays in field order>, beam_width_rad, max_error_m,
-    max_confidence, decay_amplitude, decay_inv_two_sigma_sq)`` integrates every
+    max_confidence, decay_amplitude, decay_inv_two_sigma_sq,
+    confine_to_safety_circle)`` integrates every
     reading in order into ``state`` (see :mod:`sonarmap.integrators`) and returns
     the number of cell updates.  Per reading it finds the beam's cells
     (:func:`sector_spans`), evaluates the evidence of all of them in one flat
     loop the compiler vectorises, then updates the cells; decay (see
     :mod:`sonarmap.decay`) is applied to each cell just before its update when
-    ``decay_amplitude > 0``.
+    ``decay_amplitude > 0``.  A reading with a finite safe radius M uses the
+    safety circle's emptiness (§4) instead of the model's.
     """
     emptiness = BEAM_MODELS[model].emptiness
     occupancy = BEAM_MODELS[model].occupancy
@@ -176,7 +178,8 @@ def build_sweep(model: BeamModelName, method: IntegratorName) -> Sweep:
     @numba.njit(cache=True, nogil=True, error_model="numpy", fastmath=_FASTMATH)
     def sweep(state, origin_x_m, origin_y_m, resolution_m, sensor_x_m, sensor_y_m,  # type: ignore[no-untyped-def]
               sensor_yaw_rad, range_m, empty_weight, occ_weight, robot_x_m, robot_y_m,
-              beam_width_rad, max_error_m, max_confidence, decay_amplitude, decay_inv_two_sigma_sq):
+              safe_radius_m, beam_width_rad, max_error_m, max_confidence, decay_amplitude,
+              decay_inv_two_sigma_sq, confine_to_safety_circle):
         height, width = state.shape[1], state.shape[2]
         half = 0.5 * beam_width_rad
         spans = np.zeros((height, 2), dtype=np.int64)
@@ -189,7 +192,7 @@ def build_sweep(model: BeamModelName, method: IntegratorName) -> Sweep:
         cells = 0
         for k in range(range_m.size):
             sx, sy, yaw, r = sensor_x_m[k], sensor_y_m[k], sensor_yaw_rad[k], range_m[k]
-            we, wo = empty_weight[k], occ_weight[k]
+            we, wo, m = empty_weight[k], occ_weight[k], safe_radius_m[k]
             ux, uy = math.cos(yaw), math.sin(yaw)
             lx, ly = math.cos(yaw + half), math.sin(yaw + half)
             rx, ry = math.cos(yaw - half), math.sin(yaw - half)
@@ -201,7 +204,10 @@ def build_sweep(model: BeamModelName, method: IntegratorName) -> Sweep:
                 dx, dy = work[0, q], work[1, q]
                 delta = math.sqrt(dx * dx + dy * dy)
                 an = angular(bearing(ux * dy - uy * dx, ux * dx + uy * dy, delta), beam_width_rad)
-                work[2, q], work[3, q] = evidence(we * an * emptiness(delta, r, max_error_m),
+                f_empty = (safety_emptiness(delta, r, max_error_m, m, confine_to_safety_circle)
+                           if m < math.inf
+                           else emptiness(delta, r, max_error_m))
+                work[2, q], work[3, q] = evidence(we * an * f_empty,
                                                   wo * an * occupancy(delta, r, max_error_m),
                                                   max_confidence)
             q = 0

@@ -11,10 +11,15 @@ import math
 import numpy as np
 
 
-def emptiness(model: str, delta: float, r: float, eps: float) -> float:
-    """E_r of §3.1 / §3.2."""
+def emptiness(model: str, delta: float, r: float, eps: float, safe_radius: float = math.inf,
+              confine: bool = False) -> float:
+    """E_r of §3.1 / §3.2, or of the safety circle (§4) when a safe radius M is given."""
     if delta > r - eps or r - eps <= 0:
         return 0.0
+    if safe_radius < math.inf:
+        if confine and delta > safe_radius - eps:
+            return 0.0
+        return math.exp(-delta / safe_radius)
     if model == "quadratic":
         return 1 - (delta / (r - eps)) ** 2
     if model == "exponential":
@@ -31,8 +36,8 @@ def occupancy(model: str, delta: float, r: float, eps: float) -> float:
 
 
 def fuse_reference(state, origin_x, origin_y, res, readings, model, method, omega, eps, c,
-                   decay_a=0.0, decay_k=0.0):
-    """Integrate ``readings`` (dicts with sx, sy, yaw, r, we, wo, rx, ry) into ``state``.
+                   decay_a=0.0, decay_k=0.0, confine=False):
+    """Integrate ``readings`` (dicts with sx, sy, yaw, r, we, wo, rx, ry, m) into ``state``.
 
     ``state`` is a float64 array (layers, height, width): log-odds for "bayes",
     (p_E, p_O) for "addition".  Returns the number of cell updates.
@@ -53,7 +58,7 @@ def fuse_reference(state, origin_x, origin_y, res, readings, model, method, omeg
                     continue
                 cells += 1
                 an = 1 - (2 * theta / omega) ** 2
-                fe = rd["we"] * an * emptiness(model, delta, rd["r"], eps)
+                fe = rd["we"] * an * emptiness(model, delta, rd["r"], eps, rd["m"], confine)
                 fo = rd["wo"] * an * occupancy(model, delta, rd["r"], eps)
                 m = 1 - decay_a * math.exp(-((x - rd["rx"]) ** 2 + (y - rd["ry"]) ** 2) * decay_k)
                 if method == "bayes":
@@ -80,5 +85,6 @@ def random_readings(rng: np.random.Generator, n: int, extent_m: float) -> list[d
             "yaw": rng.uniform(-math.pi, math.pi), "r": rng.uniform(0.3, extent_m * 0.6),
             "we": 1.0 if echo else 0.5, "wo": 1.0 if echo else 0.0,
             "rx": rng.uniform(0, extent_m), "ry": rng.uniform(0, extent_m),
+            "m": rng.uniform(0.2, 2.0) if rng.random() < 0.3 else math.inf,
         })
     return out

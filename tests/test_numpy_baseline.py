@@ -14,6 +14,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent / "bench"))
 from bench import room_grid, room_workload  # noqa: E402
 from numpy_baseline import numpy_sweep  # noqa: E402
 
+from sonarmap.batch import BeamBatch  # noqa: E402
 from sonarmap.config import (  # noqa: E402
     BeamModelName,
     DecayConfig,
@@ -22,8 +23,8 @@ from sonarmap.config import (  # noqa: E402
     load_config,
 )
 from sonarmap.decay import decay_parameters  # noqa: E402
+from sonarmap.fuse import kernel_constants  # noqa: E402
 from sonarmap.integrators import INTEGRATORS, State  # noqa: E402
-from sonarmap.readings import BeamBatch  # noqa: E402
 from sonarmap.sweep import Sweep, build_sweep  # noqa: E402
 
 OMEGA = math.radians(30.0)
@@ -57,6 +58,7 @@ def random_batch(rng: np.random.Generator, readings: int) -> BeamBatch:
         occ_weight=np.where(echo, 1.0, 0.0),
         robot_x_m=sensor_x + rng.uniform(-0.3, 0.3, readings),
         robot_y_m=sensor_y + rng.uniform(-0.3, 0.3, readings),
+        safe_radius_m=np.where(rng.random(readings) < 0.3, rng.uniform(0.2, 2.0, readings), np.inf),
     )
 
 
@@ -75,7 +77,7 @@ def test_baseline_makes_the_kernels_grid(model: BeamModelName, method: Integrato
                                          decay: str) -> None:
     batch = random_batch(np.random.default_rng(7), 30)
     place = (0.0, 0.0, RES)
-    constants = (OMEGA, EPS, C, *decay_parameters(DECAYS[decay]))
+    constants = (OMEGA, EPS, C, *decay_parameters(DECAYS[decay]), 1.0)
     want, want_cells = run(build_sweep(model, method), method, batch, SHAPE, place, constants)
     got, got_cells = run(numpy_sweep(model, method), method, batch, SHAPE, place, constants)
     assert want_cells > 0
@@ -88,8 +90,7 @@ def test_baseline_makes_the_kernels_grid_on_the_benchmark_room() -> None:
     batch = room_workload(60, config.sensors)
     grid = room_grid(batch, config, 0.05)
     place = (grid.origin_x_m, grid.origin_y_m, grid.resolution_m)
-    constants = (config.sensors.beam_width_rad, config.sensors.max_error_m,
-                 config.integrator.max_confidence, *decay_parameters(config.decay))
+    constants = kernel_constants(config)
     model, method = config.beam.model, config.integrator.method
     want, want_cells = run(build_sweep(model, method), method, batch, grid.shape, place, constants)
     got, got_cells = run(numpy_sweep(model, method), method, batch, grid.shape, place, constants)

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 from reference import fuse_reference, random_readings
 
+from sonarmap.batch import BeamBatch
 from sonarmap.config import BeamModelName, DecayConfig, DecayKind, IntegratorName
 from sonarmap.decay import decay_parameters
 from sonarmap.integrators import INTEGRATORS
-from sonarmap.readings import BeamBatch
 from sonarmap.sweep import build_sweep, centre_span, sector_bounds, sector_interval
 
 OMEGA = math.radians(30.0)
@@ -64,14 +64,16 @@ def batch_of(readings: list[dict]) -> BeamBatch:
     def column(key: str) -> np.ndarray:
         return np.array([r[key] for r in readings], dtype=np.float64)
     return BeamBatch(column("sx"), column("sy"), column("yaw"), column("r"), column("we"),
-                     column("wo"), column("rx"), column("ry"))
+                     column("wo"), column("rx"), column("ry"), column("m"))
 
 
-def run_kernel(model, method, readings, shape, res, decay=(0.0, 0.0)) -> tuple[np.ndarray, int]:
+def run_kernel(model, method, readings, shape, res, decay=(0.0, 0.0), confine=False
+               ) -> tuple[np.ndarray, int]:
     state = INTEGRATORS[method].create(*shape)
     batch = batch_of(readings)
     arrays = [getattr(batch, name) for name in BeamBatch.__dataclass_fields__]
-    cells = build_sweep(model, method)(state, 0.0, 0.0, res, *arrays, OMEGA, EPS, C, *decay)
+    cells = build_sweep(model, method)(state, 0.0, 0.0, res, *arrays, OMEGA, EPS, C, *decay,
+                                       float(confine))
     return state, cells
 
 
@@ -92,10 +94,11 @@ def test_kernel_matches_the_reference_on_random_readings(model, method, decay) -
     res, shape = 0.1, (30, 30)
     readings = random_readings(rng, 25, extent_m=3.0)
     a, k = decay_parameters(DECAYS[decay])
-    state, cells = run_kernel(model, method, readings, shape, res, (a, k))
+    confine = decay != "constant"  # both safety-circle variants, across the parameters
+    state, cells = run_kernel(model, method, readings, shape, res, (a, k), confine)
     expected = INTEGRATORS[method].create(*shape).astype(np.float64)
     expected_cells = fuse_reference(expected, 0.0, 0.0, res, readings, model.value, method.value,
-                                    OMEGA, EPS, C, a, k)
+                                    OMEGA, EPS, C, a, k, confine)
     assert cells == expected_cells
     np.testing.assert_allclose(state, expected, rtol=1e-5, atol=1e-5)
     assert np.any(state != INTEGRATORS[method].create(*shape))
@@ -105,7 +108,7 @@ def test_kernel_touches_only_cells_inside_the_beam() -> None:
     """Decay marks every visited cell, even those with no evidence; none lies outside."""
     res, shape = 0.05, (80, 80)
     reading = {"sx": 2.0, "sy": 2.0, "yaw": 0.7, "r": 1.5, "we": 1.0, "wo": 1.0,
-               "rx": 2.0, "ry": 2.0}
+               "rx": 2.0, "ry": 2.0, "m": math.inf}
     state, cells = run_kernel(BeamModelName.QUADRATIC, IntegratorName.ADDITION, [reading],
                               shape, res)
     touched = np.argwhere(state[0] + state[1] > 0)
@@ -124,7 +127,7 @@ def test_kernel_touches_only_cells_inside_the_beam() -> None:
 def test_a_no_echo_reading_shorter_than_its_error_touches_nothing() -> None:
     for yaw in (0.0, 1.0, 2.5, -2.0):
         reading = {"sx": 1.0, "sy": 1.0, "yaw": yaw, "r": 0.05, "we": 0.5, "wo": 0.0,
-                   "rx": 1.0, "ry": 1.0}
+                   "rx": 1.0, "ry": 1.0, "m": math.inf}
         state, cells = run_kernel(BeamModelName.QUADRATIC, IntegratorName.ADDITION, [reading],
                                   (20, 20), 0.1, (0.5, 0.0))
         assert cells == 0 and not state.any()
@@ -132,7 +135,7 @@ def test_a_no_echo_reading_shorter_than_its_error_touches_nothing() -> None:
 
 def test_readings_beyond_the_grid_are_clipped() -> None:
     reading = {"sx": -1.0, "sy": 0.5, "yaw": 0.0, "r": 3.0, "we": 1.0, "wo": 1.0,
-               "rx": -1.0, "ry": 0.5}
+               "rx": -1.0, "ry": 0.5, "m": math.inf}
     state, cells = run_kernel(BeamModelName.EXPONENTIAL, IntegratorName.BAYES, [reading],
                               (10, 10), 0.1)
     assert cells > 0

@@ -25,11 +25,11 @@ import numba
 import numpy as np
 from numpy_baseline import numpy_sweep
 
+from sonarmap.batch import BeamBatch
 from sonarmap.config import BeamModelName, Config, IntegratorName, SensorConfig, load_config
-from sonarmap.decay import decay_parameters
+from sonarmap.fuse import kernel_constants
 from sonarmap.grid import GridGeometry, grid_for
 from sonarmap.integrators import INTEGRATORS
-from sonarmap.readings import BeamBatch
 from sonarmap.ring import ring_mounts
 from sonarmap.sweep import Sweep, build_sweep, sector_bounds
 
@@ -75,7 +75,8 @@ def room_workload(readings: int, sensors: SensorConfig, seed: int = 0) -> BeamBa
     range_m = np.clip(np.minimum(to_x_wall, to_y_wall), sensors.min_range_m, sensors.max_range_m)
     ones = np.ones_like(range_m)
     robot_x, robot_y = np.broadcast_to(robot_x, yaw.shape), np.broadcast_to(robot_y, yaw.shape)
-    columns = (sensor_x, sensor_y, yaw, range_m, ones, ones, robot_x, robot_y)
+    no_safety_circle = np.full_like(range_m, np.inf)
+    columns = (sensor_x, sensor_y, yaw, range_m, ones, ones, robot_x, robot_y, no_safety_circle)
     return BeamBatch(*(column.ravel()[:readings] for column in columns))
 
 
@@ -123,8 +124,7 @@ def measure(model: BeamModelName, method: IntegratorName, resolution_m: float, b
     """Time the kernel and the numpy baseline on one grid, each best of :data:`REPEATS`."""
     grid = room_grid(batch, config, resolution_m)
     place = (grid.origin_x_m, grid.origin_y_m, grid.resolution_m)
-    constants = (config.sensors.beam_width_rad, config.sensors.max_error_m,
-                 config.integrator.max_confidence, *decay_parameters(config.decay))
+    constants = kernel_constants(config)
 
     def runner(sweep: Sweep, part: BeamBatch) -> Callable[[], int]:
         state = INTEGRATORS[method].create(grid.height, grid.width)

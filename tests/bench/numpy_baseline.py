@@ -131,9 +131,10 @@ def numpy_sweep(model: BeamModelName, method: IntegratorName) -> Sweep:
     def sweep(state: State, origin_x_m: float, origin_y_m: float, resolution_m: float,
               sensor_x_m: FloatArray, sensor_y_m: FloatArray, sensor_yaw_rad: FloatArray,
               range_m: FloatArray, empty_weight: FloatArray, occ_weight: FloatArray,
-              robot_x_m: FloatArray, robot_y_m: FloatArray, beam_width_rad: float,
+              robot_x_m: FloatArray, robot_y_m: FloatArray, safe_radius_m: FloatArray,
+              beam_width_rad: float,
               max_error_m: float, max_confidence: float, decay_amplitude: float,
-              decay_inv_two_sigma_sq: float) -> int:
+              decay_inv_two_sigma_sq: float, confine_to_safety_circle: float) -> int:
         height, width = state.shape[1], state.shape[2]
         half = 0.5 * beam_width_rad
         cells = 0
@@ -152,7 +153,12 @@ def numpy_sweep(model: BeamModelName, method: IntegratorName) -> Sweep:
             jj, ii = np.nonzero(inside)
             delta, theta = delta[jj, ii], theta[jj, ii]
             an = angular(theta, beam_width_rad)
-            f_empty = empty_weight[k] * an * emptiness(delta, r, max_error_m)
+            if math.isfinite(safe_radius_m[k]):  # the safety circle's emptiness (§4)
+                end = min(r, safe_radius_m[k]) if confine_to_safety_circle else r
+                radial = np.where(delta <= end - max_error_m, np.exp(-delta / safe_radius_m[k]), 0.0)
+            else:
+                radial = emptiness(delta, r, max_error_m)
+            f_empty = empty_weight[k] * an * radial
             f_occ = occ_weight[k] * an * occupancy(delta, r, max_error_m)
             m = None
             if decay_amplitude > 0.0:

@@ -1,0 +1,136 @@
+"""From logged readings to the kernel's input.
+
+:func:`beams_from_logs` places each transducer in the world (REP 103: x forward,
+y left, angles counter-clockwise), applies the REP 117 meaning of non-finite
+ranges and the configured no-echo policy, computes the safety circle's M (§4)
+when it is enabled, and returns a :class:`BeamBatch` for the cone walker with
+counts of what was skipped.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from sonarmap.config import NoEcho, SafetyCircleConfig, SensorConfig
+from sonarmap.heuristics.safety_circle import safe_radii
+from sonarmap.readings import RangeKind, SonarLog, classify_ranges
+from sonarmap.ring import ring_mounts
+from sonarmap.scans import group_scans
+
+FloatArray = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class BeamBatch:
+    """Readings ready for the kernel, one entry per reading, world frame.
+
+    ``range_m`` is R (finite), ``empty_weight`` and ``occ_weight`` scale f_E and f_O
+    (1 for an ordinary echo; 0 occupancy for a no-echo reading that clears its beam),
+    the robot position is the d of distance-dependent decay (§2.1), and
+    ``safe_radius_m`` is the safety circle's M (§4), +inf where it does not apply.
+    """
+
+    sensor_x_m: FloatArray
+    sensor_y_m: FloatArray
+    sensor_yaw_rad: FloatArray
+    range_m: FloatArray
+    empty_weight: FloatArray
+    occ_weight: FloatArray
+    robot_x_m: FloatArray
+    robot_y_m: FloatArray
+    safe_radius_m: FloatArray
+
+    def __len__(self) -> int:
+        return int(self.range_m.size)
+
+    def __getitem__(self, part: slice) -> BeamBatch:
+        return BeamBatch(*(getattr(self, name)[part] for name in self.__dataclass_fields__))
+
+
+@dataclass(frozen=True)
+class Beams:
+    """Kernel input for a set of logs, with the accounting of every reading read."""
+
+    batch: BeamBatch
+    read: int
+    skipped: Counter[str]
+    cleared: int
+    scans: int
+    path_m: tuple[FloatArray, ...]  # per log, an (n, 2) array of the robot's distinct positions
+
+
+def beams_from_logs(logs: Sequence[SonarLog], sensors: SensorConfig,
+                    safety_circle: SafetyCircleConfig) -> Beams:
+    """World-frame beams for the kernel, in log order; see the module docstring."""
+    parts: list[BeamBatch] = []
+    skipped: Counter[str] = Counter()
+    read = cleared = scans = 0
+    for log in logs:
+        skipped.update(log.skipped)
+        read += len(log) + sum(log.skipped.values())
+        scan = log.scan if log.scan is not None else group_scans(log.sensor, sensors.firing)
+        scans += int(np.unique(scan).size)
+        batch, log_skips, log_cleared = _log_beams(log, sensors, safety_circle)
+        parts.append(batch)
+        skipped.update(log_skips)
+        cleared += log_cleared
+    fields = BeamBatch.__dataclass_fields__
+    batch = BeamBatch(*(np.concatenate([getattr(p, f) for p in parts]) for f in fields))
+    return Beams(batch, read, skipped, cleared, scans, tuple(robot_path(log) for log in logs))
+
+
+def _log_beams(log: SonarLog, sensors: SensorConfig, safety_circle: SafetyCircleConfig
+               ) -> tuple[BeamBatch, Counter[str], int]:
+    kinds = classify_ranges(log.range_m, sensors.min_range_m, sensors.max_range_m)
+    clear = sensors.no_echo is NoEcho.CLEAR
+    use = (kinds == RangeKind.ECHO) | ((kinds == RangeKind.NO_ECHO) & clear)
+    skipped: Counter[str] = Counter()
+    for kind in RangeKind:
+        if kind is RangeKind.ECHO or (kind is RangeKind.NO_ECHO and clear):
+            continue
+        count = int(np.count_nonzero(kinds == kind))
+        if count:
+            skipped[kind.name.lower()] = count
+    if log.mount_x_m is None or log.mount_y_m is None or log.mount_yaw_rad is None:
+        ring_x, ring_y, ring_yaw = ring_mounts(sensors)
+        mx, my, myaw = ring_x[log.sensor], ring_y[log.sensor], ring_yaw[log.sensor]
+    else:
+        mx, my, myaw = log.mount_x_m, log.mount_y_m, log.mount_yaw_rad
+    cos_t, sin_t = np.cos(log.robot_theta_rad), np.sin(log.robot_theta_rad)
+    sensor_x = log.robot_x_m + cos_t * mx - sin_t * my
+    sensor_y = log.robot_y_m + sin_t * mx + cos_t * my
+    sensor_yaw = log.robot_theta_rad + myaw
+    if safety_circle.enabled:
+        safe = safe_radii(log.time_s, log.sensor, sensor_x, sensor_y, sensor_yaw, log.range_m,
+                          sensors.min_range_m, sensors.max_range_m, sensors.beam_width_rad,
+                          safety_circle.window_s)
+    else:
+        safe = np.full(len(log), np.inf)
+    echo = kinds[use] == RangeKind.ECHO
+    batch = BeamBatch(
+        sensor_x_m=sensor_x[use],
+        sensor_y_m=sensor_y[use],
+        sensor_yaw_rad=sensor_yaw[use],
+        range_m=np.where(echo, log.range_m[use], sensors.max_range_m),
+        empty_weight=np.where(echo, 1.0, sensors.no_echo_weight),
+        occ_weight=np.where(echo, 1.0, 0.0),
+        robot_x_m=log.robot_x_m[use],
+        robot_y_m=log.robot_y_m[use],
+        safe_radius_m=safe[use],
+    )
+    return batch, skipped, int(np.count_nonzero(~echo))
+
+
+def robot_path(log: SonarLog) -> FloatArray:
+    """The robot's successive distinct positions, an (n, 2) array."""
+    xy = np.column_stack([log.robot_x_m, log.robot_y_m])
+    if len(xy) == 0:
+        return xy
+    moved = np.ones(len(xy), dtype=bool)
+    moved[1:] = np.any(xy[1:] != xy[:-1], axis=1)
+    return xy[moved]
