@@ -32,7 +32,7 @@ class BeamBatch:
     ``range_m`` is R (finite), ``empty_weight`` and ``occ_weight`` scale f_E and f_O
     (1 for an ordinary echo; 0 occupancy for a no-echo reading that clears its beam),
     the robot position is the d of distance-dependent decay (§2.1), and
-    ``safe_radius_m`` is the safety circle's M (§4), +inf where it does not apply.
+    ``safe_radius_m`` is the safety circle's M (§4), +inf when the circle is off.
     """
 
     sensor_x_m: FloatArray

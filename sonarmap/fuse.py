@@ -101,7 +101,7 @@ def kernel_constants(config: Config) -> tuple[float, ...]:
 def _integrate(state: State, grid: GridGeometry, batch: BeamBatch, config: Config,
                progress: Progress | None) -> tuple[int, float, float]:
     """Run the kernel over the batch in chunks; (cell updates, kernel s, compile/load s)."""
-    sweep = build_sweep(config.beam.model, config.integrator.method)
+    sweep = build_sweep(config.beam.model, config.integrator.method, config.safety_circle.enabled)
     constants = kernel_constants(config)
     place = (grid.origin_x_m, grid.origin_y_m, grid.resolution_m)
 

@@ -8,7 +8,7 @@ sector cuts the row's centre line in one interval (the sector is convex for
 ω < 180°), which gives a contiguous span of columns.  No cell outside the beam
 is touched, and the cost per reading is the number of cells in the beam.
 
-``build_sweep(model, method)`` composes a beam model of :mod:`sonarmap.beams`
+``build_sweep(model, method, safety_circle)`` composes a beam model of :mod:`sonarmap.beams`
 with an integrator of :mod:`sonarmap.integrators` into one compiled kernel.
 Numbers (ε, ω, c, resolution, decay) are runtime arguments, so a config change
 never recompiles; the factory is memoised and numba caches its output on disk.
@@ -154,8 +154,9 @@ _FASTMATH = {"contract", "arcp", "nsz"}
 
 
 @functools.cache
-def build_sweep(model: BeamModelName, method: IntegratorName) -> Sweep:
-    """The compiled cone walker for one beam model and one integrator.
+def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: bool = False
+                ) -> Sweep:
+    """The compiled cone walker for one beam model, one integrator, with or without the safety circle.
 
     The kernel ``sweep(state, origin_x_m, origin_y_m, resolution_m, <the nine
     BeamBatch arrays in field order>, beam_width_rad, max_error_m,
@@ -166,8 +167,9 @@ def build_sweep(model: BeamModelName, method: IntegratorName) -> Sweep:
     (:func:`sector_spans`), evaluates the evidence of all of them in one flat
     loop the compiler vectorises, then updates the cells; decay (see
     :mod:`sonarmap.decay`) is applied to each cell just before its update when
-    ``decay_amplitude > 0``.  A reading with a finite safe radius M uses the
-    safety circle's emptiness (§4) instead of the model's.
+    ``decay_amplitude > 0``.  With ``safety_circle`` every reading's emptiness is
+    the safety circle's (§4), e^{-δ/M} with its ``safe_radius_m`` M, instead of the
+    model's; the choice is made when compiling, not per cell.
     """
     emptiness = BEAM_MODELS[model].emptiness
     occupancy = BEAM_MODELS[model].occupancy
@@ -204,9 +206,10 @@ def build_sweep(model: BeamModelName, method: IntegratorName) -> Sweep:
                 dx, dy = work[0, q], work[1, q]
                 delta = math.sqrt(dx * dx + dy * dy)
                 an = angular(bearing(ux * dy - uy * dx, ux * dx + uy * dy, delta), beam_width_rad)
-                f_empty = (safety_emptiness(delta, r, max_error_m, m, confine_to_safety_circle)
-                           if m < math.inf
-                           else emptiness(delta, r, max_error_m))
+                if safety_circle:  # a compile-time constant: numba prunes the other branch
+                    f_empty = safety_emptiness(delta, r, max_error_m, m, confine_to_safety_circle)
+                else:
+                    f_empty = emptiness(delta, r, max_error_m)
                 work[2, q], work[3, q] = evidence(we * an * f_empty,
                                                   wo * an * occupancy(delta, r, max_error_m),
                                                   max_confidence)

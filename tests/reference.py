@@ -75,8 +75,9 @@ def fuse_reference(state, origin_x, origin_y, res, readings, model, method, omeg
     return cells
 
 
-def random_readings(rng: np.random.Generator, n: int, extent_m: float) -> list[dict]:
-    """Readings from random poses inside a square [0, extent]^2."""
+def random_readings(rng: np.random.Generator, n: int, extent_m: float, safety: bool = False
+                    ) -> list[dict]:
+    """Readings from random poses inside a square [0, extent]^2; with ``safety`` each has an M."""
     out = []
     for _ in range(n):
         echo = rng.random() < 0.8
@@ -85,6 +86,6 @@ def random_readings(rng: np.random.Generator, n: int, extent_m: float) -> list[d
             "yaw": rng.uniform(-math.pi, math.pi), "r": rng.uniform(0.3, extent_m * 0.6),
             "we": 1.0 if echo else 0.5, "wo": 1.0 if echo else 0.0,
             "rx": rng.uniform(0, extent_m), "ry": rng.uniform(0, extent_m),
-            "m": rng.uniform(0.2, 2.0) if rng.random() < 0.3 else math.inf,
+            "m": rng.uniform(0.2, 2.0) if safety else math.inf,
         })
     return out

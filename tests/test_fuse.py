@@ -40,7 +40,8 @@ def test_a_no_echo_reading_can_clear_its_beam(tmp_path: Path) -> None:
     ignored = fuse([path], load_config())
     assert ignored.summary["readings"]["skipped"] == {"no_echo": 4}
     assert np.all(ignored.labels == Label.UNKNOWN)
-    cleared = fuse([path], load_config(None, ["sensors.no_echo=clear",
+    # the exponential model's own emptiness, which vanishes at R - ε (no safety circle)
+    cleared = fuse([path], load_config(None, ["sensors.no_echo=clear", "safety_circle.enabled=false",
                                               "integrator.max_confidence=0.99"]))
     assert cleared.summary["readings"]["no_echo_cleared"] == 4
     j, i = cleared.grid.cell_of(0.7, 0.0)

@@ -44,8 +44,11 @@ DECAYS = {
 RTOL = ATOL = 1e-5
 
 
-def random_batch(rng: np.random.Generator, readings: int) -> BeamBatch:
-    """Readings from random poses over the 6 m × 6 m grid; a fifth are no-echo clears."""
+def random_batch(rng: np.random.Generator, readings: int, safety: bool) -> BeamBatch:
+    """Readings from random poses over the 6 m × 6 m grid; a fifth are no-echo clears.
+
+    With ``safety`` every reading has a safety-circle radius M, else M = inf (off).
+    """
     extent_m = SHAPE[1] * RES
     echo = rng.random(readings) < 0.8
     sensor_x, sensor_y = rng.uniform(0.2, extent_m - 0.2, (2, readings))
@@ -58,7 +61,7 @@ def random_batch(rng: np.random.Generator, readings: int) -> BeamBatch:
         occ_weight=np.where(echo, 1.0, 0.0),
         robot_x_m=sensor_x + rng.uniform(-0.3, 0.3, readings),
         robot_y_m=sensor_y + rng.uniform(-0.3, 0.3, readings),
-        safe_radius_m=np.where(rng.random(readings) < 0.3, rng.uniform(0.2, 2.0, readings), np.inf),
+        safe_radius_m=rng.uniform(0.2, 2.0, readings) if safety else np.full(readings, np.inf),
     )
 
 
@@ -70,15 +73,17 @@ def run(sweep: Sweep, method: IntegratorName, batch: BeamBatch, shape: tuple[int
     return state, int(sweep(state, *place, *arrays, *constants))
 
 
+@pytest.mark.parametrize("safety", [False, True])
 @pytest.mark.parametrize("decay", DECAYS)
 @pytest.mark.parametrize("method", IntegratorName)
 @pytest.mark.parametrize("model", BeamModelName)
 def test_baseline_makes_the_kernels_grid(model: BeamModelName, method: IntegratorName,
-                                         decay: str) -> None:
-    batch = random_batch(np.random.default_rng(7), 30)
+                                         decay: str, safety: bool) -> None:
+    batch = random_batch(np.random.default_rng(7), 30, safety)
     place = (0.0, 0.0, RES)
     constants = (OMEGA, EPS, C, *decay_parameters(DECAYS[decay]), 1.0)
-    want, want_cells = run(build_sweep(model, method), method, batch, SHAPE, place, constants)
+    want, want_cells = run(build_sweep(model, method, safety), method, batch, SHAPE, place,
+                           constants)
     got, got_cells = run(numpy_sweep(model, method), method, batch, SHAPE, place, constants)
     assert want_cells > 0
     assert got_cells == want_cells

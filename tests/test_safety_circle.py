@@ -49,7 +49,7 @@ def test_the_half_scan_takes_directions_within_90_degrees() -> None:
 
 def test_no_echo_bounds_nothing_and_too_close_counts_as_the_minimum_range() -> None:
     m = radii([0, 18, 36], [math.inf, 8.0, 2.0])
-    assert m[0] == math.inf and m[1] == math.inf and m[2] == 2.0
+    assert m[0] == 7.0 and m[1] == 7.0 and m[2] == 2.0  # unbounded: the maximum range
     assert radii([0, 18], [2.0, -math.inf])[1] == 0.2
     assert radii([0, 18], [2.0, math.nan])[1] == 2.0  # erroneous: ignored
 

@@ -67,12 +67,12 @@ def batch_of(readings: list[dict]) -> BeamBatch:
                      column("wo"), column("rx"), column("ry"), column("m"))
 
 
-def run_kernel(model, method, readings, shape, res, decay=(0.0, 0.0), confine=False
-               ) -> tuple[np.ndarray, int]:
+def run_kernel(model, method, readings, shape, res, decay=(0.0, 0.0), confine=False,
+               safety=False) -> tuple[np.ndarray, int]:
     state = INTEGRATORS[method].create(*shape)
     batch = batch_of(readings)
     arrays = [getattr(batch, name) for name in BeamBatch.__dataclass_fields__]
-    cells = build_sweep(model, method)(state, 0.0, 0.0, res, *arrays, OMEGA, EPS, C, *decay,
+    cells = build_sweep(model, method, safety)(state, 0.0, 0.0, res, *arrays, OMEGA, EPS, C, *decay,
                                        float(confine))
     return state, cells
 
@@ -87,15 +87,17 @@ DECAYS = {
 @pytest.mark.parametrize("model", list(BeamModelName))
 @pytest.mark.parametrize("method", list(IntegratorName))
 @pytest.mark.parametrize("decay", list(DECAYS))
-def test_kernel_matches_the_reference_on_random_readings(model, method, decay) -> None:
+@pytest.mark.parametrize("safety", ["model", "safety_circle", "safety_circle_confined"])
+def test_kernel_matches_the_reference_on_random_readings(model, method, decay, safety) -> None:
     """float32 state against a float64 reference: float32 keeps 24 bits (6e-8 relative);
     a cell here takes at most a few dozen updates, so 1e-5 bounds the accumulated rounding."""
-    rng = np.random.default_rng(zlib.crc32(f"{model}-{method}-{decay}".encode()))
+    rng = np.random.default_rng(zlib.crc32(f"{model}-{method}-{decay}-{safety}".encode()))
     res, shape = 0.1, (30, 30)
-    readings = random_readings(rng, 25, extent_m=3.0)
+    readings = random_readings(rng, 25, extent_m=3.0, safety=safety != "model")
     a, k = decay_parameters(DECAYS[decay])
-    confine = decay != "constant"  # both safety-circle variants, across the parameters
-    state, cells = run_kernel(model, method, readings, shape, res, (a, k), confine)
+    confine = safety == "safety_circle_confined"
+    state, cells = run_kernel(model, method, readings, shape, res, (a, k), confine,
+                              safety != "model")
     expected = INTEGRATORS[method].create(*shape).astype(np.float64)
     expected_cells = fuse_reference(expected, 0.0, 0.0, res, readings, model.value, method.value,
                                     OMEGA, EPS, C, a, k, confine)

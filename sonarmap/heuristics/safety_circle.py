@@ -16,7 +16,9 @@ each in the world frame where it was taken.  Measuring M to those readings' arcs
 from k's own position transforms them to the current sonar position exactly,
 whatever the robot did in between, and works when every reading has its own
 pose.  A reading closer than the sensor can measure (REP 117 -inf) counts as
-the minimum range; a reading without an echo (+inf) bounds nothing.
+the minimum range; a reading without an echo (+inf) bounds nothing, and where
+nothing does (a no-echo reading whose half-scan saw nothing either) M is the
+maximum range: the sensor proves no larger circle.
 """
 
 from __future__ import annotations
@@ -83,8 +85,7 @@ def safe_radii(time_s: FloatArray, transducer: npt.NDArray[np.int64], sensor_x_m
                ) -> FloatArray:
     """M for every reading of one log, in log order (world-frame transducer poses).
 
-    ``range_m`` are the raw ranges (REP 117 values included); the result is +inf
-    where nothing in the half-scan bounds the emptiness.
+    ``range_m`` are the raw ranges (REP 117 values included).
     """
     if time_s.size == 0:
         return np.empty(0)
@@ -93,4 +94,4 @@ def safe_radii(time_s: FloatArray, transducer: npt.NDArray[np.int64], sensor_x_m
     dense = np.unique(transducer, return_inverse=True)[1].astype(np.int64)
     radius: FloatArray = _half_scan_minimum(time_s, dense, sensor_x_m, sensor_y_m, sensor_yaw_rad,
                                             bound, 0.5 * beam_width_rad, window_s)
-    return radius
+    return np.minimum(radius, max_range_m)
