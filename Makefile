@@ -3,9 +3,6 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 DEMO_LOG := samples/square_room.csv
-# numba caches a kernel by the file defining it, but the cone walker inlines code from
-# other modules: keying the cache directory on all package sources keeps it current.
-export NUMBA_CACHE_DIR ?= $(CURDIR)/.numba-cache/$(shell cat sonarmap/*.py sonarmap/*/*.py | sha256sum | cut -c1-16)
 
 .PHONY: help install demo test bench lint samples clean
 

@@ -11,6 +11,7 @@ This is the only module that reads YAML.  Errors name the file and line (or the
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import difflib
 import enum
@@ -83,8 +84,8 @@ class GridConfig:
     resolution_m: float = _key(0.1, "cell size Δ; the paper used 0.1 m (§6)", gt=0)
     extent: Extent = _key(Extent.FIT, "fit: grow to cover every beam in the logs; fixed: origin_m, size_m")
     origin_m: tuple[float, float] = _key((0.0, 0.0), "fixed extent: world x, y of the lower-left corner")
-    size_m: tuple[float, float] = _key((20.0, 20.0), "fixed extent: width, height", gt=0)
-    margin_m: float = _key(0.5, "fit extent: border of unknown cells around the beams", ge=0)
+    size_m: tuple[float, float] = _key((20.0, 20.0), "fixed extent: width, height", gt=0, le=1e6)
+    margin_m: float = _key(0.5, "fit extent: border of unknown cells around the beams", ge=0, le=1e3)
     max_cells: int = _key(100_000_000, "refuse larger grids (a guard against wild poses)", ge=1)
 
 
@@ -92,13 +93,15 @@ class GridConfig:
 class SensorConfig:
     """The transducer ring; defaults are the paper's 20 Polaroid transducers (§6)."""
 
-    count: int = _key(20, "number of transducers in the ring (§6: 20)", ge=1)
+    count: int = _key(20, "number of transducers in the ring (§6: 20)", ge=1, le=4096)
     first_angle_deg: float = _key(0.0, "direction of transducer 0, CCW from the robot's +x (REP 103)")
     spacing_deg: float = _key(18.0, "angle from transducer k to k+1, CCW (§6: 18); negative if clockwise")
-    radius_m: float = _key(0.2, "transducer distance from the robot centre (not given in the paper)", ge=0)
+    radius_m: float = _key(0.2, "transducer distance from the robot centre (not given in the paper)",
+                           ge=0, le=100)
     beam_width_deg: float = _key(30.0, "ω, full width of the main lobe (§3; §6: about 30)", gt=0, lt=90)
     min_range_m: float = _key(0.2, "shortest measurable range (§6: 0.20 m)", ge=0)
-    max_range_m: float = _key(7.0, "longest measurable range; readings >= it mean no echo (§6: 7.0 m)", gt=0)
+    max_range_m: float = _key(7.0, "longest measurable range; readings >= it mean no echo (§6: 7.0 m)",
+                              gt=0, le=1000)
     max_error_m: float = _key(0.1, "ε, maximum range error (§3; not given in the paper)", gt=0)
     firing: Firing = _key(Firing.INTERLACED, "groups readings without a scan column into scans (§6)")
     no_echo: NoEcho = _key(
@@ -135,7 +138,7 @@ class SafetyCircleConfig:
 
     enabled: bool = _key(True, "replace E_r by e^(-δ/M), M the half-scan's minimum range (§4)")
     window_s: float = _key(
-        1.0, "the current scan: each transducer's latest reading at most this old", gt=0
+        1.0, "the current scan: each transducer's latest reading at most this old", gt=0, le=1e6
     )
     confine: bool = _key(True, "end emptiness at the circle, δ <= min(R, M) - ε (beyond the paper)")
 
@@ -157,7 +160,8 @@ class DecayConfig:
 
     kind: DecayKind = _key(DecayKind.NONE, "none; constant: multiply by factor; distance: by f(d)")
     factor: float = _key(0.99, "constant decay: the multiplier m", gt=0, le=1)
-    sigma_m: float = _key(1.0, "distance decay: σ of f(d) = 1 - exp(-d²/2σ²)/sqrt(2πσ²)", gt=0)
+    sigma_m: float = _key(1.0, "distance decay: σ of f(d) = 1 - exp(-d²/2σ²)/sqrt(2πσ²)",
+                          ge=1e-3, le=1e6)
 
 
 @dataclass(frozen=True)
@@ -264,6 +268,10 @@ def _node_to_tree(node: yaml.Node, at: Path_, source: str, origin: dict[Path_, s
     loader = yaml.SafeLoader("")
     try:
         return loader.construct_object(node, deep=True)
+    except (yaml.YAMLError, ValueError) as err:  # e.g. a "!!float abc" or an unsafe tag
+        where = f"{source}:{node.start_mark.line + 1}"
+        problem = getattr(err, "problem", None) or str(err).splitlines()[0]
+        raise ConfigError(where, ".".join(at), f"cannot read the value: {problem}") from err
     finally:
         loader.dispose()
 
@@ -276,7 +284,7 @@ def _merge_override(tree: dict[str, Any], origin: dict[Path_, str], text: str) -
         raise ConfigError(source, "", "expected KEY=VALUE, e.g. --set grid.resolution_m=0.05")
     try:
         value = yaml.safe_load(raw)
-    except yaml.YAMLError as err:
+    except (yaml.YAMLError, ValueError) as err:
         raise ConfigError(source, key, f"value is not valid YAML: {raw!r}") from err
     parts = tuple(key.split("."))
     node = tree
@@ -293,6 +301,8 @@ def _merge_override(tree: dict[str, Any], origin: dict[Path_, str], text: str) -
 def _build(cls: type, raw: Any, at: Path_, origin: dict[Path_, str], parent_source: str) -> Any:
     """Build dataclass ``cls`` from a mapping, checking keys, types and bounds."""
     name = ".".join(at)
+    if raw is None and at:  # a section whose keys are all commented out: its defaults
+        raw = {}
     if not isinstance(raw, Mapping):
         raise ConfigError(origin.get(at, parent_source), name or "(top level)", "expected a mapping of keys")
     fields = {f.name: f for f in dataclasses.fields(cls)}
@@ -324,6 +334,9 @@ def _unknown_key_message(key: str, valid: list[str]) -> str:
 def _convert(value: Any, hint: Any, meta: Mapping[str, Any], source: str, key: str) -> Any:
     if isinstance(hint, type) and issubclass(hint, enum.Enum):
         choices = [m.value for m in hint]
+        if isinstance(value, bool):
+            raise ConfigError(source, key, f"expected one of {', '.join(choices)}; got {value!r} "
+                                           f"(YAML reads yes/no/on/off as true/false: quote it)")
         if not isinstance(value, str) or value not in choices:
             raise ConfigError(source, key, f"expected one of {', '.join(choices)}; got {value!r}")
         return hint(value)
@@ -340,6 +353,10 @@ def _convert(value: Any, hint: Any, meta: Mapping[str, Any], source: str, key: s
 
 
 def _number(value: Any, kind: type, meta: Mapping[str, Any], source: str, key: str) -> Any:
+    if kind is float and isinstance(value, str):
+        # YAML 1.1 (PyYAML) reads 1e-3 and 5e2 as strings; they are numbers here
+        with contextlib.suppress(ValueError):
+            value = float(value)
     if kind is int:
         if isinstance(value, bool) or not isinstance(value, int):
             raise ConfigError(source, key, f"expected an integer; got {value!r}")

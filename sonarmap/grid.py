@@ -52,11 +52,14 @@ def grid_for(
     res = config.resolution_m
     if config.extent is Extent.FIXED:
         x0, y0 = config.origin_m
-        width = max(1, round(config.size_m[0] / res))
-        height = max(1, round(config.size_m[1] / res))
+        _check_addressable((x0, y0, x0 + config.size_m[0], y0 + config.size_m[1]), res, "grid")
+        # a size within a nanometre of a whole number of cells is that number
+        width = max(1, math.ceil(config.size_m[0] / res - 1e-9 / res))
+        height = max(1, math.ceil(config.size_m[1] / res - 1e-9 / res))
     else:
-        x_min, x_max, y_min, y_max = bounds_m
         m = config.margin_m
+        x_min, x_max, y_min, y_max = bounds_m
+        _check_addressable((x_min - m, y_min - m, x_max + m, y_max + m), res, "the logs' beams")
         # rounded so that the corner prints as the multiple of Δ that it is
         x0 = round(math.floor((x_min - m) / res) * res, 9)
         y0 = round(math.floor((y_min - m) / res) * res, 9)
@@ -69,3 +72,15 @@ def grid_for(
             f"grid.resolution_m, a fixed grid.extent, or raise grid.max_cells",
         )
     return GridGeometry(x0, y0, res, width, height)
+
+
+MAX_CELL_INDEX = 2**40
+"""Coordinates beyond this many cells from 0 lose the resolution in float64 (2^52 ulps)."""
+
+
+def _check_addressable(corners_m: tuple[float, ...], resolution_m: float, what: str) -> None:
+    if not all(math.isfinite(c) and abs(c) / resolution_m < MAX_CELL_INDEX for c in corners_m):
+        worst = max(corners_m, key=lambda c: abs(c) if math.isfinite(c) else math.inf)
+        raise InputError(
+            f"{what} reach {worst:g} m, beyond what a grid of {resolution_m:g} m cells can "
+            f"address (2^40 cells from the origin); check the poses' units and the config")

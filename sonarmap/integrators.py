@@ -35,19 +35,13 @@ State = npt.NDArray[np.float32]
 
 
 @register_jitable
-def bayes_evidence(f_empty: float, f_occ: float, max_confidence: float) -> float:
-    """P(R|Oc) = 0.5 + (c - 0.5)·(f_O - f_E) (§2.2 with Fig. 2).
-
-    0.5 is the unknown level; occupancy lifts the value above it, emptiness
-    lowers it below, and c < 1 keeps it inside [1-c, c], so no single reading
-    can drive a cell to 0 or 1.
-    """
-    return 0.5 + (max_confidence - 0.5) * (f_occ - f_empty)
-
-
-@register_jitable
 def bayes_log_evidence(f_empty: float, f_occ: float, max_confidence: float) -> tuple[float, float]:
-    """(logit P(R|Oc), 0): logit(0.5 + (c - 0.5)·x) = 2·atanh((2c - 1)·x), x = f_O - f_E."""
+    """(logit P(R|Oc), 0) with P(R|Oc) = 0.5 + (c - 0.5)·(f_O - f_E) (§2.2 with Fig. 2).
+
+    0.5 is the unknown level; occupancy lifts P(R|Oc) above it, emptiness lowers it
+    below, and c < 1 keeps it inside [1-c, c], so no single reading can drive a cell
+    to 0 or 1.  logit(0.5 + (c - 0.5)·x) = 2·atanh((2c - 1)·x).
+    """
     return atanh2((2.0 * max_confidence - 1.0) * (f_occ - f_empty)), 0.0
 
 

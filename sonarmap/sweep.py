@@ -16,9 +16,14 @@ never recompiles; the factory is memoised and numba caches its output on disk.
 
 from __future__ import annotations
 
+import contextlib
 import functools
+import hashlib
 import math
-from collections.abc import Callable
+import os
+import tempfile
+from collections.abc import Callable, Iterator
+from pathlib import Path
 from typing import Any
 
 import numba
@@ -148,6 +153,33 @@ def fill_offsets(offsets: Any, spans: Any, j0: int, j1: int, sx: float, sy: floa
 
 Sweep = Callable[..., int]
 
+
+@contextlib.contextmanager
+def _kernel_cache_dir() -> Iterator[None]:
+    """Make numba cache the walker in a directory named after the package's sources.
+
+    numba keys a cached kernel on the file that defines it (this one) and would
+    replay it after an edit of the beam models or integrators it inlines from
+    other files.  numba reads its cache directory when a function is decorated,
+    so setting it around the decoration affects only this kernel: under
+    ``$NUMBA_CACHE_DIR`` if set, else ``__pycache__`` beside this file if writable,
+    else the system's temporary directory.
+    """
+    package = Path(__file__).resolve().parent
+    digest = hashlib.sha256()
+    for source in sorted(package.rglob("*.py")):
+        digest.update(source.read_bytes())
+    base = os.environ.get("NUMBA_CACHE_DIR") or str(package / "__pycache__")
+    if not (os.environ.get("NUMBA_CACHE_DIR") or os.access(package, os.W_OK)):
+        base = os.path.join(tempfile.gettempdir(), "sonarmap-numba-cache")
+    settings: Any = numba.config
+    previous = settings.CACHE_DIR
+    settings.CACHE_DIR = os.path.join(base, f"sonarmap-walker-{digest.hexdigest()[:16]}")
+    try:
+        yield
+    finally:
+        settings.CACHE_DIR = previous
+
 # No NaN/inf assumptions ("nnan"/"ninf"): inputs are validated, but the flags
 # would license the compiler to drop the guards in vecmath.
 _FASTMATH = {"contract", "arcp", "nsz"}
@@ -177,7 +209,6 @@ def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: boo
     update = INTEGRATORS[method].update
     forget = INTEGRATORS[method].decay
 
-    @numba.njit(cache=True, nogil=True, error_model="numpy", fastmath=_FASTMATH)
     def sweep(state, origin_x_m, origin_y_m, resolution_m, sensor_x_m, sensor_y_m,  # type: ignore[no-untyped-def]
               sensor_yaw_rad, range_m, empty_weight, occ_weight, robot_x_m, robot_y_m,
               safe_radius_m, beam_width_rad, max_error_m, max_confidence, decay_amplitude,
@@ -190,7 +221,8 @@ def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: boo
             longest = max(longest, reach_m(range_m[k], max_error_m, occ_weight[k]))
         # per beam cell: dx, dy, evidence 0, evidence 1; allocated once, so the loop
         # over a beam's cells stays free of allocation (and vectorises)
-        work = np.empty((4, max_sector_cells(longest, beam_width_rad, resolution_m)))
+        work = np.empty((4, min(max_sector_cells(longest, beam_width_rad, resolution_m),
+                                height * width)))
         cells = 0
         for k in range(range_m.size):
             sx, sy, yaw, r = sensor_x_m[k], sensor_y_m[k], sensor_yaw_rad[k], range_m[k]
@@ -225,7 +257,8 @@ def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: boo
             cells += count
         return cells
 
-    return sweep
+    with _kernel_cache_dir():
+        return numba.njit(cache=True, nogil=True, error_model="numpy", fastmath=_FASTMATH)(sweep)
 
 
 def sector_bounds(batch: BeamBatch, beam_width_rad: float, max_error_m: float

@@ -101,6 +101,35 @@ def test_missing_log_and_unwritable_out_are_one_line_each(tmp_path: Path) -> Non
     assert "cannot write there" in result.stderr and result.stderr.count("\n") == 1
 
 
+@pytest.mark.parametrize(("args", "code", "message"), [
+    (["--set", "grid.resolution_m=!!float abc"], 2, "grid.resolution_m: value is not valid YAML"),
+    (["--set", "decay.kind=distance", "--set", "decay.sigma_m=1.0e-200"], 2, ">= 0.001"),
+    (["--set", "grid.margin_m=1.0e+308"], 2, "grid.margin_m: expected a value <= 1000"),
+    (["--set", "sensors.no_echo=no"], 2, "quote it"),
+    (["--set", "output.png_scale=0"], 2, "output.png_scale: expected a value >= 1"),
+])
+def test_hostile_overrides_are_one_line_usage_errors(tmp_path: Path, args, code, message) -> None:
+    out = tmp_path / "out"
+    result = run("fuse", SAMPLE, "-o", str(out), *args)
+    assert result.exit_code == code and message in result.stderr
+    assert result.stderr.count("\n") == 1 and not out.exists()
+
+
+def test_absurd_poses_and_outputs_are_one_line_input_errors(tmp_path: Path) -> None:
+    far = log_file(tmp_path, "0,1e300,0,0,0,2.0")
+    result = run("fuse", far, "-o", str(tmp_path / "out"))
+    assert result.exit_code == 1 and "beyond what a grid of 0.1 m cells can address" in result.stderr
+    assert not (tmp_path / "out").exists()
+    for out in ("", SAMPLE):  # empty, and an existing file
+        result = run("fuse", SAMPLE, "-o", out)
+        assert result.exit_code == 1 and result.stderr.startswith("Error: --out")
+
+
+def test_a_yaml_1_1_exponent_is_a_number(tmp_path: Path) -> None:
+    result = run("fuse", SAMPLE, "-o", str(tmp_path / "o"), "-q", "--set", "grid.resolution_m=5e-2")
+    assert result.exit_code == 0, result.output
+
+
 def test_outputs_are_not_overwritten_without_overwrite(tmp_path: Path) -> None:
     out = str(tmp_path / "out")
     assert run("fuse", SAMPLE, "-o", out, "-q").exit_code == 0

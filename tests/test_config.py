@@ -116,8 +116,16 @@ def test_missing_file_is_a_config_error(tmp_path: Path) -> None:
         load_config(tmp_path / "absent.yaml")
 
 
-def test_empty_file_means_defaults(tmp_path: Path) -> None:
+def test_empty_file_and_empty_sections_mean_defaults(tmp_path: Path) -> None:
     assert load_config(write(tmp_path, "# nothing\n")) == Config()
+    assert load_config(write(tmp_path, "grid:\n  # resolution_m: 0.2\n")) == Config()
+
+
+def test_unsafe_yaml_is_a_config_error_naming_the_line(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match=r"c.yaml:4: beam.model: cannot read the value"):
+        load_config(write(tmp_path, "grid:\n  resolution_m: 0.1\nbeam:\n  model: !!python/name:os.system\n"))
+    with pytest.raises(ConfigError, match=r"c.yaml:2: grid.resolution_m: cannot read the value"):
+        load_config(write(tmp_path, "grid:\n  resolution_m: !!float abc\n"))
 
 
 def test_degrees_become_radians_only_through_the_named_properties() -> None:

@@ -46,10 +46,12 @@ def test_columns_in_any_order_with_mounts_and_scans(tmp_path: Path) -> None:
     assert log.robot_x_m.tolist() == [1.0] and log.range_m.tolist() == [2.5]
 
 
-def test_a_byte_order_mark_and_crlf_endings_are_accepted(tmp_path: Path) -> None:
+def test_a_byte_order_mark_and_any_line_ending_are_accepted(tmp_path: Path) -> None:
     path = tmp_path / "bom.csv"
     path.write_bytes(("\ufeff" + HEADER + "\r\n0,0,0,0,1,1.0\r\n").encode("utf-8"))
     assert read_log(path, OPTIONS).range_m.tolist() == [1.0]
+    path.write_bytes((HEADER + "\r0,0,0,0,1,1.0\r0,0,0,0,2,\r").encode("utf-8"))  # CR only
+    assert read_log(path, OPTIONS).sensor.tolist() == [1, 2]
 
 
 @pytest.mark.parametrize(("row", "line", "column", "value", "problem"), [

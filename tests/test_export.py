@@ -14,7 +14,7 @@ from sonarmap.config import config_to_yaml, load_config
 from sonarmap.decision import Label
 from sonarmap.errors import OutputError
 from sonarmap.fuse import FuseResult, fuse
-from sonarmap.io.export import LABEL_RGB, OUTPUT_FILES, StagedOutput
+from sonarmap.io.export import LABEL_RGB, OUTPUT_FILES, PATH_RGB, StagedOutput
 
 SAMPLE = Path(__file__).resolve().parents[1] / "samples" / "square_room.csv"
 
@@ -71,6 +71,22 @@ def test_map_png_is_north_up_in_the_papers_colours(result: FuseResult, out_dir: 
         assert tuple(pixel) == colour
 
 
+def test_map_png_draws_the_robots_path_north_up(tmp_path: Path) -> None:
+    log = tmp_path / "path.csv"
+    log.write_text("time,x,y,theta,sensor,range\n0,1.0,1.0,0,0,1.0\n1,2.0,1.0,0,0,1.0\n")
+    config = load_config(None, ["output.png_scale=4", "grid.extent=fixed",
+                                "grid.origin_m=[0, 0]", "grid.size_m=[4, 4]"])
+    result = fuse([log], config)
+    with StagedOutput(tmp_path / "run") as staged:
+        staged.write(result)
+    image = np.asarray(Image.open(tmp_path / "run" / "map.png").convert("RGB"))
+    # 4 m at 0.1 m and 4 px per cell: 160 px; y = 1 m is 40 px above the bottom edge
+    assert image.shape[:2] == (160, 160)
+    for x in (1.0, 1.5, 2.0):
+        assert tuple(image[160 - 40, int(x * 40)]) == PATH_RGB
+        assert tuple(image[40, int(x * 40)]) != PATH_RGB  # where south-up would draw it
+
+
 def test_probability_png_is_darker_where_more_likely_occupied(result: FuseResult,
                                                               out_dir: Path) -> None:
     grey = np.asarray(Image.open(out_dir / "probability.png"))[::3, ::3][::-1]
@@ -96,6 +112,7 @@ def test_summary_accounts_for_every_reading(out_dir: Path) -> None:
     summary = json.loads((out_dir / "summary.json").read_text())
     readings = summary["readings"]
     assert readings["read"] == 2400
+    assert summary["scans"] == 240  # interlaced: one round of 10 transducers per position
     assert readings["used"] + sum(readings["skipped"].values()) == readings["read"]
     assert summary["cells_updated"] > readings["used"] * 10
     assert summary["kernel_seconds"] > 0
@@ -124,6 +141,18 @@ def test_a_failed_run_into_a_new_directory_leaves_nothing(tmp_path: Path) -> Non
 def test_earlier_outputs_are_not_overwritten_without_asking(out_dir: Path) -> None:
     with pytest.raises(OutputError, match="--overwrite"), StagedOutput(out_dir):
         pass
+
+
+def test_a_failed_run_removes_every_directory_it_made(tmp_path: Path) -> None:
+    out = tmp_path / "a" / "b" / "c"
+    with pytest.raises(RuntimeError), StagedOutput(out):
+        raise RuntimeError("fails")
+    assert not (tmp_path / "a").exists()
+
+
+def test_an_empty_out_is_refused_not_taken_as_the_current_directory() -> None:
+    with pytest.raises(OutputError, match="--out is empty"):
+        StagedOutput("")
 
 
 def test_an_output_path_that_is_a_file_is_refused(tmp_path: Path) -> None:

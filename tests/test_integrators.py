@@ -16,7 +16,6 @@ from sonarmap.integrators import (
     addition_evidence,
     addition_update,
     bayes_decay,
-    bayes_evidence,
     bayes_log_evidence,
     bayes_update,
 )
@@ -47,11 +46,18 @@ def test_every_method_has_an_integrator_and_starts_unknown() -> None:
         assert np.all(integrator.occupancy(state) == 0.5)
 
 
+def p_r(f_empty: float, f_occ: float, c: float) -> float:
+    """P(R|Oc) = P(Oc|R) from an unknown prior, read back from the log-odds evidence."""
+    log_odds = bayes_log_evidence(f_empty, f_occ, c)[0]
+    return 1.0 / (1.0 + math.exp(-log_odds))
+
+
 def test_bayes_evidence_puts_unknown_at_one_half_and_is_bounded_by_the_confidence() -> None:
-    assert bayes_evidence(0.0, 0.0, 0.95) == 0.5
-    assert bayes_evidence(0.0, 1.0, 0.95) == pytest.approx(0.95)
-    assert bayes_evidence(1.0, 0.0, 0.95) == pytest.approx(0.05)
-    assert bayes_evidence(0.5, 0.0, 0.9) == pytest.approx(0.3)
+    assert p_r(0.0, 0.0, 0.95) == 0.5
+    assert p_r(0.0, 1.0, 0.95) == pytest.approx(0.95)
+    assert p_r(1.0, 0.0, 0.95) == pytest.approx(0.05)
+    assert p_r(0.5, 0.0, 0.9) == pytest.approx(0.3)
+    assert bayes_log_evidence(0.3, 0.8, 0.95)[1] == 0.0
 
 
 @given(st.floats(0.01, 0.99), evidence, st.floats(0.51, 0.99))
@@ -60,7 +66,7 @@ def test_bayes_update_is_the_papers_formula(prior: float, f: tuple[float, float]
     state = np.zeros((1, 1, 1), dtype=np.float64)
     state[0, 0, 0] = math.log(prior / (1 - prior))
     bayes(state, f[0], f[1], c)
-    p_r = bayes_evidence(f[0], f[1], c)
+    p_r = 0.5 + (c - 0.5) * (f[1] - f[0])  # Fig. 2: 0.5 the unknown level
     expected = p_r * prior / (p_r * prior + (1 - p_r) * (1 - prior))
     assert p_of(state) == pytest.approx(expected, rel=1e-8)
 

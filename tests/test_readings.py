@@ -49,6 +49,8 @@ def test_transducers_are_placed_in_the_world_by_the_robot_pose() -> None:
     assert batch.sensor_y_m == pytest.approx([2.2, 2.0])
     assert batch.sensor_yaw_rad == pytest.approx([math.pi / 2, math.pi])
     assert batch.range_m.tolist() == [1.5, 2.0]
+    # the robot, not the transducer, is the d = 0 of distance decay (§2.1)
+    assert batch.robot_x_m.tolist() == [1.0, 1.0] and batch.robot_y_m.tolist() == [2.0, 2.0]
 
 
 def test_logged_mounts_override_the_ring() -> None:

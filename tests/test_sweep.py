@@ -111,9 +111,12 @@ def test_kernel_touches_only_cells_inside_the_beam() -> None:
     res, shape = 0.05, (80, 80)
     reading = {"sx": 2.0, "sy": 2.0, "yaw": 0.7, "r": 1.5, "we": 1.0, "wo": 1.0,
                "rx": 2.0, "ry": 2.0, "m": math.inf}
-    state, cells = run_kernel(BeamModelName.QUADRATIC, IntegratorName.ADDITION, [reading],
-                              shape, res)
-    touched = np.argwhere(state[0] + state[1] > 0)
+    state = np.full((2, *shape), 0.5, dtype=np.float32)  # so that decay by 0.5 shows
+    batch = batch_of([reading])
+    arrays = [getattr(batch, name) for name in BeamBatch.__dataclass_fields__]
+    cells = build_sweep(BeamModelName.QUADRATIC, IntegratorName.ADDITION)(
+        state, 0.0, 0.0, res, *arrays, OMEGA, EPS, C, 0.5, 0.0, 0.0)
+    touched = np.argwhere(np.any(state != 0.5, axis=0))
     inside = np.zeros(shape, dtype=bool)
     for j in range(shape[0]):
         for i in range(shape[1]):
@@ -122,8 +125,7 @@ def test_kernel_touches_only_cells_inside_the_beam() -> None:
             inside[j, i] = (math.hypot(dx, dy) <= 1.6
                             and abs(math.atan2(math.sin(bearing), math.cos(bearing))) <= OMEGA / 2)
     assert all(inside[j, i] for j, i in touched)
-    assert cells == np.count_nonzero(inside)
-    assert len(touched) > 0.8 * cells  # all but the zero-evidence rim got evidence
+    assert cells == np.count_nonzero(inside) == len(touched)
 
 
 def test_a_no_echo_reading_shorter_than_its_error_touches_nothing() -> None:

@@ -18,9 +18,10 @@ from sonarmap.io.export import OUTPUT_FILES, StagedOutput
 
 
 @click.command("fuse")
-@click.argument("logs", nargs=-1, required=True, type=click.Path(path_type=Path))
-@click.option("--out", "-o", "out_dir", required=True,
-              type=click.Path(file_okay=False, path_type=Path),
+# Paths are checked by the library, so that a missing or unreadable log and an
+# unusable --out are input errors (exit 1) with one message, not click usage errors.
+@click.argument("logs", nargs=-1, required=True, type=click.Path(readable=False, path_type=Path))
+@click.option("--out", "-o", "out_dir", required=True, type=click.Path(readable=False),
               help="Directory for the outputs (created if missing).")
 @config_options
 @click.option("--skip-bad", is_flag=True,
@@ -28,7 +29,7 @@ from sonarmap.io.export import OUTPUT_FILES, StagedOutput
 @click.option("--overwrite", is_flag=True, help="Replace the outputs of an earlier run in --out.")
 @click.option("--quiet", "-q", is_flag=True, help="No progress bar and no report on stderr.")
 @reports_errors
-def fuse_command(logs: Sequence[Path], out_dir: Path, config_path: Path | None,
+def fuse_command(logs: Sequence[Path], out_dir: str, config_path: Path | None,
                  overrides: Sequence[str], skip_bad: bool, overwrite: bool, quiet: bool) -> None:
     """Fuse sonar LOGS into one certainty grid and write the maps to --out.
 
@@ -84,7 +85,7 @@ def _progress_bar(enabled: bool) -> Iterator[Progress | None]:
             bars[0].__exit__(None, None, None)
 
 
-def _report(result: FuseResult, out_dir: Path) -> None:
+def _report(result: FuseResult, out_dir: str) -> None:
     summary = result.summary
     readings = summary["readings"]
     skipped = readings["skipped"]

@@ -20,6 +20,7 @@ non-decreasing).  Any other column is an error unless unknown columns are allowe
 from __future__ import annotations
 
 import math
+import re
 from collections import Counter
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -36,6 +37,7 @@ MOUNT_COLUMNS = ("sensor_x", "sensor_y", "sensor_yaw")
 SCAN_COLUMN = "scan"
 KNOWN_COLUMNS = (*REQUIRED_COLUMNS, *MOUNT_COLUMNS, SCAN_COLUMN)
 MAX_PROBLEMS_KEPT = 20
+_UNDECODABLE = re.compile("[\udc80-\udcff]")  # bytes the UTF-8 decoder could not read
 
 
 @dataclass(frozen=True)
@@ -71,9 +73,13 @@ def read_csv_log(path: Path, options: LogOptions) -> SonarLog:
 
 
 def _numbered_lines(path: Path) -> Iterator[tuple[int, str]]:
-    """(line number, text) of each non-blank, non-comment line."""
+    """(line number, text) of each non-blank, non-comment line.
+
+    Any line ending (LF, CRLF, CR) is accepted; bytes that are not UTF-8 are kept
+    as surrogates by the decoder so the error can name their line.
+    """
     try:
-        handle = path.open("rb")
+        handle = path.open(encoding="utf-8-sig", errors="surrogateescape", newline=None)
     except FileNotFoundError as err:
         raise InputError(f"{path}: no such file") from err
     except IsADirectoryError as err:
@@ -82,10 +88,9 @@ def _numbered_lines(path: Path) -> Iterator[tuple[int, str]]:
         raise InputError(f"{path}: cannot read: {err.strerror}") from err
     with handle:
         for number, raw in enumerate(handle, start=1):
-            try:
-                text = raw.decode("utf-8-sig" if number == 1 else "utf-8").strip()
-            except UnicodeDecodeError as err:
-                raise LogFormatError(str(path), number, "not UTF-8 text") from err
+            text = raw.strip()
+            if _UNDECODABLE.search(text):
+                raise LogFormatError(str(path), number, "not UTF-8 text")
             if text and not text.startswith("#"):
                 yield number, text
 

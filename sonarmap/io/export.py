@@ -11,6 +11,7 @@ images have row 0 at the top, i.e. north (+y) up, as map_server expects.
 from __future__ import annotations
 
 import json
+import math
 import os
 import shutil
 import tempfile
@@ -53,27 +54,37 @@ class StagedOutput:
     """
 
     def __init__(self, out_dir: str | Path, *, overwrite: bool = False) -> None:
+        if not str(out_dir).strip():  # Path("") would silently mean "."
+            raise OutputError("--out is empty: name a directory for the outputs")
         self.out_dir = Path(out_dir)
         self.overwrite = overwrite
         self.staging: Path | None = None
-        self.created_dir = False
+        self.created: list[Path] = []  # directories this run made, deepest first
         self.written: list[str] = []
 
     def __enter__(self) -> StagedOutput:
         out = self.out_dir
-        if out.exists() and not out.is_dir():
-            raise OutputError(f"--out {out}: exists and is not a directory")
-        existing = [name for name in OUTPUT_FILES if (out / name).exists()]
-        if existing and not self.overwrite:
-            raise OutputError(f"--out {out}: would overwrite {', '.join(existing)}; "
-                              f"pass --overwrite to replace them")
         try:
-            self.created_dir = not out.exists()
+            if out.exists() and not out.is_dir():
+                raise OutputError(f"--out {out}: exists and is not a directory")
+            existing = [name for name in OUTPUT_FILES if (out / name).exists()]
+            if existing and not self.overwrite:
+                raise OutputError(f"--out {out}: would overwrite {', '.join(existing)}; "
+                                  f"pass --overwrite to replace them")
+            self.created = [d for d in (out, *out.parents) if not d.exists()]
             out.mkdir(parents=True, exist_ok=True)
             self.staging = Path(tempfile.mkdtemp(prefix=".sonarmap-staging-", dir=out))
         except OSError as err:
+            self._remove_created()
             raise OutputError(f"--out {out}: cannot write there: {err.strerror}") from err
         return self
+
+    def _remove_created(self) -> None:
+        for directory in self.created:
+            try:
+                directory.rmdir()  # only if still empty
+            except OSError:
+                return
 
     def write(self, result: FuseResult) -> None:
         """Write every output of ``result`` into the staging directory."""
@@ -85,8 +96,8 @@ class StagedOutput:
             write_map_server(stage / "map.pgm", stage / "map.yaml", result)
             write_grid_npz(stage / "grid.npz", result)
             write_summary(stage / "summary.json", result)
-        except OSError as err:
-            raise OutputError(f"--out {self.out_dir}: writing failed: {err}") from err
+        except (OSError, MemoryError) as err:
+            raise OutputError(f"--out {self.out_dir}: writing failed: {err!r}") from err
         self.written = list(OUTPUT_FILES)
 
     def __exit__(self, kind: type[BaseException] | None, error: BaseException | None,
@@ -97,8 +108,8 @@ class StagedOutput:
                 self._commit()
         finally:
             shutil.rmtree(self.staging, ignore_errors=True)
-            if kind is not None and self.created_dir and not any(self.out_dir.iterdir()):
-                self.out_dir.rmdir()
+            if kind is not None:
+                self._remove_created()
 
     def _commit(self) -> None:
         assert self.staging is not None
@@ -127,6 +138,16 @@ def _north_up(cells: npt.NDArray[np.generic]) -> npt.NDArray[np.generic]:
     return np.ascontiguousarray(cells[::-1])
 
 
+MAX_PNG_PIXELS = 64_000_000
+"""Pictures stay below this (about 200 MB of RGB in memory): a large grid gets a smaller scale."""
+
+
+def png_scale(result: FuseResult) -> int:
+    """``output.png_scale``, reduced where the picture would exceed :data:`MAX_PNG_PIXELS`."""
+    cells = result.grid.width * result.grid.height
+    return max(1, min(result.config.output.png_scale, math.isqrt(MAX_PNG_PIXELS // cells)))
+
+
 def _scaled(image: Image.Image, scale: int) -> Image.Image:
     if scale == 1:
         return image
@@ -138,7 +159,7 @@ def write_map_png(path: Path, result: FuseResult) -> None:
     rgb = np.zeros((*result.labels.shape, 3), dtype=np.uint8)
     for label, colour in LABEL_RGB.items():
         rgb[result.labels == label] = colour
-    scale = result.config.output.png_scale
+    scale = png_scale(result)
     image = _scaled(Image.fromarray(_north_up(rgb), mode="RGB"), scale)
     if result.config.output.draw_path:
         _draw_path(image, result, scale)
@@ -163,7 +184,7 @@ def write_probability_png(path: Path, result: FuseResult) -> None:
     """The occupancy values as grey: black = surely occupied, white = surely empty."""
     grey = np.rint(255.0 * (1.0 - result.occupancy)).astype(np.uint8)
     image = Image.fromarray(_north_up(grey), mode="L")
-    _scaled(image, result.config.output.png_scale).save(path, format="PNG")
+    _scaled(image, png_scale(result)).save(path, format="PNG")
 
 
 def write_map_server(pgm_path: Path, yaml_path: Path, result: FuseResult) -> None:
