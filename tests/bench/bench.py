@@ -31,6 +31,7 @@ from sonarmap.fuse import kernel_constants
 from sonarmap.grid import GridGeometry, grid_for
 from sonarmap.integrators import INTEGRATORS
 from sonarmap.ring import ring_mounts
+from sonarmap.heuristics.safety_circle import safe_radii
 from sonarmap.sweep import Sweep, build_sweep, sector_bounds
 
 ROOM_M = 10.0
@@ -80,6 +81,16 @@ def room_workload(readings: int, sensors: SensorConfig, seed: int = 0) -> BeamBa
     return BeamBatch(*(column.ravel()[:readings] for column in columns))
 
 
+def with_safety_circle(batch: BeamBatch, sensors: SensorConfig, window_s: float) -> BeamBatch:
+    """``batch`` with the safety circle's M of every reading, each pose a scan 1 s after the last."""
+    transducer = np.arange(len(batch), dtype=np.int64) % sensors.count
+    time_s = (np.arange(len(batch)) // sensors.count).astype(np.float64)
+    safe = safe_radii(time_s, transducer, batch.sensor_x_m, batch.sensor_y_m, batch.sensor_yaw_rad,
+                      batch.range_m, sensors.min_range_m, sensors.max_range_m,
+                      sensors.beam_width_rad, window_s)
+    return dataclasses.replace(batch, safe_radius_m=safe)
+
+
 def room_grid(batch: BeamBatch, config: Config, resolution_m: float) -> GridGeometry:
     """The grid ``fuse`` would fit around every beam of ``batch`` at ``resolution_m``."""
     grid_config = dataclasses.replace(config.grid, resolution_m=resolution_m)
@@ -103,6 +114,7 @@ class Row:
 
     model: BeamModelName
     method: IntegratorName
+    safety_circle: bool
     resolution_m: float
     kernel_readings: int
     kernel_s: float
@@ -119,8 +131,8 @@ class Row:
         return (self.kernel_readings / self.kernel_s) / (self.numpy_readings / self.numpy_s)
 
 
-def measure(model: BeamModelName, method: IntegratorName, resolution_m: float, batch: BeamBatch,
-            config: Config, plan: Plan) -> Row:
+def measure(model: BeamModelName, method: IntegratorName, safety_circle: bool,
+            resolution_m: float, batch: BeamBatch, config: Config, plan: Plan) -> Row:
     """Time the kernel and the numpy baseline on one grid, each best of :data:`REPEATS`."""
     grid = room_grid(batch, config, resolution_m)
     place = (grid.origin_x_m, grid.origin_y_m, grid.resolution_m)
@@ -131,7 +143,7 @@ def measure(model: BeamModelName, method: IntegratorName, resolution_m: float, b
         arrays = [getattr(part, name) for name in BeamBatch.__dataclass_fields__]
         return lambda: int(sweep(state, *place, *arrays, *constants))
 
-    kernel = build_sweep(model, method)
+    kernel = build_sweep(model, method, safety_circle)
     runner(kernel, batch[:0])()  # compiles, or loads from numba's cache
     probe = min(len(batch), 1_000)
     probe_s, _ = best_seconds(runner(kernel, batch[:probe]), 1)
@@ -139,15 +151,17 @@ def measure(model: BeamModelName, method: IntegratorName, resolution_m: float, b
     kernel_s, kernel_cells = best_seconds(runner(kernel, batch[:count]))
     numpy_count = plan.numpy_readings[resolution_m]
     numpy_s, _ = best_seconds(runner(numpy_sweep(model, method), batch[:numpy_count]))
-    return Row(model, method, resolution_m, count, kernel_s, kernel_cells, numpy_count, numpy_s)
+    return Row(model, method, safety_circle, resolution_m, count, kernel_s, kernel_cells,
+               numpy_count, numpy_s)
 
 
-def report(rows: list[Row], default: tuple[BeamModelName, IntegratorName]) -> None:
+def report(rows: list[Row], default: tuple[BeamModelName, IntegratorName, bool]) -> None:
     """Print the table, each row marked against both targets, and the default model's verdict."""
-    print(f"{'model':<23} {'integrator':<9} {'res m':>5} {'cells/rd':>8} {'kernel rd/s':>12} "
-          f"{'M cells/s':>9} {'numpy rd/s':>10} {'ratio':>6}  >=100M  >=20x")
+    print(f"{'model':<23} {'integrator':<9} {'circle':<6} {'res m':>5} {'cells/rd':>8} "
+          f"{'kernel rd/s':>12} {'M cells/s':>9} {'numpy rd/s':>10} {'ratio':>6}  >=100M  >=20x")
     for row in rows:
-        print(f"{row.model.value:<23} {row.method.value:<9} {row.resolution_m:>5.2f} "
+        print(f"{row.model.value:<23} {row.method.value:<9} {'yes' if row.safety_circle else 'no':<6} "
+              f"{row.resolution_m:>5.2f} "
               f"{row.kernel_cells / row.kernel_readings:>8.0f} "
               f"{row.kernel_readings / row.kernel_s:>12,.0f} {row.cells_per_s / 1e6:>9.1f} "
               f"{row.numpy_readings / row.numpy_s:>10,.0f} {row.ratio:>6.1f}  "
@@ -158,11 +172,12 @@ def report(rows: list[Row], default: tuple[BeamModelName, IntegratorName]) -> No
     print(f"best of {REPEATS}: kernel over {kernel_counts[0]:,}-{kernel_counts[-1]:,} readings "
           f"(fastest repeat {min(row.kernel_s for row in rows):.2f} s), numpy over "
           f"{numpy_counts[0]:,}-{numpy_counts[-1]:,}")
-    print(f"\ntargets for the default model ({default[0].value} + {default[1].value}): "
+    circle = " + safety circle" if default[2] else ""
+    print(f"\ntargets for the default model ({default[0].value} + {default[1].value}{circle}): "
           f">= {TARGET_CELLS_PER_S / 1e6:.0f} M cell updates/s on one core, "
           f">= {TARGET_RATIO:.0f}x the numpy baseline")
     for row in rows:
-        if (row.model, row.method) == default:
+        if (row.model, row.method, row.safety_circle) == default:
             print(f"  {row.resolution_m:.2f} m: {row.cells_per_s / 1e6:.1f} M cells/s "
                   f"({_mark(row.cells_per_s >= TARGET_CELLS_PER_S)}), {row.ratio:.1f}x numpy "
                   f"({_mark(row.ratio >= TARGET_RATIO)})")
@@ -180,11 +195,13 @@ def main() -> None:
     # one core: the kernel is serial today; this keeps it so should it ever use prange
     numba.set_num_threads(1)
     config = load_config()
-    batch = room_workload(plan.readings, config.sensors)
-    rows = [measure(model, method, resolution_m, batch, config, plan)
+    plain = room_workload(plan.readings, config.sensors)
+    circled = with_safety_circle(plain, config.sensors, config.safety_circle.window_s)
+    rows = [measure(model, method, safety, resolution_m, circled if safety else plain, config, plan)
             for resolution_m in plan.numpy_readings
+            for safety in (False, True)
             for model in BeamModelName for method in IntegratorName]
-    report(rows, (config.beam.model, config.integrator.method))
+    report(rows, (config.beam.model, config.integrator.method, config.safety_circle.enabled))
 
 
 if __name__ == "__main__":
