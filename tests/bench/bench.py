@@ -29,9 +29,9 @@ from sonarmap.batch import BeamBatch
 from sonarmap.config import BeamModelName, Config, IntegratorName, SensorConfig, load_config
 from sonarmap.fuse import kernel_constants
 from sonarmap.grid import GridGeometry, grid_for
+from sonarmap.heuristics.safety_circle import safe_radii
 from sonarmap.integrators import INTEGRATORS
 from sonarmap.ring import ring_mounts
-from sonarmap.heuristics.safety_circle import safe_radii
 from sonarmap.sweep import Sweep, build_sweep, sector_bounds
 
 ROOM_M = 10.0
