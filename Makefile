@@ -12,7 +12,7 @@ help:
 	@echo "make test     install test extras and run the whole test suite"
 	@echo "make bench    kernel throughput vs a vectorised-numpy baseline"
 	@echo "make lint     ruff and mypy"
-	@echo "make samples  regenerate the sample logs in samples/"
+	@echo "make samples  regenerate the sample logs in samples/ (square room, simulated worlds)"
 	@echo "make clean    remove .venv, out/ and caches"
 
 $(BIN)/python:
@@ -47,8 +47,13 @@ lint: $(VENV)/.installed-dev
 	$(BIN)/ruff check sonarmap tests samples
 	$(BIN)/mypy
 
+WORLDS := specular_room laboratory corridor office
+
 samples: $(VENV)/.installed
 	$(BIN)/python samples/square_room.py samples/square_room.csv
+	for world in $(WORLDS); do \
+	  $(BIN)/sonarmap simulate samples/worlds/$$world.yaml --out samples/$$world.csv --overwrite \
+	  || exit 1; done
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .mypy_cache .ruff_cache .hypothesis .numba-cache

@@ -223,7 +223,7 @@ def load_config(path: str | Path | None = None, overrides: Sequence[str] = ()) -
     tree: dict[str, Any] = {}
     origin: dict[Path_, str] = {}
     if path is not None:
-        tree = _read_yaml_file(Path(path), origin)
+        tree = read_yaml_tree(Path(path), origin)
     for text in overrides:
         _merge_override(tree, origin, text)
     config: Config = _build(Config, tree, (), origin, "")
@@ -231,7 +231,14 @@ def load_config(path: str | Path | None = None, overrides: Sequence[str] = ()) -
     return config
 
 
-def _read_yaml_file(path: Path, origin: dict[Path_, str]) -> dict[str, Any]:
+def read_yaml_tree(path: Path, origin: dict[Path_, str],
+                   top_level: str = "sections (grid:, sensors:, ...)") -> dict[str, Any]:
+    """The mapping in a YAML file, with ``origin`` filled with "file:line" for every key path.
+
+    Raises :class:`ConfigError` naming the file and line for unreadable files,
+    invalid YAML and values YAML cannot construct; ``top_level`` says what the
+    file's top level must map.
+    """
     try:
         text = path.read_text(encoding="utf-8")
     except OSError as err:
@@ -249,7 +256,7 @@ def _read_yaml_file(path: Path, origin: dict[Path_, str]) -> dict[str, Any]:
         return {}
     tree = _node_to_tree(node, (), str(path), origin)
     if not isinstance(tree, dict):
-        raise ConfigError(str(path), "", "expected a mapping of sections (grid:, sensors:, ...)")
+        raise ConfigError(str(path), "", f"expected a mapping of {top_level}")
     return tree
 
 
@@ -310,7 +317,7 @@ def _build(cls: type, raw: Any, at: Path_, origin: dict[Path_, str], parent_sour
     for key in raw:
         if key not in fields:
             raise ConfigError(origin.get((*at, key), parent_source), ".".join((*at, key)),
-                              _unknown_key_message(key, list(fields)))
+                              unknown_key_message(key, list(fields)))
     values: dict[str, Any] = {}
     for key, f in fields.items():
         if key not in raw:
@@ -325,7 +332,8 @@ def _build(cls: type, raw: Any, at: Path_, origin: dict[Path_, str], parent_sour
     return cls(**values)
 
 
-def _unknown_key_message(key: str, valid: list[str]) -> str:
+def unknown_key_message(key: str, valid: list[str]) -> str:
+    """Says the key is unknown, suggests the closest valid one and lists them all."""
     close = difflib.get_close_matches(key, valid, n=1)
     hint = f" (did you mean '{close[0]}'?)" if close else ""
     return f"unknown key{hint}; valid keys here: {', '.join(valid)}"
@@ -348,11 +356,12 @@ def _convert(value: Any, hint: Any, meta: Mapping[str, Any], source: str, key: s
         arity = len(typing.get_args(hint))
         if not isinstance(value, list | tuple) or len(value) != arity:
             raise ConfigError(source, key, f"expected a list of {arity} numbers; got {value!r}")
-        return tuple(_number(v, float, meta, source, key) for v in value)
-    return _number(value, hint, meta, source, key)
+        return tuple(check_number(v, float, meta, source, key) for v in value)
+    return check_number(value, hint, meta, source, key)
 
 
-def _number(value: Any, kind: type, meta: Mapping[str, Any], source: str, key: str) -> Any:
+def check_number(value: Any, kind: type, meta: Mapping[str, Any], source: str, key: str) -> Any:
+    """``value`` as ``kind`` (int or float) within the bounds in ``meta`` (gt, ge, lt, le)."""
     if kind is float and isinstance(value, str):
         # YAML 1.1 (PyYAML) reads 1e-3 and 5e2 as strings; they are numbers here
         with contextlib.suppress(ValueError):
