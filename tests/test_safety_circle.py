@@ -37,28 +37,28 @@ def test_arc_distance_by_hand() -> None:
 
 
 def test_the_half_scan_takes_directions_within_90_degrees() -> None:
-    # fired in order: 0 deg at 3 m, 72 deg at 1 m, 90 deg at 0.5 m, 180 deg at 0.3 m
+    # one round from one place: 0 deg at 3 m, 72 deg at 1 m, 90 deg at 0.5 m, 180 deg at 0.3 m
     m = radii([0, 72, 90, 180], [3.0, 1.0, 0.5, 0.3])
-    assert m[0] == 3.0          # only itself so far
-    assert m[1] == 1.0          # itself; 0 deg is within 90 deg and farther
-    assert m[2] == 0.5          # itself
-    assert m[3] == 0.3          # itself; 90 deg is exactly 90 deg away: outside (-90, 90)
-    # a later reading at 36 deg sees 0 and 72 (and 90 is 54 deg away): 0.5
+    assert m[0] == 1.0  # 72 deg; 90 deg is exactly 90 deg away: outside (-90, 90)
+    assert m[1] == 0.5  # 0, 90 (18 deg away) and itself; 180 is 108 deg away
+    assert m[2] == 0.5  # itself and 72
+    assert m[3] == 0.3  # only itself
+    # a reading at 36 deg sees 0, 72 and 90 (54 deg away): 0.5
     assert radii([0, 72, 90, 180, 36], [3.0, 1.0, 0.5, 0.3, 4.0])[4] == 0.5
 
 
 def test_no_echo_bounds_nothing_and_too_close_counts_as_the_minimum_range() -> None:
-    m = radii([0, 18, 36], [math.inf, 8.0, 2.0])
-    assert m[0] == 7.0 and m[1] == 7.0 and m[2] == 2.0  # unbounded: the maximum range
-    assert radii([0, 18], [2.0, -math.inf])[1] == 0.2
-    assert radii([0, 18], [2.0, math.nan])[1] == 2.0  # erroneous: ignored
+    assert radii([0, 18, 36], [math.inf, 8.0, 2.0]).tolist() == [2.0, 2.0, 2.0]
+    assert radii([0, 180], [math.inf, 2.0]).tolist() == [7.0, 2.0]  # unbounded: max range
+    assert radii([0, 18], [2.0, -math.inf]).tolist() == [0.2, 0.2]
+    assert radii([0, 18], [2.0, math.nan]).tolist() == [2.0, 2.0]  # erroneous: ignored
 
 
 def test_old_readings_leave_the_current_scan() -> None:
-    m = radii([0, 18], [1.0, 3.0], time=[0.0, 2.0], window_s=1.0)
-    assert m[1] == 3.0
-    m = radii([0, 18], [1.0, 3.0], time=[0.0, 0.5], window_s=1.0)
-    assert m[1] == 1.0
+    assert radii([0, 18], [1.0, 3.0], time=[0.0, 2.0], window_s=1.0).tolist() == [1.0, 3.0]
+    assert radii([0, 18], [1.0, 3.0], time=[0.0, 0.5], window_s=1.0).tolist() == [1.0, 1.0]
+    # the scan reaches forward in time too: a later transducer of the same round counts
+    assert radii([18, 0], [3.0, 1.0], time=[0.0, 0.0]).tolist() == [1.0, 1.0]
 
 
 def test_readings_from_another_position_are_measured_from_the_current_one() -> None:

@@ -10,13 +10,16 @@ of k's direction (§4, last paragraph); k's own reading gives M <= R.  With
 M, the emptiness becomes E_r(δ) = e^{-δ/M} on [0, R - ε] (see
 :func:`sonarmap.beams.safety_emptiness`); occupancy is unchanged.
 
-"The current scan" for a moving robot with interlaced firing: the most recent
-reading of each transducer at most ``window_s`` before reading k (k included),
-each in the world frame where it was taken.  Measuring M to those readings' arcs
-from k's own position transforms them to the current sonar position exactly,
-whatever the robot did in between, and works when every reading has its own
-pose.  A reading closer than the sensor can measure (REP 117 -inf) counts as
-the minimum range; a reading without an echo (+inf) bounds nothing, and where
+"The current scan" for a moving robot with interlaced firing: for each
+transducer, its last reading before k and its first reading after k, each at
+most ``window_s`` from k in time (k itself included), each in the world frame
+where it was taken.  Taking both sides keeps the whole firing round (and its
+interlaced partner) in k's scan, whatever order the round logged its
+transducers in; more readings can only make M smaller, the safe direction.
+Measuring M to those readings' arcs from k's own position transforms them to
+the current sonar position exactly, whatever the robot did in between, and
+works when every reading has its own pose.  A reading closer than the sensor
+can measure (REP 117 -inf) counts as the minimum range; a reading without an echo (+inf) bounds nothing, and where
 nothing does (a no-echo reading whose half-scan saw nothing either) M is the
 maximum range: the sensor proves no larger circle.
 """
@@ -24,6 +27,7 @@ maximum range: the sensor proves no larger circle.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numba
 import numpy as np
@@ -59,24 +63,36 @@ def arc_distance(px: float, py: float, cx: float, cy: float, radius_m: float, ux
 @numba.njit(cache=True, nogil=True)
 def _half_scan_minimum(time_s, transducer, sensor_x_m, sensor_y_m, sensor_yaw_rad,  # type: ignore[no-untyped-def]
                        bound_m, half_width_rad, window_s):
+    """M of every reading: two sweeps, over each transducer's reading before and after it."""
     count = transducer.max() + 1
-    latest = np.full(count, -1, dtype=np.int64)
     ux, uy = np.cos(sensor_yaw_rad), np.sin(sensor_yaw_rad)
     cos_half, sin_half = math.cos(half_width_rad), math.sin(half_width_rad)
-    radius = np.empty(time_s.size)
-    for k in range(time_s.size):
-        latest[transducer[k]] = k
-        nearest = math.inf
-        for j in latest:
-            if j < 0 or time_s[k] - time_s[j] > window_s or not math.isfinite(bound_m[j]):
-                continue
-            if ux[j] * ux[k] + uy[j] * uy[k] <= 0.0:  # outside (-90°, 90°) of k's direction
-                continue
-            nearest = min(nearest, arc_distance(sensor_x_m[k], sensor_y_m[k], sensor_x_m[j],
-                                                sensor_y_m[j], bound_m[j], ux[j], uy[j],
-                                                cos_half, sin_half))
-        radius[k] = nearest
+    radius = np.full(time_s.size, math.inf)
+    n = time_s.size
+    for backward in (False, True):
+        latest = np.full(count, -1, dtype=np.int64)  # per transducer, the last one swept
+        for step in range(n):
+            k = n - 1 - step if backward else step
+            latest[transducer[k]] = k
+            radius[k] = min(radius[k], _nearest_arc(k, latest, time_s, sensor_x_m, sensor_y_m,
+                                                    ux, uy, bound_m, cos_half, sin_half, window_s))
     return radius
+
+
+@register_jitable
+def _nearest_arc(k: int, latest: Any, time_s: Any, sensor_x_m: Any, sensor_y_m: Any, ux: Any,
+                 uy: Any, bound_m: Any, cos_half: float, sin_half: float, window_s: float) -> float:
+    """Distance from reading k's transducer to the nearest echo arc of its half-scan in ``latest``."""
+    nearest = math.inf
+    for j in latest:
+        if j < 0 or abs(time_s[k] - time_s[j]) > window_s or not math.isfinite(bound_m[j]):
+            continue
+        if ux[j] * ux[k] + uy[j] * uy[k] <= 1e-9:  # outside (-90°, 90°); 1e-9: at ±90° exactly
+            continue
+        nearest = min(nearest, arc_distance(sensor_x_m[k], sensor_y_m[k], sensor_x_m[j],
+                                            sensor_y_m[j], bound_m[j], ux[j], uy[j],
+                                            cos_half, sin_half))
+    return nearest
 
 
 def safe_radii(time_s: FloatArray, transducer: npt.NDArray[np.int64], sensor_x_m: FloatArray,

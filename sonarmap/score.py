@@ -1,0 +1,167 @@
+"""Map quality against ground truth: the numbers `sonarmap score` prints.
+
+Inputs are a fused map (labels and occupancy on its grid, :mod:`sonarmap.fuse`)
+and a ground-truth raster (0 free, 1 occupied, 2 unreachable, as
+:func:`sonarmap.simulate.truth_raster` writes it) on a grid of the same
+resolution whose corner lies a whole number of cells away.  Map cells outside
+the truth's extent count as unreachable.  A cell is *observed* when some
+reading changed it (its occupancy is no longer exactly 0.5, the unknown
+level); a truly occupied cell counts as observed when any cell within one cell
+of it (its 8-neighbourhood) is.  "Within one cell" is the 8-neighbourhood.
+
+============================  ===============================================================
+``occupied_precision``        cells labelled occupied that lie within one cell of a truly
+                              occupied cell, over all cells labelled occupied
+``occupied_recall``           observed truly occupied cells with a cell labelled occupied
+                              within one cell, over all observed truly occupied cells
+``free_coverage``             observed truly free cells labelled empty, over all observed
+                              truly free cells
+``false_free_rate``           cells labelled empty that are truly occupied or unreachable
+                              (the collision risk), over all cells labelled empty
+``emptiness_behind_walls``    cells labelled empty that are truly unreachable, over all
+                              cells labelled empty
+``leaks``                     truly unreachable cells labelled empty that connect, through
+                              cells labelled empty (8-connected, as a planner moves), to a
+                              truly free cell labelled empty: a broken wall one could drive
+                              through (a count of cells)
+``wall_placement_error_m``    mean distance from each observed truly occupied cell to the
+                              nearest cell labelled occupied, metres
+``cross_entropy_bits``        mean -log2 of the probability the map gives the truth, P(Oc)
+                              for truly occupied and 1 - P(Oc) for truly free observed
+                              cells (P clipped to [1e-6, 1 - 1e-6]), bits per cell
+============================  ===============================================================
+
+A ratio with nothing to count (no cell labelled occupied, say) is reported as
+``None``, and so is the wall-placement error when the map has no occupied cell.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from sonarmap.decision import Label
+from sonarmap.errors import InputError
+
+FREE, OCCUPIED, UNREACHABLE = 0, 1, 2
+BoolGrid = npt.NDArray[np.bool_]
+
+METRICS = ("occupied_precision", "occupied_recall", "free_coverage", "false_free_rate",
+           "emptiness_behind_walls", "leaks", "wall_placement_error_m", "cross_entropy_bits")
+HIGHER_IS_BETTER = {"occupied_precision", "occupied_recall", "free_coverage"}
+
+
+@dataclass(frozen=True)
+class Raster:
+    """Cells of a grid with its geometry: row 0 is the lowest y (see :mod:`sonarmap.grid`)."""
+
+    cells: npt.NDArray[np.generic]
+    resolution_m: float
+    origin_x_m: float
+    origin_y_m: float
+
+
+def truth_on_map_grid(truth: Raster, map_like: Raster) -> npt.NDArray[np.int8]:
+    """The truth labels on the map's grid; cells beyond the truth are unreachable."""
+    if not math.isclose(truth.resolution_m, map_like.resolution_m, rel_tol=1e-9):
+        raise InputError(f"the truth's cells are {truth.resolution_m:g} m and the map's "
+                         f"{map_like.resolution_m:g} m: fuse with grid.resolution_m="
+                         f"{truth.resolution_m:g}")
+    res = map_like.resolution_m
+    shift_x = (map_like.origin_x_m - truth.origin_x_m) / res
+    shift_y = (map_like.origin_y_m - truth.origin_y_m) / res
+    if abs(shift_x - round(shift_x)) > 1e-6 or abs(shift_y - round(shift_y)) > 1e-6:
+        raise InputError("the map's and the truth's cells do not line up (their corners are not a "
+                         "whole number of cells apart)")
+    di, dj = round(shift_x), round(shift_y)
+    height, width = map_like.cells.shape
+    out = np.full((height, width), UNREACHABLE, dtype=np.int8)
+    t_height, t_width = truth.cells.shape
+    j0, j1 = max(0, -dj), min(height, t_height - dj)
+    i0, i1 = max(0, -di), min(width, t_width - di)
+    if j0 < j1 and i0 < i1:
+        out[j0:j1, i0:i1] = truth.cells[j0 + dj:j1 + dj, i0 + di:i1 + di]
+    return out
+
+
+def within_one_cell(mask: BoolGrid) -> BoolGrid:
+    """Cells in the 8-neighbourhood of (or in) a True cell."""
+    grown = mask.copy()
+    padded = np.pad(mask, 1)
+    height, width = mask.shape
+    for dj in (-1, 0, 1):
+        for di in (-1, 0, 1):
+            grown |= padded[1 + dj:1 + dj + height, 1 + di:1 + di + width]
+    return grown
+
+
+def connected_to(seeds: BoolGrid, passable: BoolGrid) -> BoolGrid:
+    """Cells of ``passable`` 8-connected through ``passable`` to a seed (breadth-first)."""
+    reached = seeds & passable
+    queue = deque(zip(*np.nonzero(reached), strict=True))
+    height, width = passable.shape
+    while queue:
+        j, i = queue.popleft()
+        for dj in (-1, 0, 1):
+            for di in (-1, 0, 1):
+                nj, ni = j + dj, i + di
+                if 0 <= nj < height and 0 <= ni < width and passable[nj, ni] and not reached[nj, ni]:
+                    reached[nj, ni] = True
+                    queue.append((nj, ni))
+    return reached
+
+
+def nearest_distance_m(points: BoolGrid, targets: BoolGrid, resolution_m: float
+                       ) -> npt.NDArray[np.float64]:
+    """For each True cell of ``points`` (in row-major order), the distance to the nearest target."""
+    source = np.argwhere(points).astype(np.float64)
+    target = np.argwhere(targets).astype(np.float64)
+    if len(target) == 0:
+        return np.full(len(source), np.inf)
+    best = np.empty(len(source))
+    for start in range(0, len(source), 512):  # bounded memory: 512 x targets at a time
+        part = source[start:start + 512]
+        squared = ((part[:, None, :] - target[None, :, :]) ** 2).sum(axis=2)
+        best[start:start + 512] = np.sqrt(squared.min(axis=1))
+    return best * resolution_m
+
+
+def _ratio(part: int, whole: int) -> float | None:
+    return part / whole if whole else None
+
+
+def score(labels: Raster, occupancy: npt.NDArray[np.floating], truth: Raster
+          ) -> dict[str, float | int | None]:
+    """Every metric of the module docstring, for one fused map."""
+    truth_cells = truth_on_map_grid(truth, labels)
+    occupied, empty = labels.cells == Label.OCCUPIED, labels.cells == Label.EMPTY
+    true_occ, true_free = truth_cells == OCCUPIED, truth_cells == FREE
+    true_unreachable = truth_cells == UNREACHABLE
+    observed = occupancy != 0.5
+    seen_walls = true_occ & within_one_cell(observed)
+    found = within_one_cell(occupied)
+    behind = empty & true_unreachable
+    leaks = behind & connected_to(empty & true_free, empty)
+    distances = nearest_distance_m(seen_walls, occupied, labels.resolution_m)
+    judged = observed & (true_occ | true_free)
+    p = np.clip(occupancy[judged], 1e-6, 1 - 1e-6)
+    likelihood = np.where(true_occ[judged], p, 1.0 - p)
+    return {
+        "occupied_precision": _ratio(int(np.count_nonzero(occupied & within_one_cell(true_occ))),
+                                     int(np.count_nonzero(occupied))),
+        "occupied_recall": _ratio(int(np.count_nonzero(seen_walls & found)),
+                                  int(np.count_nonzero(seen_walls))),
+        "free_coverage": _ratio(int(np.count_nonzero(observed & true_free & empty)),
+                                int(np.count_nonzero(observed & true_free))),
+        "false_free_rate": _ratio(int(np.count_nonzero(empty & ~true_free)),
+                                  int(np.count_nonzero(empty))),
+        "emptiness_behind_walls": _ratio(int(np.count_nonzero(behind)), int(np.count_nonzero(empty))),
+        "leaks": int(np.count_nonzero(leaks)),
+        "wall_placement_error_m": (float(distances.mean())
+                                   if len(distances) and np.isfinite(distances).all() else None),
+        "cross_entropy_bits": float(-np.log2(likelihood).mean()) if likelihood.size else None,
+    }

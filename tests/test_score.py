@@ -1,0 +1,105 @@
+"""Map scores on hand-built grids whose metrics are known exactly, and end to end."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from sonarmap.cli import main
+from sonarmap.errors import InputError
+from sonarmap.score import Raster, connected_to, score, truth_on_map_grid, within_one_cell
+
+ROOT = Path(__file__).resolve().parents[1]
+F, W, U = 0, 1, 2  # truth: free, wall (occupied), unreachable
+E, OC, K = 0, 100, -1  # map labels: empty, occupied, unknown
+
+
+def raster(cells, origin=(0.0, 0.0)) -> Raster:
+    return Raster(np.array(cells, dtype=np.int8), 0.1, *origin)
+
+
+def test_a_three_cell_world() -> None:
+    """A free cell, a wall, and the unreachable cell behind it, in one row."""
+    truth = raster([[F, W, U]])
+    perfect = score(raster([[E, OC, K]]), np.array([[0.1, 0.9, 0.5]]), truth)
+    assert perfect["occupied_precision"] == 1.0 and perfect["occupied_recall"] == 1.0
+    assert perfect["free_coverage"] == 1.0 and perfect["false_free_rate"] == 0.0
+    assert perfect["emptiness_behind_walls"] == 0.0 and perfect["leaks"] == 0
+    assert perfect["wall_placement_error_m"] == 0.0
+    assert perfect["cross_entropy_bits"] == pytest.approx(-math.log2(0.9))
+    broken = score(raster([[E, E, E]]), np.array([[0.2, 0.3, 0.4]]), truth)
+    assert broken["occupied_precision"] is None  # nothing labelled occupied
+    assert broken["occupied_recall"] == 0.0 and broken["wall_placement_error_m"] is None
+    assert broken["false_free_rate"] == pytest.approx(2 / 3)
+    assert broken["emptiness_behind_walls"] == pytest.approx(1 / 3)
+    assert broken["leaks"] == 1  # the cell behind the wall, reached through the wall's cell
+    expected_bits = -(math.log2(0.8) + math.log2(0.3)) / 2  # the unreachable cell is not judged
+    assert broken["cross_entropy_bits"] == pytest.approx(expected_bits)
+
+
+def test_tolerance_and_distances_on_a_wall_one_cell_off() -> None:
+    truth = raster([[F, F, W, U, U]] * 3)
+    shifted = raster([[E, E, E, OC, K]] * 3)  # the wall mapped one cell too far
+    metrics = score(shifted, np.full((3, 5), 0.4), truth)
+    assert metrics["occupied_precision"] == 1.0 and metrics["occupied_recall"] == 1.0
+    assert metrics["wall_placement_error_m"] == pytest.approx(0.1)
+    assert metrics["leaks"] == 0  # nothing empty behind the wall
+    far = score(raster([[E, E, E, E, OC]] * 3), np.full((3, 5), 0.4), truth)
+    assert far["occupied_precision"] == 0.0 and far["occupied_recall"] == 0.0
+    assert far["wall_placement_error_m"] == pytest.approx(0.2)
+    assert far["leaks"] == 3
+
+
+def test_unobserved_cells_are_not_counted() -> None:
+    truth = raster([[F, F, W]])
+    metrics = score(raster([[E, K, K]]), np.array([[0.1, 0.5, 0.5]]), truth)
+    assert metrics["free_coverage"] == 1.0  # the unknown free cell was never observed
+    assert metrics["occupied_recall"] is None  # the wall's neighbourhood was never observed
+
+
+def test_the_truth_is_moved_onto_the_maps_cells() -> None:
+    truth = raster([[F, W]], origin=(1.0, 2.0))
+    on_map = truth_on_map_grid(truth, raster([[K] * 4] * 2, origin=(0.9, 2.0)))
+    assert on_map.tolist() == [[U, F, W, U], [U, U, U, U]]
+    with pytest.raises(InputError, match="do not line up"):
+        truth_on_map_grid(truth, raster([[K]], origin=(0.95, 2.0)))
+    with pytest.raises(InputError, match="grid.resolution_m=0.1"):
+        truth_on_map_grid(truth, Raster(np.zeros((1, 1), np.int8), 0.05, 1.0, 2.0))
+
+
+def test_neighbourhoods_and_connectivity() -> None:
+    mask = np.zeros((3, 3), dtype=bool)
+    mask[0, 0] = True
+    assert within_one_cell(mask).sum() == 4
+    passable = np.array([[1, 0, 0], [0, 1, 0], [0, 0, 1]], dtype=bool)  # a diagonal
+    assert connected_to(mask, passable).sum() == 3  # 8-connected, as a planner moves
+
+
+def test_the_specular_room_breaks_only_without_the_safety_circle(tmp_path: Path) -> None:
+    """The paper's Figs. 7 and 8, from `sonarmap score`: quadratic leaks, the default does not."""
+    runner = CliRunner()
+    world = ROOT / "samples" / "worlds" / "specular_room.yaml"
+    log, truth = tmp_path / "room.csv", tmp_path / "truth"
+    simulated = runner.invoke(main, ["simulate", str(world), "--out", str(log), "--truth", str(truth)])
+    assert simulated.exit_code == 0, simulated.output
+    metrics = {}
+    for name in ("quadratic", "exponential", "default"):
+        out = tmp_path / name
+        fused = runner.invoke(main, ["fuse", str(log), "-o", str(out), "-q",
+                                     "-c", str(ROOT / "configs" / f"{name}.yaml")])
+        assert fused.exit_code == 0, fused.output
+        scored = runner.invoke(main, ["score", str(out), "--truth", str(truth)])
+        assert scored.exit_code == 0, scored.output
+        assert "leaks" in scored.stdout
+        metrics[name] = json.loads((out / "score.json").read_text())["metrics"]
+    assert metrics["quadratic"]["leaks"] > 100
+    behind = {name: m["emptiness_behind_walls"] for name, m in metrics.items()}
+    assert behind["quadratic"] > 3 * behind["exponential"]
+    assert metrics["default"]["leaks"] == 0
+    assert metrics["default"]["emptiness_behind_walls"] == 0.0
+    assert metrics["default"]["occupied_recall"] > metrics["quadratic"]["occupied_recall"]
