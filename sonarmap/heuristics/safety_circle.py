@@ -19,9 +19,10 @@ transducers in; more readings can only make M smaller, the safe direction.
 Measuring M to those readings' arcs from k's own position transforms them to
 the current sonar position exactly, whatever the robot did in between, and
 works when every reading has its own pose.  A reading closer than the sensor
-can measure (REP 117 -inf) counts as the minimum range; a reading without an echo (+inf) bounds nothing, and where
-nothing does (a no-echo reading whose half-scan saw nothing either) M is the
-maximum range: the sensor proves no larger circle.
+can measure (REP 117 -inf) counts as the minimum range; a reading without an
+echo (+inf) bounds nothing, and where nothing does (a no-echo reading whose
+half-scan saw nothing either) M is the maximum range: the sensor proves no
+larger circle.
 """
 
 from __future__ import annotations
