@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 DEMO_LOG := samples/square_room.csv
 
-.PHONY: help install demo test bench lint samples clean
+.PHONY: help install demo test bench lint samples regress regress-update clean
 
 help:
 	@echo "make install  create .venv and install sonarmap into it"
@@ -12,6 +12,8 @@ help:
 	@echo "make test     install test extras and run the whole test suite"
 	@echo "make bench    kernel throughput vs a vectorised-numpy baseline"
 	@echo "make lint     ruff and mypy"
+	@echo "make regress  score every sample log with every config against samples/baseline.json"
+	@echo "make regress-update  rewrite samples/baseline.json (after a deliberate change)"
 	@echo "make samples  regenerate the sample logs in samples/ (square room, simulated worlds)"
 	@echo "make clean    remove .venv, out/ and caches"
 
@@ -42,6 +44,12 @@ test: $(VENV)/.installed-test
 
 bench: $(VENV)/.installed-test
 	$(BIN)/python tests/bench/bench.py
+
+regress: $(VENV)/.installed-test
+	$(BIN)/python tests/regress.py
+
+regress-update: $(VENV)/.installed-test
+	$(BIN)/python tests/regress.py --update
 
 lint: $(VENV)/.installed-dev
 	$(BIN)/ruff check sonarmap tests samples
