@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 DEMO_LOG := samples/square_room.csv
 
-.PHONY: help install demo test bench lint samples regress regress-update clean
+.PHONY: help install demo test bench lint samples paper regress regress-update clean
 
 help:
 	@echo "make install  create .venv and install sonarmap into it"
@@ -12,6 +12,7 @@ help:
 	@echo "make test     install test extras and run the whole test suite"
 	@echo "make bench    kernel throughput vs a vectorised-numpy baseline"
 	@echo "make lint     ruff and mypy"
+	@echo "make paper    the paper's test runs on the shipped worlds: out/paper/ (and samples/paper/)"
 	@echo "make regress  score every sample log with every config against samples/baseline.json"
 	@echo "make regress-update  rewrite samples/baseline.json (after a deliberate change)"
 	@echo "make samples  regenerate the sample logs in samples/ (square room, simulated worlds)"
@@ -44,6 +45,10 @@ test: $(VENV)/.installed-test
 
 bench: $(VENV)/.installed-test
 	$(BIN)/python tests/bench/bench.py
+
+paper: $(VENV)/.installed
+	$(BIN)/sonarmap paper --out out/paper
+	mkdir -p samples/paper && cp out/paper/*.png out/paper/table.md samples/paper/
 
 regress: $(VENV)/.installed-test
 	$(BIN)/python tests/regress.py

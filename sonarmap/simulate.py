@@ -442,11 +442,13 @@ def _inside(polygon: tuple[Point, ...], x: FloatArray, y: FloatArray) -> npt.NDA
 
 
 def _mark_segment(cells: npt.NDArray[np.bool_], grid: GridGeometry, a: Point, b: Point) -> None:
-    """Set every cell the segment a-b passes through.
+    """Set every cell the segment a-b passes through or touches.
 
     Between consecutive crossings of grid lines the segment stays in one cell,
     so the cells of its ends, of every crossing point and of the midpoints
-    between crossings are exactly the cells it passes through.
+    between crossings are exactly the cells it passes through.  A point on a
+    grid line (to 1e-7 cell) touches the cells on both sides: a wall lying along
+    a grid line marks both rows, whatever the rounding of the grid's origin.
     """
     res = grid.resolution_m
     params = [np.array([0.0, 1.0])]
@@ -458,10 +460,14 @@ def _mark_segment(cells: npt.NDArray[np.bool_], grid: GridGeometry, a: Point, b:
             params.append((lines - p) / (q - p))
     ts = np.unique(np.clip(np.concatenate(params), 0.0, 1.0))
     ts = np.concatenate([ts, (ts[:-1] + ts[1:]) / 2])
-    col = np.floor((a[0] + ts * (b[0] - a[0]) - grid.origin_x_m) / res).astype(np.int64)
-    row = np.floor((a[1] + ts * (b[1] - a[1]) - grid.origin_y_m) / res).astype(np.int64)
-    ok = (row >= 0) & (row < grid.height) & (col >= 0) & (col < grid.width)
-    cells[row[ok], col[ok]] = True
+    u = (a[0] + ts * (b[0] - a[0]) - grid.origin_x_m) / res
+    v = (a[1] + ts * (b[1] - a[1]) - grid.origin_y_m) / res
+    for du in (-1e-7, 1e-7):
+        for dv in (-1e-7, 1e-7):
+            col = np.floor(u + du).astype(np.int64)
+            row = np.floor(v + dv).astype(np.int64)
+            ok = (row >= 0) & (row < grid.height) & (col >= 0) & (col < grid.width)
+            cells[row[ok], col[ok]] = True
 
 
 __all__ = ["MAX_REFLECTIONS", "RAYS_PER_LOBE", "Poses", "Simulation", "TruthLabel", "simulate",

@@ -103,3 +103,20 @@ def test_the_specular_room_breaks_only_without_the_safety_circle(tmp_path: Path)
     assert metrics["default"]["leaks"] == 0
     assert metrics["default"]["emptiness_behind_walls"] == 0.0
     assert metrics["default"]["occupied_recall"] > metrics["quadratic"]["occupied_recall"]
+
+
+def test_paper_writes_the_figures_and_the_table(tmp_path: Path) -> None:
+    result = CliRunner().invoke(main, ["paper", "--samples", str(ROOT / "samples"),
+                                       "--configs", str(ROOT / "configs"), "--out", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    worlds = sorted(p.stem for p in (ROOT / "samples" / "worlds").glob("*.yaml"))
+    assert sorted(p.stem for p in tmp_path.glob("*.png")) == worlds
+    table = (tmp_path / "table.md").read_text()
+    assert table.count("\n") == 2 + 4 * len(worlds)
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert metrics["specular_room"]["quadratic"]["leaks"] > metrics["specular_room"]["default"]["leaks"]
+
+
+def test_paper_without_worlds_is_one_clear_error(tmp_path: Path) -> None:
+    result = CliRunner().invoke(main, ["paper", "--samples", str(tmp_path), "--out", str(tmp_path)])
+    assert result.exit_code == 1 and "no world files" in result.output

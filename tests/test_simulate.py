@@ -237,13 +237,16 @@ def test_the_truth_raster_of_a_3x3_world_is_exactly_known() -> None:
     assert np.array_equal(labels, expected)
 
 
-def test_truth_cells_are_half_open_like_the_grid() -> None:
-    # A wall along the grid line y = 1 lies in row 1 (y in [1, 2)), not row 0; a diagonal
-    # through the corner (1, 1) passes through cells (0, 0) and (1, 1) only.
+def test_truth_walls_mark_every_cell_they_touch() -> None:
+    # A wall along the grid line y = 1 touches rows 0 and 1, whatever the origin's rounding;
+    # a diagonal through the corner (1, 1) touches the four cells meeting there.
     grid = GridGeometry(0.0, 0.0, 1.0, 3, 3)
     along = truth_raster(world([([(0.0, 1.0), (0.5, 1.0)], "rough")], stops=AT_ORIGIN), grid)
-    assert np.argwhere(along == TruthLabel.OCCUPIED).tolist() == [[1, 0]]
+    assert np.argwhere(along == TruthLabel.OCCUPIED).tolist() == [[0, 0], [1, 0]]
     diagonal = truth_raster(world([([(0.5, 0.5), (1.5, 1.5)], "rough")], stops=AT_ORIGIN), grid)
-    assert np.argwhere(diagonal == TruthLabel.OCCUPIED).tolist() == [[0, 0], [1, 1]]
+    assert np.argwhere(diagonal == TruthLabel.OCCUPIED).tolist() == [[0, 0], [0, 1], [1, 0], [1, 1]]
+    shifted = GridGeometry(-4.8, -4.8, 0.1, 100, 100)  # grid lines at y = 0 up to rounding
+    wall = truth_raster(world([([(-1.0, 0.0), (1.0, 0.0)], "rough")], stops=AT_ORIGIN), shifted)
+    assert sorted(set(np.argwhere(wall == TruthLabel.OCCUPIED)[:, 0].tolist())) == [47, 48]
     long_wall = truth_raster(world([([(-5.0, 2.5), (5.0, 2.5)], "rough")], stops=AT_ORIGIN), grid)
     assert np.argwhere(long_wall == TruthLabel.OCCUPIED).tolist() == [[2, 0], [2, 1], [2, 2]]

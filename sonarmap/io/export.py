@@ -154,7 +154,7 @@ def _scaled(image: Image.Image, scale: int) -> Image.Image:
     return image.resize((image.width * scale, image.height * scale), Image.Resampling.NEAREST)
 
 
-def write_map_png(path: Path, result: FuseResult) -> None:
+def map_image(result: FuseResult) -> Image.Image:
     """The labelled map, as in the paper's figures, with the robot's path."""
     rgb = np.zeros((*result.labels.shape, 3), dtype=np.uint8)
     for label, colour in LABEL_RGB.items():
@@ -163,7 +163,27 @@ def write_map_png(path: Path, result: FuseResult) -> None:
     image = _scaled(Image.fromarray(_north_up(rgb), mode="RGB"), scale)
     if result.config.output.draw_path:
         _draw_path(image, result, scale)
-    image.save(path, format="PNG")
+    return image
+
+
+def write_map_png(path: Path, result: FuseResult) -> None:
+    """map.png: :func:`map_image`."""
+    map_image(result).save(path, format="PNG")
+
+
+def write_panels_png(path: Path, panels: list[tuple[str, Image.Image]]) -> None:
+    """Pictures side by side, each with its caption above it, like the paper's Figs. 7-8."""
+    caption_px, gap_px = 16, 8
+    width = sum(image.width for _, image in panels) + gap_px * (len(panels) + 1)
+    height = max(image.height for _, image in panels) + caption_px + 2 * gap_px
+    sheet = Image.new("RGB", (width, height), (255, 255, 255))
+    draw = ImageDraw.Draw(sheet)
+    x = gap_px
+    for caption, image in panels:
+        draw.text((x, gap_px // 2), caption, fill=(0, 0, 0))
+        sheet.paste(image, (x, gap_px + caption_px))
+        x += image.width + gap_px
+    sheet.save(path, format="PNG")
 
 
 def _draw_path(image: Image.Image, result: FuseResult, scale: int) -> None:

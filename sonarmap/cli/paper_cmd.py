@@ -1,0 +1,88 @@
+"""``sonarmap paper``: the test runs of the paper's section 6 on the shipped worlds."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import click
+
+from sonarmap.cli.errors import reports_errors
+from sonarmap.config import load_config
+from sonarmap.errors import InputError
+from sonarmap.fuse import fuse
+from sonarmap.io.export import map_image, write_panels_png
+from sonarmap.score import Raster, score
+from sonarmap.simulate import truth_raster
+from sonarmap.world import load_world
+
+# (config file, caption): the paper's comparisons, §6
+RUNS = (
+    ("quadratic", "Bayes, quadratic (Fig. 7)"),
+    ("exponential", "Bayes, exponential"),
+    ("default", "Bayes, exponential + safety circle (Fig. 8)"),
+    ("addition", "probability addition, exponential"),
+)
+TABLE_METRICS = ("leaks", "emptiness_behind_walls", "false_free_rate", "occupied_recall",
+                 "free_coverage", "wall_placement_error_m")
+
+
+@click.command("paper")
+@click.option("--samples", "samples_dir", default="samples", show_default=True,
+              type=click.Path(readable=False),
+              help="Directory with the sample logs <world>.csv and worlds/<world>.yaml.")
+@click.option("--configs", "configs_dir", default="configs", show_default=True,
+              type=click.Path(readable=False), help="Directory with the shipped configs.")
+@click.option("--out", "out_dir", default="out/paper", show_default=True,
+              type=click.Path(readable=False), help="Where the figures and the table go.")
+@reports_errors
+def paper_command(samples_dir: str, configs_dir: str, out_dir: str) -> None:
+    """Reproduce the paper's test runs (section 6) on the shipped worlds.
+
+    Every sample log with a world file is fused with the quadratic and the
+    exponential models, the exponential model with the safety circle (the
+    default) and probability addition, then scored against its world's ground
+    truth (see `sonarmap score --help` for the metrics).  Writes, into --out,
+    <world>.png (the maps side by side, like the paper's Figs. 7 and 8),
+    table.md (the metrics as a Markdown table) and metrics.json.
+    """
+    worlds = sorted(Path(samples_dir, "worlds").glob("*.yaml"))
+    if not worlds:
+        raise InputError(f"{samples_dir}/worlds: no world files (run from the repository root, "
+                         f"or give --samples)")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    metrics: dict[str, dict[str, dict[str, float | int | None]]] = {}
+    for world_path in worlds:
+        name = world_path.stem
+        world = load_world(world_path)
+        panels = []
+        for config_name, caption in RUNS:
+            result = fuse([Path(samples_dir, f"{name}.csv")],
+                          load_config(Path(configs_dir, f"{config_name}.yaml")))
+            grid = result.grid
+            truth = Raster(truth_raster(world, grid), grid.resolution_m, grid.origin_x_m,
+                           grid.origin_y_m)
+            labels = Raster(result.labels, grid.resolution_m, grid.origin_x_m, grid.origin_y_m)
+            metrics.setdefault(name, {})[config_name] = score(labels, result.occupancy, truth)
+            panels.append((caption, map_image(result)))
+        write_panels_png(out / f"{name}.png", panels)
+        click.echo(f"{out / name}.png")
+    (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
+    (out / "table.md").write_text(_table(metrics), encoding="utf-8")
+    click.echo(_table(metrics), nl=False)
+
+
+def _table(metrics: dict[str, dict[str, dict[str, float | int | None]]]) -> str:
+    header = "| world | run | " + " | ".join(m.replace("_", " ") for m in TABLE_METRICS) + " |"
+    lines = [header, "|" + " --- |" * (len(TABLE_METRICS) + 2)]
+    captions = dict(RUNS)
+    for world, runs in metrics.items():
+        for config_name, values in runs.items():
+            cells = []
+            for metric in TABLE_METRICS:
+                value = values[metric]
+                cells.append("n/a" if value is None else
+                             f"{value:,}" if isinstance(value, int) else f"{value:.3f}")
+            lines.append(f"| {world} | {captions[config_name]} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
