@@ -1,0 +1,156 @@
+"""Doorway detection from five consecutive readings (§5, Fig. 5).
+
+The readings d1..d5 of five consecutive transducers of the ring (18° apart on
+the paper's robot: 72° of horizon) end at echo points P1..P5.  With the *main
+axis* the line of d3 (its transducer and its direction):
+
+* α is the angle between the line P2-P4 and the main axis;
+* β is the angle between the line P1-P5 and the main axis;
+* d is the distance between A and B, where A is the intersection of the line
+  P1-P5 with the main axis and B that of the line P2-P4.
+
+A doorway is at d3 iff |α - 90°| < max_angle, |β - α| < max_angle and
+|d| < max_dist (§5), and — a condition the paper implies but does not write —
+d3 reaches beyond the wall the other four see by at least ``min_depth_m``:
+d3 longer than the distance from its transducer to B plus that depth, or no
+echo at all.  Without it every flat wall seen squarely would be a "doorway";
+the four neighbours must have echoes, since a line needs its points.
+
+Angles are measured counter-clockwise from the main axis to the line drawn from
+the clockwise point to the counter-clockwise one (P2 to P4, P1 to P5), in
+[0°, 180°): a wall square to d3 gives α = β = 90°, and walls tilted opposite
+ways give angles on opposite sides of 90°.  "Consecutive" is the ring's
+angular order (any count and spacing), and the five readings are those of one
+scan: each neighbour's reading nearest in time to d3 within ``window_s``, as
+for the safety circle (:mod:`sonarmap.heuristics.safety_circle`), each point
+placed in the world where its reading was taken.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+import numpy.typing as npt
+from numba.extending import register_jitable
+
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
+NEIGHBOURS = (-2, -1, 0, 1, 2)  # d1..d5 around d3, clockwise to counter-clockwise
+
+
+@dataclass(frozen=True)
+class DoorwayThresholds:
+    """The decision thresholds of §5 (``max_angle`` in degrees, ``max_dist`` in metres)."""
+
+    max_angle_deg: float = 10.0
+    max_dist_m: float = 0.15
+    min_depth_m: float = 0.5
+
+
+@register_jitable
+def _axis_crossing(px: float, py: float, qx: float, qy: float, sx: float, sy: float,
+                   ux: float, uy: float) -> tuple[float, float]:
+    """(t, angle_deg) of the line p-q: it crosses the axis s + t·u at t, at that angle to u."""
+    vx, vy = qx - px, qy - py
+    angle = math.degrees(math.atan2(ux * vy - uy * vx, ux * vx + uy * vy)) % 180.0
+    denominator = ux * vy - uy * vx  # cross(u, v): zero when the line runs along the axis
+    if abs(denominator) < 1e-12:
+        return math.inf, angle
+    return ((px - sx) * vy - (py - sy) * vx) / denominator, angle
+
+
+@register_jitable
+def doorway_features(px: FloatArray, py: FloatArray, sx: float, sy: float, ux: float, uy: float
+                     ) -> tuple[float, float, float, float]:
+    """(α°, β°, d m, t_B m) of echo points P1..P5 (arrays of 5) about the axis s + t·u.
+
+    t_B is the distance along the main axis from d3's transducer to B.
+    """
+    t_b, alpha = _axis_crossing(px[1], py[1], px[3], py[3], sx, sy, ux, uy)
+    t_a, beta = _axis_crossing(px[0], py[0], px[4], py[4], sx, sy, ux, uy)
+    return alpha, beta, t_a - t_b, t_b
+
+
+@numba.njit(cache=True, nogil=True)
+def _scan_neighbours(time_s, ring_position, count, window_s):  # type: ignore[no-untyped-def]
+    """For every reading, the indices of its ring neighbours' readings nearest in time (-1: none)."""
+    n = time_s.size
+    before = np.full((n, count), -1, dtype=np.int64)
+    after = np.full((n, count), -1, dtype=np.int64)
+    latest = np.full(count, -1, dtype=np.int64)
+    for k in range(n):
+        latest[ring_position[k]] = k
+        before[k] = latest
+    latest[:] = -1
+    for k in range(n - 1, -1, -1):
+        latest[ring_position[k]] = k
+        after[k] = latest
+    out = np.full((n, 5), -1, dtype=np.int64)
+    for k in range(n):
+        for slot in range(5):
+            t = (ring_position[k] + slot - 2) % count
+            best, gap = -1, window_s
+            for j in (before[k, t], after[k, t]):
+                if j >= 0 and abs(time_s[j] - time_s[k]) <= gap:
+                    best, gap = j, abs(time_s[j] - time_s[k])
+            out[k, slot] = best
+    return out
+
+
+@dataclass(frozen=True)
+class DoorwayCandidates:
+    """Every reading's features; ``detected`` where the thresholds call it a doorway."""
+
+    alpha_deg: FloatArray
+    beta_deg: FloatArray
+    d_m: FloatArray
+    point_x_m: FloatArray  # B, in the world
+    point_y_m: FloatArray
+    wall_yaw_rad: FloatArray  # direction of the line P2-P4, in the world
+    deeper: npt.NDArray[np.bool_]  # d3 reaches beyond the wall by min_depth_m (or has no echo)
+    valid: npt.NDArray[np.bool_]  # all five readings present, the four neighbours with echoes
+
+    def detected(self, thresholds: DoorwayThresholds) -> npt.NDArray[np.bool_]:
+        """The test of §5, with the depth condition (see the module docstring)."""
+        return (self.valid & self.deeper
+                & (np.abs(self.alpha_deg - 90.0) < thresholds.max_angle_deg)
+                & (np.abs(self.beta_deg - self.alpha_deg) < thresholds.max_angle_deg)
+                & (np.abs(self.d_m) < thresholds.max_dist_m))
+
+
+def doorway_candidates(time_s: FloatArray, ring_position: IntArray, count: int,
+                       sensor_x_m: FloatArray, sensor_y_m: FloatArray, sensor_yaw_rad: FloatArray,
+                       range_m: FloatArray, max_range_m: float, window_s: float,
+                       min_depth_m: float) -> DoorwayCandidates:
+    """The §5 features of every reading of one log taken as d3 (world-frame transducer poses).
+
+    ``ring_position`` is each reading's transducer's place in the ring's angular
+    order (0..count-1, counter-clockwise); ``range_m`` the raw ranges.
+    """
+    n = time_s.size
+    echo = np.isfinite(range_m) & (range_m < max_range_m) & (range_m > 0)
+    reach = np.where(echo, range_m, 0.0)
+    ex = sensor_x_m + reach * np.cos(sensor_yaw_rad)
+    ey = sensor_y_m + reach * np.sin(sensor_yaw_rad)
+    near = _scan_neighbours(time_s, ring_position, count, window_s) if n else np.zeros((0, 5), int)
+    valid = np.all(near >= 0, axis=1)
+    rows = np.where(valid[:, None], near, 0)
+    valid &= echo[rows[:, [0, 1, 3, 4]]].all(axis=1) if n else valid
+    ux, uy = np.cos(sensor_yaw_rad), np.sin(sensor_yaw_rad)
+    features = np.full((n, 4), np.nan)
+    for k in np.flatnonzero(valid):
+        features[k] = doorway_features(ex[rows[k]], ey[rows[k]], sensor_x_m[k], sensor_y_m[k],
+                                       ux[k], uy[k])
+    alpha, beta, d, t_b = features.T
+    no_echo = range_m >= max_range_m  # +inf included; -inf and NaN are neither echo nor this
+    deeper = valid & (no_echo | (echo & (range_m > t_b + min_depth_m)))
+    p2, p4 = rows[:, 1], rows[:, 3]
+    return DoorwayCandidates(
+        alpha_deg=alpha, beta_deg=beta, d_m=d,
+        point_x_m=sensor_x_m + t_b * ux, point_y_m=sensor_y_m + t_b * uy,
+        wall_yaw_rad=np.arctan2(ey[p4] - ey[p2], ex[p4] - ex[p2]),
+        deeper=deeper, valid=valid,
+    )

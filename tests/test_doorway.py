@@ -1,0 +1,87 @@
+"""Doorway features (§5) for hand-computed five-reading geometries."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from sonarmap.heuristics.doorway import DoorwayThresholds, doorway_candidates, doorway_features
+
+YAWS = np.radians([-36.0, -18.0, 0.0, 18.0, 36.0])  # d1..d5, clockwise to counter-clockwise
+
+
+def points(ranges, yaws=YAWS):
+    ranges = np.asarray(ranges, dtype=float)
+    return ranges * np.cos(yaws), ranges * np.sin(yaws)
+
+
+def features(ranges):
+    px, py = points(ranges)
+    return doorway_features(px, py, 0.0, 0.0, 1.0, 0.0)
+
+
+def square_wall(distance, yaws=YAWS):
+    return distance / np.cos(yaws)
+
+
+def test_a_flat_wall_square_to_the_main_axis() -> None:
+    alpha, beta, d, t_b = features(square_wall(2.0))
+    assert alpha == pytest.approx(90.0) and beta == pytest.approx(90.0)
+    assert d == pytest.approx(0.0, abs=1e-12) and t_b == pytest.approx(2.0)
+
+
+def test_a_wall_at_an_angle() -> None:
+    """The wall x = 2 + y·tan(10°): 10° off square, farther away on the left."""
+    tilt = math.radians(10.0)
+    ranges = [2.0 / (math.cos(t) - math.sin(t) * math.tan(tilt)) for t in YAWS]
+    alpha, beta, d, t_b = features(ranges)
+    assert alpha == pytest.approx(80.0) and beta == pytest.approx(80.0)
+    assert d == pytest.approx(0.0, abs=1e-12) and t_b == pytest.approx(2.0)
+
+
+def test_a_doorway_and_the_depth_condition() -> None:
+    ranges = square_wall(2.0)
+    ranges[2] = 4.0  # d3 through the door
+    alpha, beta, d, t_b = features(ranges)  # d3 does not enter the features
+    assert (alpha, beta, d) == pytest.approx((90.0, 90.0, 0.0), abs=1e-9)
+    n = 5
+    found = doorway_candidates(np.zeros(n), np.arange(n), n, np.zeros(n), np.zeros(n), YAWS,
+                               ranges, 7.0, 1.0, 0.5)
+    assert found.detected(DoorwayThresholds()).tolist() == [False, False, True, False, False]
+    assert (found.point_x_m[2], found.point_y_m[2]) == pytest.approx((2.0, 0.0))
+    assert found.wall_yaw_rad[2] == pytest.approx(math.pi / 2)
+    wall = doorway_candidates(np.zeros(n), np.arange(n), n, np.zeros(n), np.zeros(n), YAWS,
+                              square_wall(2.0), 7.0, 1.0, 0.5)
+    assert not wall.detected(DoorwayThresholds()).any()  # a plain wall is no doorway
+    no_echo = ranges.copy()
+    no_echo[2] = math.inf
+    open_door = doorway_candidates(np.zeros(n), np.arange(n), n, np.zeros(n), np.zeros(n), YAWS,
+                                   no_echo, 7.0, 1.0, 0.5)
+    assert open_door.detected(DoorwayThresholds())[2]
+
+
+def test_a_corner() -> None:
+    """P1, P2 on the wall y = -1, P3..P5 on the wall x = 2: the lines disagree."""
+    ranges = [min(-1.0 / math.sin(t) if t < 0 else math.inf, 2.0 / math.cos(t)) for t in YAWS]
+    alpha, beta, d, _ = features(ranges)
+    px, py = points(ranges)
+    expected_alpha = math.degrees(math.atan2(py[3] - py[1], px[3] - px[1])) % 180
+    expected_beta = math.degrees(math.atan2(py[4] - py[0], px[4] - px[0])) % 180
+    assert alpha == pytest.approx(expected_alpha) and beta == pytest.approx(expected_beta)
+    assert abs(alpha - 90.0) > 10.0 or abs(beta - alpha) > 10.0  # no doorway here
+
+
+def test_the_scan_takes_each_neighbours_reading_nearest_in_time() -> None:
+    """Interlaced: d1, d3, d5 in one round, d2, d4 in the next; a stale d2 is too old."""
+    order = np.array([0, 2, 4, 1, 3])
+    time = np.array([0.0, 0.0, 0.0, 0.2, 0.2])
+    ranges = square_wall(2.0)[order]
+    ranges[1] = 4.0  # d3 (position 2) through a door
+    found = doorway_candidates(time, order, 5, np.zeros(5), np.zeros(5), YAWS[order], ranges,
+                               7.0, 1.0, 0.5)
+    assert found.detected(DoorwayThresholds()).tolist() == [False, True, False, False, False]
+    stale = doorway_candidates(time * 10, order, 5, np.zeros(5), np.zeros(5), YAWS[order], ranges,
+                               7.0, 1.0, 0.5)
+    assert not stale.valid[1]  # d2 and d4 are 2 s away: not in d3's scan
