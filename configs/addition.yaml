@@ -25,6 +25,11 @@ safety_circle:
   enabled: false  # replace E_r by e^(-δ/M), M the half-scan's minimum range (§4)
   window_s: 1.0  # the current scan: each transducer's latest reading at most this old
   confine: true  # end emptiness at the circle, δ <= min(R, M) - ε (beyond the paper)
+doorway:
+  exemption: false  # no safety circle for readings recognised as doorways (§5)
+  max_angle_deg: 10.0  # max_angle: |α - 90°| and |β - α| below it (§5)
+  max_dist_m: 0.15  # max_dist: |d| below it (§5)
+  min_depth_m: 0.5  # d3 must reach this far beyond the wall (not in the paper)
 integrator:
   method: addition  # bayes (§2.2) or addition (§2.1)
   max_confidence: 0.95  # c: one reading asserts P(R|Oc) in [1-c, c] (bayes), r_E, r_O <= c (addition)

@@ -1,7 +1,7 @@
 # sonarmap's default: the paper's final choice (§6): Bayesian integration (§2.2) with the
 # exponential model (§3.2) and the safety circle that removes multiple reflections (§4).
 # These values are the built-in defaults; `sonarmap config show` prints them with the meaning
-# of every key.  (The doorway exemption of §5 joins this file when it is implemented.)
+# of every key.  Readings recognised as doorways are exempt from the circle (§5).
 grid:
   resolution_m: 0.1  # cell size Δ; the paper used 0.1 m (§6)
   extent: fit  # fit: grow to cover every beam in the logs; fixed: origin_m, size_m
@@ -27,6 +27,11 @@ safety_circle:
   enabled: true  # replace E_r by e^(-δ/M), M the half-scan's minimum range (§4)
   window_s: 1.0  # the current scan: each transducer's latest reading at most this old
   confine: true  # end emptiness at the circle, δ <= min(R, M) - ε (beyond the paper)
+doorway:
+  exemption: true  # no safety circle for readings recognised as doorways (§5)
+  max_angle_deg: 10.0  # max_angle: |α - 90°| and |β - α| below it (§5)
+  max_dist_m: 0.15  # max_dist: |d| below it (§5)
+  min_depth_m: 0.5  # d3 must reach this far beyond the wall (not in the paper)
 integrator:
   method: bayes  # bayes (§2.2) or addition (§2.1)
   max_confidence: 0.95  # c: one reading asserts P(R|Oc) in [1-c, c] (bayes), r_E, r_O <= c (addition)

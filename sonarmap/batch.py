@@ -3,8 +3,9 @@
 :func:`beams_from_logs` places each transducer in the world (REP 103: x forward,
 y left, angles counter-clockwise), applies the REP 117 meaning of non-finite
 ranges and the configured no-echo policy, computes the safety circle's M (§4)
-when it is enabled, and returns a :class:`BeamBatch` for the cone walker with
-counts of what was skipped.
+when it is enabled, recognises doorways (§5) and exempts them from the circle,
+and returns a :class:`BeamBatch` for the cone walker with counts of what was
+skipped and the doorway readings.
 """
 
 from __future__ import annotations
@@ -16,7 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from sonarmap.config import NoEcho, SafetyCircleConfig, SensorConfig
+from sonarmap.config import Config, NoEcho
+from sonarmap.heuristics.doorway import doorway_candidates
 from sonarmap.heuristics.safety_circle import safe_radii
 from sonarmap.readings import RangeKind, SonarLog, classify_ranges
 from sonarmap.ring import ring_mounts
@@ -53,6 +55,23 @@ class BeamBatch:
 
 
 @dataclass(frozen=True)
+class DoorwayReadings:
+    """The readings recognised as doorways (§5), in log order: d3 and its features."""
+
+    time_s: FloatArray
+    sensor: npt.NDArray[np.int64]
+    point_x_m: FloatArray  # B, where the wall line crosses d3's axis, world frame
+    point_y_m: FloatArray
+    alpha_deg: FloatArray
+    beta_deg: FloatArray
+    d_m: FloatArray
+    wall_yaw_rad: FloatArray
+
+    def __len__(self) -> int:
+        return int(self.time_s.size)
+
+
+@dataclass(frozen=True)
 class Beams:
     """Kernel input for a set of logs, with the accounting of every reading read."""
 
@@ -62,12 +81,14 @@ class Beams:
     cleared: int
     scans: int
     path_m: tuple[FloatArray, ...]  # per log, an (n, 2) array of the robot's distinct positions
+    doorways: DoorwayReadings
 
 
-def beams_from_logs(logs: Sequence[SonarLog], sensors: SensorConfig,
-                    safety_circle: SafetyCircleConfig) -> Beams:
+def beams_from_logs(logs: Sequence[SonarLog], config: Config) -> Beams:
     """World-frame beams for the kernel, in log order; see the module docstring."""
+    sensors = config.sensors
     parts: list[BeamBatch] = []
+    doorways: list[DoorwayReadings] = []
     skipped: Counter[str] = Counter()
     read = cleared = scans = 0
     for log in logs:
@@ -75,17 +96,21 @@ def beams_from_logs(logs: Sequence[SonarLog], sensors: SensorConfig,
         read += len(log) + sum(log.skipped.values())
         scan = log.scan if log.scan is not None else group_scans(log.sensor, sensors.firing)
         scans += int(np.unique(scan).size)
-        batch, log_skips, log_cleared = _log_beams(log, sensors, safety_circle)
+        batch, log_skips, log_cleared, log_doorways = _log_beams(log, config)
         parts.append(batch)
+        doorways.append(log_doorways)
         skipped.update(log_skips)
         cleared += log_cleared
-    fields = BeamBatch.__dataclass_fields__
-    batch = BeamBatch(*(np.concatenate([getattr(p, f) for p in parts]) for f in fields))
-    return Beams(batch, read, skipped, cleared, scans, tuple(robot_path(log) for log in logs))
+    batch = BeamBatch(*(np.concatenate([getattr(p, f) for p in parts])
+                        for f in BeamBatch.__dataclass_fields__))
+    doors = DoorwayReadings(*(np.concatenate([getattr(p, f) for p in doorways])
+                              for f in DoorwayReadings.__dataclass_fields__))
+    return Beams(batch, read, skipped, cleared, scans, tuple(robot_path(log) for log in logs), doors)
 
 
-def _log_beams(log: SonarLog, sensors: SensorConfig, safety_circle: SafetyCircleConfig
-               ) -> tuple[BeamBatch, Counter[str], int]:
+def _log_beams(log: SonarLog, config: Config
+               ) -> tuple[BeamBatch, Counter[str], int, DoorwayReadings]:
+    sensors, safety_circle = config.sensors, config.safety_circle
     kinds = classify_ranges(log.range_m, sensors.min_range_m, sensors.max_range_m)
     clear = sensors.no_echo is NoEcho.CLEAR
     use = (kinds == RangeKind.ECHO) | ((kinds == RangeKind.NO_ECHO) & clear)
@@ -101,6 +126,7 @@ def _log_beams(log: SonarLog, sensors: SensorConfig, safety_circle: SafetyCircle
         mx, my, myaw = ring_x[log.sensor], ring_y[log.sensor], ring_yaw[log.sensor]
     else:
         mx, my, myaw = log.mount_x_m, log.mount_y_m, log.mount_yaw_rad
+    position, ring_count = _ring_positions(log.sensor, myaw)
     cos_t, sin_t = np.cos(log.robot_theta_rad), np.sin(log.robot_theta_rad)
     sensor_x = log.robot_x_m + cos_t * mx - sin_t * my
     sensor_y = log.robot_y_m + sin_t * mx + cos_t * my
@@ -111,6 +137,16 @@ def _log_beams(log: SonarLog, sensors: SensorConfig, safety_circle: SafetyCircle
                           safety_circle.window_s)
     else:
         safe = np.full(len(log), np.inf)
+    candidates = doorway_candidates(log.time_s, position, ring_count, sensor_x, sensor_y,
+                                    sensor_yaw, log.range_m, sensors.max_range_m,
+                                    safety_circle.window_s, config.doorway.min_depth_m)
+    door = candidates.detected(config.doorway)
+    if config.doorway.exemption:  # §5: no safety circle where the scan is a doorway
+        safe = np.where(door & (kinds == RangeKind.ECHO), np.maximum(safe, log.range_m), safe)
+    doorways = DoorwayReadings(log.time_s[door], log.sensor[door], candidates.point_x_m[door],
+                               candidates.point_y_m[door], candidates.alpha_deg[door],
+                               candidates.beta_deg[door], candidates.d_m[door],
+                               candidates.wall_yaw_rad[door])
     echo = kinds[use] == RangeKind.ECHO
     batch = BeamBatch(
         sensor_x_m=sensor_x[use],
@@ -123,7 +159,17 @@ def _log_beams(log: SonarLog, sensors: SensorConfig, safety_circle: SafetyCircle
         robot_y_m=log.robot_y_m[use],
         safe_radius_m=safe[use],
     )
-    return batch, skipped, int(np.count_nonzero(~echo))
+    return batch, skipped, int(np.count_nonzero(~echo)), doorways
+
+
+def _ring_positions(sensor: npt.NDArray[np.int64], mount_yaw_rad: FloatArray
+                    ) -> tuple[npt.NDArray[np.int64], int]:
+    """Each reading's transducer's place in the ring's counter-clockwise order, and the count."""
+    ids, first = np.unique(sensor, return_index=True)
+    yaw = np.mod(mount_yaw_rad[first], 2.0 * np.pi)
+    rank = np.empty(ids.size, dtype=np.int64)
+    rank[np.argsort(yaw, kind="stable")] = np.arange(ids.size)
+    return rank[np.searchsorted(ids, sensor)], int(ids.size)
 
 
 def robot_path(log: SonarLog) -> FloatArray:

@@ -144,6 +144,17 @@ class SafetyCircleConfig:
 
 
 @dataclass(frozen=True)
+class DoorwayConfig:
+    """Doorway detection (§5): thresholds, and the doorway exemption from the safety circle."""
+
+    exemption: bool = _key(True, "no safety circle for readings recognised as doorways (§5)")
+    max_angle_deg: float = _key(10.0, "max_angle: |α - 90°| and |β - α| below it (§5)", gt=0, le=90)
+    max_dist_m: float = _key(0.15, "max_dist: |d| below it (§5)", gt=0, le=100)
+    min_depth_m: float = _key(0.5, "d3 must reach this far beyond the wall (not in the paper)",
+                              ge=0, le=100)
+
+
+@dataclass(frozen=True)
 class IntegratorConfig:
     """The integration method (§2) and the bound on one reading's evidence."""
 
@@ -195,6 +206,7 @@ class Config:
     sensors: SensorConfig = field(default_factory=SensorConfig)
     beam: BeamConfig = field(default_factory=BeamConfig)
     safety_circle: SafetyCircleConfig = field(default_factory=SafetyCircleConfig)
+    doorway: DoorwayConfig = field(default_factory=DoorwayConfig)
     integrator: IntegratorConfig = field(default_factory=IntegratorConfig)
     decay: DecayConfig = field(default_factory=DecayConfig)
     decision: DecisionConfig = field(default_factory=DecisionConfig)

@@ -66,7 +66,7 @@ def fuse(
         raise InputError("no logs to fuse")
     options = LogOptions(config.sensors.count, config.input.allow_unknown_columns, skip_bad)
     sonar_logs = [read_log(path, options) for path in logs]
-    beams = beams_from_logs(sonar_logs, config.sensors, config.safety_circle)
+    beams = beams_from_logs(sonar_logs, config)
     grid = grid_for(config.grid, _bounds(beams, config))
     integrator = INTEGRATORS[config.integrator.method]
     state = integrator.create(grid.height, grid.width)

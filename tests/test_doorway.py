@@ -7,7 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from sonarmap.heuristics.doorway import DoorwayThresholds, doorway_candidates, doorway_features
+from sonarmap.config import DoorwayConfig
+from sonarmap.heuristics.doorway import doorway_candidates, doorway_features
 
 YAWS = np.radians([-36.0, -18.0, 0.0, 18.0, 36.0])  # d1..d5, clockwise to counter-clockwise
 
@@ -49,17 +50,17 @@ def test_a_doorway_and_the_depth_condition() -> None:
     n = 5
     found = doorway_candidates(np.zeros(n), np.arange(n), n, np.zeros(n), np.zeros(n), YAWS,
                                ranges, 7.0, 1.0, 0.5)
-    assert found.detected(DoorwayThresholds()).tolist() == [False, False, True, False, False]
+    assert found.detected(DoorwayConfig()).tolist() == [False, False, True, False, False]
     assert (found.point_x_m[2], found.point_y_m[2]) == pytest.approx((2.0, 0.0))
     assert found.wall_yaw_rad[2] == pytest.approx(math.pi / 2)
     wall = doorway_candidates(np.zeros(n), np.arange(n), n, np.zeros(n), np.zeros(n), YAWS,
                               square_wall(2.0), 7.0, 1.0, 0.5)
-    assert not wall.detected(DoorwayThresholds()).any()  # a plain wall is no doorway
+    assert not wall.detected(DoorwayConfig()).any()  # a plain wall is no doorway
     no_echo = ranges.copy()
     no_echo[2] = math.inf
     open_door = doorway_candidates(np.zeros(n), np.arange(n), n, np.zeros(n), np.zeros(n), YAWS,
                                    no_echo, 7.0, 1.0, 0.5)
-    assert open_door.detected(DoorwayThresholds())[2]
+    assert open_door.detected(DoorwayConfig())[2]
 
 
 def test_a_corner() -> None:
@@ -81,7 +82,35 @@ def test_the_scan_takes_each_neighbours_reading_nearest_in_time() -> None:
     ranges[1] = 4.0  # d3 (position 2) through a door
     found = doorway_candidates(time, order, 5, np.zeros(5), np.zeros(5), YAWS[order], ranges,
                                7.0, 1.0, 0.5)
-    assert found.detected(DoorwayThresholds()).tolist() == [False, True, False, False, False]
+    assert found.detected(DoorwayConfig()).tolist() == [False, True, False, False, False]
     stale = doorway_candidates(time * 10, order, 5, np.zeros(5), np.zeros(5), YAWS[order], ranges,
                                7.0, 1.0, 0.5)
     assert not stale.valid[1]  # d2 and d4 are 2 s away: not in d3's scan
+
+
+def test_the_exemption_opens_a_recognised_doorway(tmp_path) -> None:
+    """A wall 2 m ahead with a door in front of the middle transducer (d3 sees 4 m)."""
+    from sonarmap.config import load_config
+    from sonarmap.fuse import fuse
+
+    ranges = square_wall(2.0)
+    ranges[2] = 4.0
+    rows = ["time,x,y,theta,sensor,range,sensor_x,sensor_y,sensor_yaw"]
+    for n in range(10):
+        rows += [f"{n * 0.1:.1f},0,0,0,{k},{r:.4f},0,0,{YAWS[k]:.6f}" for k, r in enumerate(ranges)]
+    log = tmp_path / "door.csv"
+    log.write_text("\n".join(rows) + "\n")
+    opened = fuse([log], load_config())
+    closed = fuse([log], load_config(None, ["doorway.exemption=false"]))
+    j, i = opened.grid.cell_of(2.6, 0.0)  # in the doorway, beyond the wall line
+    assert opened.occupancy[j, i] < closed.occupancy[j, i] - 0.05
+    assert closed.occupancy[j, i] == pytest.approx(0.5)  # the circle (M = 2 m) stops short
+
+
+def test_ring_positions_follow_the_mounts_counter_clockwise() -> None:
+    from sonarmap.batch import _ring_positions
+
+    sensor = np.array([7, 3, 9, 3, 7])
+    yaw = np.radians([-10.0, 90.0, 180.0, 90.0, -10.0])  # 7 at 350°, 3 at 90°, 9 at 180°
+    position, count = _ring_positions(sensor, yaw)
+    assert count == 3 and position.tolist() == [2, 0, 1, 0, 2]

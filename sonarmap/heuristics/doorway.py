@@ -36,18 +36,11 @@ import numpy as np
 import numpy.typing as npt
 from numba.extending import register_jitable
 
+from sonarmap.config import DoorwayConfig
+
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
 NEIGHBOURS = (-2, -1, 0, 1, 2)  # d1..d5 around d3, clockwise to counter-clockwise
-
-
-@dataclass(frozen=True)
-class DoorwayThresholds:
-    """The decision thresholds of §5 (``max_angle`` in degrees, ``max_dist`` in metres)."""
-
-    max_angle_deg: float = 10.0
-    max_dist_m: float = 0.15
-    min_depth_m: float = 0.5
 
 
 @register_jitable
@@ -113,7 +106,7 @@ class DoorwayCandidates:
     deeper: npt.NDArray[np.bool_]  # d3 reaches beyond the wall by min_depth_m (or has no echo)
     valid: npt.NDArray[np.bool_]  # all five readings present, the four neighbours with echoes
 
-    def detected(self, thresholds: DoorwayThresholds) -> npt.NDArray[np.bool_]:
+    def detected(self, thresholds: DoorwayConfig) -> npt.NDArray[np.bool_]:
         """The test of §5, with the depth condition (see the module docstring)."""
         return (self.valid & self.deeper
                 & (np.abs(self.alpha_deg - 90.0) < thresholds.max_angle_deg)
@@ -148,9 +141,10 @@ def doorway_candidates(time_s: FloatArray, ring_position: IntArray, count: int,
     no_echo = range_m >= max_range_m  # +inf included; -inf and NaN are neither echo nor this
     deeper = valid & (no_echo | (echo & (range_m > t_b + min_depth_m)))
     p2, p4 = rows[:, 1], rows[:, 3]
+    with np.errstate(invalid="ignore"):  # no B (NaN, or inf along the axis): NaN points, by design
+        point_x, point_y = sensor_x_m + t_b * ux, sensor_y_m + t_b * uy
     return DoorwayCandidates(
-        alpha_deg=alpha, beta_deg=beta, d_m=d,
-        point_x_m=sensor_x_m + t_b * ux, point_y_m=sensor_y_m + t_b * uy,
+        alpha_deg=alpha, beta_deg=beta, d_m=d, point_x_m=point_x, point_y_m=point_y,
         wall_yaw_rad=np.arctan2(ey[p4] - ey[p2], ex[p4] - ex[p2]),
         deeper=deeper, valid=valid,
     )
