@@ -17,7 +17,7 @@ import numpy as np
 import numpy.typing as npt
 
 from sonarmap import __version__
-from sonarmap.batch import BeamBatch, Beams, beams_from_logs
+from sonarmap.batch import BeamBatch, Beams, DoorwayReadings, beams_from_logs
 from sonarmap.config import Config, config_to_dict
 from sonarmap.decay import decay_parameters
 from sonarmap.decision import Label, label_cells
@@ -45,6 +45,7 @@ class FuseResult:
     labels: npt.NDArray[np.int8]
     path_m: tuple[npt.NDArray[np.float64], ...]
     summary: dict[str, Any]
+    doorways: DoorwayReadings
 
 
 def fuse(
@@ -75,7 +76,7 @@ def fuse(
     labels = label_cells(occupancy, config.decision)
     summary = _summary(logs, sonar_logs, beams, grid, labels, config, cells, kernel_s, compile_s)
     return FuseResult(config, grid, state, integrator.layers, occupancy, labels, beams.path_m,
-                      summary)
+                      summary, beams.doorways)
 
 
 def _bounds(beams: Beams, config: Config) -> tuple[float, float, float, float]:
@@ -138,6 +139,7 @@ def _summary(paths: Sequence[str | Path], logs: Sequence[Any], beams: Beams, gri
             "no_echo_cleared": beams.cleared,
         },
         "scans": beams.scans,
+        "doorway_readings": len(beams.doorways),
         "grid": {
             "width": grid.width,
             "height": grid.height,

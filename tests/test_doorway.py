@@ -114,3 +114,41 @@ def test_ring_positions_follow_the_mounts_counter_clockwise() -> None:
     yaw = np.radians([-10.0, 90.0, 180.0, 90.0, -10.0])  # 7 at 350°, 3 at 90°, 9 at 180°
     position, count = _ring_positions(sensor, yaw)
     assert count == 3 and position.tolist() == [2, 0, 1, 0, 2]
+
+
+def test_recognitions_of_one_doorway_cluster_into_one() -> None:
+    from sonarmap.batch import DoorwayReadings
+    from sonarmap.doorways import cluster_doorways
+
+    x = np.array([2.0, 2.2, 2.45, 8.0])
+    y = np.array([6.0, 6.0, 6.01, 3.0])
+    readings = DoorwayReadings(np.arange(4.0), np.zeros(4, dtype=np.int64), x, y, np.full(4, 90.0),
+                               np.full(4, 90.0), np.zeros(4), np.array([0.0, 0.0, 0.0, 1.5708]))
+    index, doorways = cluster_doorways(readings, radius_m=0.3)
+    assert index.tolist() == [0, 0, 0, 1]
+    assert [d.count for d in doorways] == [3, 1]
+    assert (doorways[0].x_m, doorways[0].y_m) == pytest.approx((2.2167, 6.0033), abs=1e-3)
+    assert doorways[0].start_m[0] == pytest.approx(2.0, abs=0.01)
+    assert doorways[0].end_m[0] == pytest.approx(2.45, abs=0.01)
+
+
+def test_detect_doors_finds_the_laboratorys_two_doorways(tmp_path) -> None:
+    import csv
+    from pathlib import Path
+
+    from click.testing import CliRunner
+
+    from sonarmap.cli import main
+
+    sample = Path(__file__).resolve().parents[1] / "samples" / "laboratory.csv"
+    out = tmp_path / "doors"
+    result = CliRunner().invoke(main, ["detect-doors", str(sample), "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    assert sorted(p.name for p in out.iterdir()) == ["doors.csv", "doors.png", "doorways.csv"]
+    with open(out / "doorways.csv", newline="") as handle:
+        found = [(float(row["x_m"]), float(row["y_m"])) for row in csv.DictReader(handle)]
+    # the world's doorways: north [1.6, 2.5] x {6}, east {8} x [2.6, 3.5]
+    for x, y in ((2.05, 6.0), (8.0, 3.05)):
+        assert any(math.hypot(fx - x, fy - y) < 0.5 for fx, fy in found), (x, y, found)
+    again = CliRunner().invoke(main, ["detect-doors", str(sample), "--out", str(out)])
+    assert again.exit_code == 1 and "--overwrite" in again.output

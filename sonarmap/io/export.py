@@ -15,6 +15,7 @@ import math
 import os
 import shutil
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 from types import TracebackType
 from typing import TYPE_CHECKING
@@ -53,11 +54,13 @@ class StagedOutput:
     an exception moves the written files into place; leaving with one deletes them.
     """
 
-    def __init__(self, out_dir: str | Path, *, overwrite: bool = False) -> None:
+    def __init__(self, out_dir: str | Path, *, overwrite: bool = False,
+                 names: tuple[str, ...] = OUTPUT_FILES) -> None:
         if not str(out_dir).strip():  # Path("") would silently mean "."
             raise OutputError("--out is empty: name a directory for the outputs")
         self.out_dir = Path(out_dir)
         self.overwrite = overwrite
+        self.names = names
         self.staging: Path | None = None
         self.created: list[Path] = []  # directories this run made, deepest first
         self.written: list[str] = []
@@ -67,7 +70,7 @@ class StagedOutput:
         try:
             if out.exists() and not out.is_dir():
                 raise OutputError(f"--out {out}: exists and is not a directory")
-            existing = [name for name in OUTPUT_FILES if (out / name).exists()]
+            existing = [name for name in self.names if (out / name).exists()]
             if existing and not self.overwrite:
                 raise OutputError(f"--out {out}: would overwrite {', '.join(existing)}; "
                                   f"pass --overwrite to replace them")
@@ -87,18 +90,25 @@ class StagedOutput:
                 return
 
     def write(self, result: FuseResult) -> None:
-        """Write every output of ``result`` into the staging directory."""
-        assert self.staging is not None, "use StagedOutput as a context manager"
-        stage = self.staging
-        try:
+        """Write every output of ``fuse`` for ``result`` into the staging directory."""
+
+        def outputs(stage: Path) -> None:
             write_map_png(stage / "map.png", result)
             write_probability_png(stage / "probability.png", result)
             write_map_server(stage / "map.pgm", stage / "map.yaml", result)
             write_grid_npz(stage / "grid.npz", result)
             write_summary(stage / "summary.json", result)
+
+        self.write_with(outputs)
+
+    def write_with(self, writer: Callable[[Path], None]) -> None:
+        """Let ``writer`` write this run's files (``names``) into the staging directory."""
+        assert self.staging is not None, "use StagedOutput as a context manager"
+        try:
+            writer(self.staging)
         except (OSError, MemoryError) as err:
             raise OutputError(f"--out {self.out_dir}: writing failed: {err!r}") from err
-        self.written = list(OUTPUT_FILES)
+        self.written = list(self.names)
 
     def __exit__(self, kind: type[BaseException] | None, error: BaseException | None,
                  trace: TracebackType | None) -> None:
