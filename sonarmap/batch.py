@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from sonarmap.config import Config, NoEcho
+from sonarmap.config import Config, NoEcho, SensorConfig
 from sonarmap.heuristics.doorway import doorway_candidates
 from sonarmap.heuristics.safety_circle import safe_radii
 from sonarmap.readings import RangeKind, SonarLog, classify_ranges
@@ -121,16 +121,7 @@ def _log_beams(log: SonarLog, config: Config
         count = int(np.count_nonzero(kinds == kind))
         if count:
             skipped[kind.name.lower()] = count
-    if log.mount_x_m is None or log.mount_y_m is None or log.mount_yaw_rad is None:
-        ring_x, ring_y, ring_yaw = ring_mounts(sensors)
-        mx, my, myaw = ring_x[log.sensor], ring_y[log.sensor], ring_yaw[log.sensor]
-    else:
-        mx, my, myaw = log.mount_x_m, log.mount_y_m, log.mount_yaw_rad
-    position, ring_count = _ring_positions(log.sensor, myaw)
-    cos_t, sin_t = np.cos(log.robot_theta_rad), np.sin(log.robot_theta_rad)
-    sensor_x = log.robot_x_m + cos_t * mx - sin_t * my
-    sensor_y = log.robot_y_m + sin_t * mx + cos_t * my
-    sensor_yaw = log.robot_theta_rad + myaw
+    sensor_x, sensor_y, sensor_yaw, position, ring_count = transducer_poses(log, sensors)
     if safety_circle.enabled:
         safe = safe_radii(log.time_s, log.sensor, sensor_x, sensor_y, sensor_yaw, log.range_m,
                           sensors.min_range_m, sensors.max_range_m, sensors.beam_width_rad,
@@ -160,6 +151,20 @@ def _log_beams(log: SonarLog, config: Config
         safe_radius_m=safe[use],
     )
     return batch, skipped, int(np.count_nonzero(~echo)), doorways
+
+
+def transducer_poses(log: SonarLog, sensors: SensorConfig
+                     ) -> tuple[FloatArray, FloatArray, FloatArray, npt.NDArray[np.int64], int]:
+    """World x, y, yaw of each reading's transducer, its place in the ring's order, the ring size."""
+    if log.mount_x_m is None or log.mount_y_m is None or log.mount_yaw_rad is None:
+        ring_x, ring_y, ring_yaw = ring_mounts(sensors)
+        mx, my, myaw = ring_x[log.sensor], ring_y[log.sensor], ring_yaw[log.sensor]
+    else:
+        mx, my, myaw = log.mount_x_m, log.mount_y_m, log.mount_yaw_rad
+    position, ring_count = _ring_positions(log.sensor, myaw)
+    cos_t, sin_t = np.cos(log.robot_theta_rad), np.sin(log.robot_theta_rad)
+    return (log.robot_x_m + cos_t * mx - sin_t * my, log.robot_y_m + sin_t * mx + cos_t * my,
+            log.robot_theta_rad + myaw, position, ring_count)
 
 
 def _ring_positions(sensor: npt.NDArray[np.int64], mount_yaw_rad: FloatArray

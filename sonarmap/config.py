@@ -217,7 +217,8 @@ class Config:
 Path_ = tuple[str, ...]
 
 
-def load_config(path: str | Path | None = None, overrides: Sequence[str] = ()) -> Config:
+def load_config(path: str | Path | None = None, overrides: Sequence[str] = (),
+                thresholds: str | Path | None = None) -> Config:
     """Read a YAML file (or start from the defaults) and apply ``key.path=value`` overrides.
 
     Parameters
@@ -226,6 +227,9 @@ def load_config(path: str | Path | None = None, overrides: Sequence[str] = ()) -
         A YAML file; keys it omits keep their defaults.  ``None`` means the defaults.
     overrides
         ``--set`` texts such as ``grid.resolution_m=0.05``; values are parsed as YAML.
+    thresholds
+        A doorway thresholds file (``sonarmap detect-doors train``): a ``doorway:``
+        section only, applied over ``path`` and under ``overrides``.
 
     Raises
     ------
@@ -236,6 +240,12 @@ def load_config(path: str | Path | None = None, overrides: Sequence[str] = ()) -
     origin: dict[Path_, str] = {}
     if path is not None:
         tree = read_yaml_tree(Path(path), origin)
+    if thresholds is not None:
+        doorway = read_yaml_tree(Path(thresholds), origin, "a doorway: section")
+        if set(doorway) != {"doorway"} or not isinstance(doorway["doorway"], dict):
+            raise ConfigError(str(thresholds), "", "a thresholds file holds a doorway: section "
+                                                   "and nothing else")
+        tree.setdefault("doorway", {}).update(doorway["doorway"])
     for text in overrides:
         _merge_override(tree, origin, text)
     config: Config = _build(Config, tree, (), origin, "")
@@ -405,6 +415,13 @@ def _check_consistency(config: Config, origin: dict[Path_, str]) -> None:
             f"must be at least half of grid.resolution_m ({grid.resolution_m / 2:g} m), or the "
             f"occupied arc [R-ε, R+ε] can fall between cell centres; got {sensors.max_error_m}",
         )
+
+
+def thresholds_to_yaml(doorway: DoorwayConfig, comment: str) -> str:
+    """A thresholds file: ``comment`` (lines) and the doorway section's two thresholds."""
+    values = {"max_angle_deg": doorway.max_angle_deg, "max_dist_m": doorway.max_dist_m}
+    heading = "".join(f"# {line}\n" for line in comment.splitlines())
+    return heading + yaml.safe_dump({"doorway": values}, sort_keys=False)
 
 
 def config_to_dict(config: Any) -> dict[str, Any]:

@@ -152,3 +152,48 @@ def test_detect_doors_finds_the_laboratorys_two_doorways(tmp_path) -> None:
         assert any(math.hypot(fx - x, fy - y) < 0.5 for fx, fy in found), (x, y, found)
     again = CliRunner().invoke(main, ["detect-doors", str(sample), "--out", str(out)])
     assert again.exit_code == 1 and "--overwrite" in again.output
+
+
+def test_train_writes_a_thresholds_file_that_fuse_and_detect_doors_accept(tmp_path) -> None:
+    from pathlib import Path
+
+    import yaml
+    from click.testing import CliRunner
+
+    from sonarmap.cli import main
+    from sonarmap.config import load_config
+
+    root = Path(__file__).resolve().parents[1]
+    world = root / "samples" / "worlds" / "laboratory.yaml"
+    thresholds = tmp_path / "thresholds.yaml"
+    runner = CliRunner()
+    result = runner.invoke(main, ["detect-doors", "train", str(world), "--out", str(thresholds),
+                                  "--seeds", "3", "--held-out", "1"])
+    assert result.exit_code == 0, result.output
+    assert "held out, laboratory: precision" in result.output
+    learned = yaml.safe_load(thresholds.read_text())["doorway"]
+    assert 1 <= learned["max_angle_deg"] <= 45 and 0.02 <= learned["max_dist_m"] <= 1.0
+    config = load_config(None, [], thresholds)
+    assert config.doorway.max_angle_deg == learned["max_angle_deg"]
+    assert load_config(None, ["doorway.max_dist_m=0.5"], thresholds).doorway.max_dist_m == 0.5
+    sample = str(root / "samples" / "laboratory.csv")
+    for command in (["fuse"], ["detect-doors"]):
+        done = runner.invoke(main, [*command, sample, "-o", str(tmp_path / command[0]), "-q"
+                                    if command == ["fuse"] else "--overwrite",
+                                    "--thresholds", str(thresholds)])
+        assert done.exit_code == 0, done.output
+    again = runner.invoke(main, ["detect-doors", "train", str(world), "--out", str(thresholds)])
+    assert again.exit_code == 1 and "--overwrite" in again.output
+
+
+def test_a_thresholds_file_holds_only_a_doorway_section(tmp_path) -> None:
+    from sonarmap.config import load_config
+    from sonarmap.errors import ConfigError
+
+    path = tmp_path / "t.yaml"
+    path.write_text("doorway:\n  max_angle_deg: 12\ngrid:\n  resolution_m: 0.2\n")
+    with pytest.raises(ConfigError, match="doorway: section and nothing else"):
+        load_config(None, [], path)
+    path.write_text("doorway:\n  max_angel_deg: 12\n")
+    with pytest.raises(ConfigError, match="t.yaml:2: doorway.max_angel_deg: unknown key"):
+        load_config(None, [], path)

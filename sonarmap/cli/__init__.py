@@ -6,7 +6,7 @@ import click
 
 from sonarmap import __version__
 from sonarmap.cli.config_cmd import config_group
-from sonarmap.cli.doors_cmd import detect_doors_command
+from sonarmap.cli.doors_cmd import detect_doors_group
 from sonarmap.cli.fuse_cmd import fuse_command
 from sonarmap.cli.paper_cmd import paper_command
 from sonarmap.cli.score_cmd import score_command
@@ -26,7 +26,7 @@ def main() -> None:
 
 
 main.add_command(fuse_command)
-main.add_command(detect_doors_command)
+main.add_command(detect_doors_group)
 main.add_command(paper_command)
 main.add_command(score_command)
 main.add_command(config_group)

@@ -20,10 +20,11 @@ def config_group() -> None:
 @config_group.command("show")
 @config_options
 @reports_errors
-def show_command(config_path: Path | None, overrides: Sequence[str]) -> None:
+def show_command(config_path: Path | None, thresholds_path: Path | None,
+                 overrides: Sequence[str]) -> None:
     """Print the effective configuration as YAML, every key with its meaning.
 
     Without --config this is the built-in default (configs/default.yaml); the
     output is itself a valid config file.
     """
-    click.echo(config_to_yaml(load_config(config_path, overrides)), nl=False)
+    click.echo(config_to_yaml(load_config(config_path, overrides, thresholds_path)), nl=False)

@@ -13,24 +13,46 @@ from PIL import ImageDraw
 
 from sonarmap.cli.errors import reports_errors
 from sonarmap.cli.options import config_options
-from sonarmap.config import load_config
+from sonarmap.config import load_config, thresholds_to_yaml
 from sonarmap.doorways import Doorway, cluster_doorways
+from sonarmap.errors import OutputError
 from sonarmap.fuse import FuseResult, fuse
+from sonarmap.heuristics.doorway_training import Counts, evaluate, examples, train
 from sonarmap.io.export import StagedOutput, map_image, png_scale
+from sonarmap.world import load_world
 
 DOOR_FILES = ("doors.csv", "doorways.csv", "doors.png")
 MARK_RGB = (0, 90, 200)
 
 
-@click.command("detect-doors")
+class _FindByDefault(click.Group):
+    """``detect-doors LOG...`` means ``detect-doors find LOG...``; ``train`` is the other command."""
+
+    def parse_args(self, ctx: click.Context, args: list[str]) -> list[str]:
+        if args and args[0] not in self.commands and args[0] not in ("-h", "--help"):
+            args = ["find", *args]
+        return super().parse_args(ctx, args)
+
+
+@click.group("detect-doors", cls=_FindByDefault)
+def detect_doors_group() -> None:
+    """Recognise doorways in sparse scans (section 5), or learn the thresholds.
+
+    
+      sonarmap detect-doors LOG... --out DIR       (the same as: detect-doors find ...)
+      sonarmap detect-doors train WORLD.yaml... --out thresholds.yaml
+    """
+
+
+@detect_doors_group.command("find")
 @click.argument("logs", nargs=-1, required=True, type=click.Path(readable=False, path_type=Path))
 @click.option("--out", "-o", "out_dir", required=True, type=click.Path(readable=False),
               help="Directory for doors.csv, doorways.csv and doors.png (created if missing).")
 @config_options
 @click.option("--overwrite", is_flag=True, help="Replace the outputs of an earlier run in --out.")
 @reports_errors
-def detect_doors_command(logs: Sequence[Path], out_dir: str, config_path: Path | None,
-                         overrides: Sequence[str], overwrite: bool) -> None:
+def find_command(logs: Sequence[Path], out_dir: str, config_path: Path | None,
+                 thresholds_path: Path | None, overrides: Sequence[str], overwrite: bool) -> None:
     """Recognise doorways in the scans of LOGS (section 5) and write them to --out.
 
     \b
@@ -53,7 +75,7 @@ def detect_doors_command(logs: Sequence[Path], out_dir: str, config_path: Path |
                      count, start/end of its extent along the wall
       doors.png      the fused map with each doorway marked D, like Fig. 9
     """
-    config = load_config(config_path, overrides)
+    config = load_config(config_path, overrides, thresholds_path)
     with StagedOutput(out_dir, overwrite=overwrite, names=DOOR_FILES) as staged:
         result = fuse(logs, config)
         index, doorways = cluster_doorways(result.doorways)
@@ -101,3 +123,58 @@ def _write_picture(path: Path, result: FuseResult, doorways: Sequence[Doorway]) 
         draw.rectangle((px - 6, py - 7, px + 6, py + 7), fill=(255, 255, 255), outline=MARK_RGB)
         draw.text((px - 3, py - 6), "D", fill=MARK_RGB)
     image.save(path, format="PNG")
+
+
+@detect_doors_group.command("train")
+@click.argument("worlds", nargs=-1, required=True, type=click.Path(readable=False, path_type=Path))
+@click.option("--out", "-o", "out_path", required=True, type=click.Path(readable=False),
+              help="The thresholds file to write (YAML, a doorway: section).")
+@click.option("--seeds", default=6, show_default=True, type=click.IntRange(2, 100),
+              help="Simulated runs of each world.")
+@click.option("--held-out", default=2, show_default=True, type=click.IntRange(1, 99),
+              help="Of those, how many test (the others train).")
+@config_options
+@click.option("--overwrite", is_flag=True, help="Replace an existing thresholds file.")
+@reports_errors
+def train_command(worlds: Sequence[Path], out_path: str, seeds: int, held_out: int,
+                  config_path: Path | None, thresholds_path: Path | None,
+                  overrides: Sequence[str], overwrite: bool) -> None:
+    """Learn doorway.max_angle_deg and doorway.max_dist_m from labelled scans.
+
+    Each WORLD (a `sonarmap simulate` world file with doorways) is simulated
+    with --seeds seeds; every five-reading scan is labelled a doorway when d3's
+    beam crosses one of the world's doorway segments.  The thresholds with the
+    best F1 on the training runs are written to --out; precision and recall on
+    the held-out runs are printed per world and overall.  Give the file to
+    `fuse` or `detect-doors` with --thresholds.
+    """
+    if held_out >= seeds:
+        raise click.BadParameter("must be below --seeds", param_hint="'--held-out'")
+    target = Path(out_path)
+    if target.exists() and not overwrite:
+        raise OutputError(f"--out {target}: exists; pass --overwrite to replace it")
+    config = load_config(config_path, overrides, thresholds_path)
+    runs = {path: [examples(load_world(path), config, load_world(path).seed + s)
+                   for s in range(seeds)] for path in worlds}
+    split = seeds - held_out
+    thresholds = train([e for run in runs.values() for e in run[:split]], config.doorway)
+    lines = [f"trained on {', '.join(str(p) for p in worlds)}: {split} of {seeds} seeds each",
+             f"max_angle_deg {thresholds.max_angle_deg:g}, max_dist_m {thresholds.max_dist_m:g}"]
+    for path, run in runs.items():
+        lines.append(f"held out, {path.stem}: " + _rates(evaluate(run[split:], thresholds)))
+    overall = evaluate([e for run in runs.values() for e in run[split:]], thresholds)
+    lines.append("held out, overall: " + _rates(overall))
+    text = thresholds_to_yaml(thresholds, "\n".join(lines))
+    try:
+        target.write_text(text, encoding="utf-8")
+    except OSError as err:
+        raise OutputError(f"--out {target}: cannot write: {err.strerror}") from err
+    click.echo("\n".join(lines))
+
+
+def _rates(counts: Counts) -> str:
+    def shown(value: float | None) -> str:
+        return "n/a" if value is None else f"{value:.3f}"
+    return (f"precision {shown(counts.precision)}, recall {shown(counts.recall)} "
+            f"({counts.true_positives} found, {counts.false_positives} false, "
+            f"{counts.false_negatives} missed)")

@@ -30,7 +30,8 @@ from sonarmap.io.export import OUTPUT_FILES, StagedOutput
 @click.option("--quiet", "-q", is_flag=True, help="No progress bar and no report on stderr.")
 @reports_errors
 def fuse_command(logs: Sequence[Path], out_dir: str, config_path: Path | None,
-                 overrides: Sequence[str], skip_bad: bool, overwrite: bool, quiet: bool) -> None:
+                 thresholds_path: Path | None, overrides: Sequence[str], skip_bad: bool,
+                 overwrite: bool, quiet: bool) -> None:
     """Fuse sonar LOGS into one certainty grid and write the maps to --out.
 
     \b
@@ -54,7 +55,7 @@ def fuse_command(logs: Sequence[Path], out_dir: str, config_path: Path | None,
     \b
     Exit status: 0 done; 1 bad log or unwritable --out; 2 bad usage or config.
     """
-    config = load_config(config_path, overrides)
+    config = load_config(config_path, overrides, thresholds_path)
     with StagedOutput(out_dir, overwrite=overwrite) as staged:
         with _progress_bar(enabled=not quiet) as progress:
             result = fuse(logs, config, skip_bad=skip_bad, progress=progress)

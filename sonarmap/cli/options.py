@@ -22,6 +22,13 @@ set_option = click.option(
 )
 
 
+thresholds_option = click.option(
+    "--thresholds", "thresholds_path", type=click.Path(dir_okay=False, path_type=Path),
+    help="Doorway thresholds from `sonarmap detect-doors train` (a doorway: section), applied "
+         "over --config and under --set.",
+)
+
+
 def config_options(command: F) -> F:
-    """--config and --set."""
-    return config_option(set_option(command))
+    """--config, --thresholds and --set."""
+    return config_option(thresholds_option(set_option(command)))

@@ -44,7 +44,8 @@ TRUTH_GREY = {TruthLabel.FREE: 255, TruthLabel.OCCUPIED: 0, TruthLabel.UNREACHAB
 @click.option("--overwrite", is_flag=True, help="Replace an existing log and truth files.")
 @reports_errors
 def simulate_command(world_path: Path, out_text: str, truth_text: str | None, seed: int | None,
-                     config_path: Path | None, overrides: Sequence[str], overwrite: bool) -> None:
+                     config_path: Path | None, thresholds_path: Path | None,
+                     overrides: Sequence[str], overwrite: bool) -> None:
     """Simulate the configured sonar ring in a WORLD and write the readings to --out.
 
     \b
@@ -81,7 +82,7 @@ def simulate_command(world_path: Path, out_text: str, truth_text: str | None, se
     Exit status: 0 done; 1 an output exists (without --overwrite) or cannot be
     written; 2 bad usage, config or world file.
     """
-    config = load_config(config_path, overrides)
+    config = load_config(config_path, overrides, thresholds_path)
     world = load_world(world_path)
     out_path = Path(out_text)
     if out_path.suffix.lower() != ".csv":

@@ -1,0 +1,126 @@
+"""Learning the doorway thresholds max_angle and max_dist from labelled scans (§5).
+
+"These threshold constants can be obtained via training data incorporating
+normal wall (diffuse reflectivity ...), smooth wall (specular reflectivity ...)
+and normal walls with door in it" (§5).  The labelled scans here are simulated:
+each world file (:mod:`sonarmap.world`) knows its walls, their surfaces and its
+doorways, and :func:`sonarmap.simulate.simulate` fires the ring along its
+trajectory with several seeds.  Every reading whose five-reading features exist
+is a labelled example: a doorway when d3's beam axis, up to its range (or the
+maximum range without an echo), crosses one of the world's doorway segments.
+
+Seeds ``0 .. n-1`` (added to each world's own seed) make the examples; the
+first ``n - held_out`` train, the last ``held_out`` test.  Training tries every
+max_angle in 1°..45° (1° steps) and max_dist in 0.02..1.00 m (0.02 m steps)
+and keeps the pair with the best F1 score (ties: the smaller thresholds, the
+stricter detector); the held-out seeds give its precision and recall.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from sonarmap.batch import transducer_poses
+from sonarmap.config import Config, DoorwayConfig
+from sonarmap.heuristics.doorway import DoorwayCandidates, doorway_candidates
+from sonarmap.simulate import simulate
+from sonarmap.world import World
+
+ANGLES_DEG = np.arange(1.0, 46.0, 1.0)
+DISTS_M = np.round(np.arange(0.02, 1.0001, 0.02), 2)
+
+
+@dataclass(frozen=True)
+class Examples:
+    """Labelled five-reading scans: their features, and whether d3 looks through a doorway."""
+
+    candidates: DoorwayCandidates
+    door: npt.NDArray[np.bool_]
+
+
+@dataclass(frozen=True)
+class Counts:
+    """Detections against labels."""
+
+    true_positives: int
+    false_positives: int
+    false_negatives: int
+
+    @property
+    def precision(self) -> float | None:
+        found = self.true_positives + self.false_positives
+        return self.true_positives / found if found else None
+
+    @property
+    def recall(self) -> float | None:
+        doors = self.true_positives + self.false_negatives
+        return self.true_positives / doors if doors else None
+
+    @property
+    def f1(self) -> float:
+        both = 2 * self.true_positives + self.false_positives + self.false_negatives
+        return 2 * self.true_positives / both if both else 0.0
+
+
+def crosses(ax: npt.NDArray[np.float64], ay: npt.NDArray[np.float64],
+            bx: npt.NDArray[np.float64], by: npt.NDArray[np.float64],
+            segment: tuple[tuple[float, float], tuple[float, float]]) -> npt.NDArray[np.bool_]:
+    """Whether each segment a-b crosses ``segment`` (proper or touching intersection)."""
+    (cx, cy), (dx, dy) = segment
+
+    def side(px: npt.NDArray[np.float64] | float, py: npt.NDArray[np.float64] | float,
+             qx: npt.NDArray[np.float64] | float, qy: npt.NDArray[np.float64] | float,
+             rx: npt.NDArray[np.float64] | float, ry: npt.NDArray[np.float64] | float
+             ) -> npt.NDArray[np.float64]:
+        return np.asarray((qx - px) * (ry - py) - (qy - py) * (rx - px), dtype=np.float64)
+
+    d1, d2 = side(cx, cy, dx, dy, ax, ay), side(cx, cy, dx, dy, bx, by)
+    d3, d4 = side(ax, ay, bx, by, cx, cy), side(ax, ay, bx, by, dx, dy)
+    return (d1 * d2 <= 0) & (d3 * d4 <= 0)
+
+
+def examples(world: World, config: Config, seed: int) -> Examples:
+    """The labelled scans of one simulated run of ``world``."""
+    log = simulate(world, config.sensors, seed).log
+    x, y, yaw, position, count = transducer_poses(log, config.sensors)
+    sensors = config.sensors
+    candidates = doorway_candidates(log.time_s, position, count, x, y, yaw, log.range_m,
+                                    sensors.max_range_m, config.safety_circle.window_s,
+                                    config.doorway.min_depth_m)
+    reach = np.where(np.isfinite(log.range_m) & (log.range_m > 0),
+                     np.minimum(log.range_m, sensors.max_range_m), sensors.max_range_m)
+    ends_x, ends_y = x + reach * np.cos(yaw), y + reach * np.sin(yaw)
+    door = np.zeros(len(log), dtype=bool)
+    for segment in world.doorways_m:
+        door |= crosses(x, y, ends_x, ends_y, segment)
+    return Examples(candidates, door & candidates.valid)
+
+
+def count(found: npt.NDArray[np.bool_], door: npt.NDArray[np.bool_]) -> Counts:
+    return Counts(int(np.count_nonzero(found & door)), int(np.count_nonzero(found & ~door)),
+                  int(np.count_nonzero(~found & door)))
+
+
+def train(train_set: Sequence[Examples], base: DoorwayConfig) -> DoorwayConfig:
+    """The thresholds with the best F1 on ``train_set`` (see the module docstring)."""
+    best: tuple[float, DoorwayConfig] | None = None
+    for angle in ANGLES_DEG:
+        for dist in DISTS_M:
+            trial = dataclasses.replace(base, max_angle_deg=float(angle), max_dist_m=float(dist))
+            f1 = evaluate(train_set, trial).f1
+            if best is None or f1 > best[0]:
+                best = (f1, trial)
+    assert best is not None
+    return best[1]
+
+
+def evaluate(test_set: Sequence[Examples], thresholds: DoorwayConfig) -> Counts:
+    """Detections of ``thresholds`` on ``test_set``, summed."""
+    totals = [count(e.candidates.detected(thresholds), e.door) for e in test_set]
+    return Counts(sum(c.true_positives for c in totals), sum(c.false_positives for c in totals),
+                  sum(c.false_negatives for c in totals))
