@@ -18,6 +18,7 @@ from sonarmap.doorways import Doorway, cluster_doorways
 from sonarmap.errors import OutputError
 from sonarmap.fuse import FuseResult, fuse
 from sonarmap.heuristics.doorway_training import Counts, evaluate, examples, train
+from sonarmap.io.atomic import write_atomically
 from sonarmap.io.export import StagedOutput, map_image, png_scale
 from sonarmap.world import load_world
 
@@ -165,10 +166,7 @@ def train_command(worlds: Sequence[Path], out_path: str, seeds: int, held_out: i
     overall = evaluate([e for run in runs.values() for e in run[split:]], thresholds)
     lines.append("held out, overall: " + _rates(overall))
     text = thresholds_to_yaml(thresholds, "\n".join(lines))
-    try:
-        target.write_text(text, encoding="utf-8")
-    except OSError as err:
-        raise OutputError(f"--out {target}: cannot write: {err.strerror}") from err
+    write_atomically(target, lambda handle: handle.write(text.encode("utf-8")))
     click.echo("\n".join(lines))
 
 

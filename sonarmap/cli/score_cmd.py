@@ -3,14 +3,12 @@
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 
 import click
 
 from sonarmap.cli.errors import reports_errors
-from sonarmap.errors import OutputError
+from sonarmap.io.atomic import write_atomically
 from sonarmap.io.maps import read_fused_map, read_truth
 from sonarmap.score import METRICS, score
 
@@ -58,13 +56,5 @@ def score_command(map_dir: str, truth_path: str, json_path: str | None) -> None:
 
 
 def _write_json(path: Path, document: dict[str, object]) -> None:
-    """Written to a temporary name beside ``path``, then renamed: never half a file."""
-    try:
-        handle, temporary = tempfile.mkstemp(prefix=".score-", suffix=".json", dir=path.parent)
-        with os.fdopen(handle, "w", encoding="utf-8") as out:
-            out.write(json.dumps(document, indent=2) + "\n")
-            out.flush()
-            os.fsync(out.fileno())
-        os.replace(temporary, path)
-    except OSError as err:
-        raise OutputError(f"--json {path}: cannot write: {err.strerror}") from err
+    text = json.dumps(document, indent=2) + "\n"
+    write_atomically(path, lambda handle: handle.write(text.encode("utf-8")))

@@ -3,10 +3,8 @@
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import IO
 
@@ -19,6 +17,7 @@ from sonarmap.cli.options import config_options
 from sonarmap.config import load_config
 from sonarmap.errors import InputError, OutputError
 from sonarmap.grid import GridGeometry, grid_for
+from sonarmap.io.atomic import write_atomically
 from sonarmap.io.csv_writer import CsvLogWriter
 from sonarmap.io.export import MAX_PNG_PIXELS
 from sonarmap.simulate import Simulation, TruthLabel, simulate, truth_raster
@@ -161,8 +160,8 @@ def _write_truth(directory: Path, world: World, grid: GridGeometry, sim: Simulat
     if scale > 1:
         image = image.resize((image.width * scale, image.height * scale), Image.Resampling.NEAREST)
     try:
-        _atomic(directory / "truth.npz", npz)
-        _atomic(directory / "truth.png", lambda handle: image.save(handle, format="PNG"))
+        write_atomically(directory / "truth.npz", npz)
+        write_atomically(directory / "truth.png", lambda handle: image.save(handle, format="PNG"))
     except OutputError:
         _remove_empty(created)
         raise
@@ -175,22 +174,3 @@ def _remove_empty(directories: Sequence[Path]) -> None:
             directory.rmdir()
         except OSError:
             return
-
-
-def _atomic(path: Path, write: Callable[[IO[bytes]], None]) -> None:
-    """Write ``path`` through a synced temporary file in its directory, then rename it."""
-    try:
-        fd, temp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-        try:
-            with os.fdopen(fd, "wb") as handle:
-                write(handle)
-                handle.flush()
-                os.fsync(handle.fileno())
-            umask = os.umask(0)
-            os.umask(umask)
-            os.chmod(temp, 0o666 & ~umask)
-            os.replace(temp, path)
-        finally:
-            Path(temp).unlink(missing_ok=True)
-    except OSError as err:
-        raise OutputError(f"{path}: writing failed: {err}") from err
