@@ -170,7 +170,7 @@ def test_train_writes_a_thresholds_file_that_fuse_and_detect_doors_accept(tmp_pa
     result = runner.invoke(main, ["detect-doors", "train", str(world), "--out", str(thresholds),
                                   "--seeds", "3", "--held-out", "1"])
     assert result.exit_code == 0, result.output
-    assert "held out, laboratory: precision" in result.output
+    assert "held out, laboratory, doorways: precision" in result.output
     learned = yaml.safe_load(thresholds.read_text())["doorway"]
     assert 1 <= learned["max_angle_deg"] <= 45 and 0.02 <= learned["max_dist_m"] <= 1.0
     config = load_config(None, [], thresholds)

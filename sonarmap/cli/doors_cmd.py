@@ -17,7 +17,13 @@ from sonarmap.config import load_config, thresholds_to_yaml
 from sonarmap.doorways import Doorway, cluster_doorways
 from sonarmap.errors import OutputError
 from sonarmap.fuse import FuseResult, fuse
-from sonarmap.heuristics.doorway_training import Counts, evaluate, examples, train
+from sonarmap.heuristics.doorway_training import (
+    Counts,
+    evaluate,
+    evaluate_doorways,
+    examples,
+    train,
+)
 from sonarmap.io.atomic import write_atomically
 from sonarmap.io.export import StagedOutput, map_image, png_scale
 from sonarmap.world import load_world
@@ -161,10 +167,11 @@ def train_command(worlds: Sequence[Path], out_path: str, seeds: int, held_out: i
     thresholds = train([e for run in runs.values() for e in run[:split]], config.doorway)
     lines = [f"trained on {', '.join(str(p) for p in worlds)}: {split} of {seeds} seeds each",
              f"max_angle_deg {thresholds.max_angle_deg:g}, max_dist_m {thresholds.max_dist_m:g}"]
-    for path, run in runs.items():
-        lines.append(f"held out, {path.stem}: " + _rates(evaluate(run[split:], thresholds)))
-    overall = evaluate([e for run in runs.values() for e in run[split:]], thresholds)
-    lines.append("held out, overall: " + _rates(overall))
+    held = {path.stem: run[split:] for path, run in runs.items()}
+    held["overall"] = [e for run in held.values() for e in run]
+    for name, tests in held.items():
+        lines.append(f"held out, {name}, readings: " + _rates(evaluate(tests, thresholds)))
+        lines.append(f"held out, {name}, doorways: " + _rates(evaluate_doorways(tests, thresholds)))
     text = thresholds_to_yaml(thresholds, "\n".join(lines))
     write_atomically(target, lambda handle: handle.write(text.encode("utf-8")))
     click.echo("\n".join(lines))

@@ -13,25 +13,29 @@ Seeds ``0 .. n-1`` (added to each world's own seed) make the examples; the
 first ``n - held_out`` train, the last ``held_out`` test.  Training tries every
 max_angle in 1°..45° (1° steps) and max_dist in 0.02..1.00 m (0.02 m steps)
 and keeps the pair with the best F1 score (ties: the smaller thresholds, the
-stricter detector); the held-out seeds give its precision and recall.
+stricter detector); the held-out seeds give its precision and recall, per
+reading and per doorway (recognitions clustered as ``detect-doors`` does).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
 
-from sonarmap.batch import transducer_poses
+from sonarmap.batch import DoorwayReadings, transducer_poses
 from sonarmap.config import Config, DoorwayConfig
+from sonarmap.doorways import cluster_doorways
 from sonarmap.heuristics.doorway import DoorwayCandidates, doorway_candidates
 from sonarmap.simulate import simulate
 from sonarmap.world import World
 
 ANGLES_DEG = np.arange(1.0, 46.0, 1.0)
+MATCH_M = 0.5  # a recognised doorway this close to a true one found it
 DISTS_M = np.round(np.arange(0.02, 1.0001, 0.02), 2)
 
 
@@ -41,6 +45,8 @@ class Examples:
 
     candidates: DoorwayCandidates
     door: npt.NDArray[np.bool_]
+    doorways_m: tuple[tuple[tuple[float, float], tuple[float, float]], ...]  # the world's
+    seen: npt.NDArray[np.bool_]  # which of those some labelled scan looks through
 
 
 @dataclass(frozen=True)
@@ -96,9 +102,12 @@ def examples(world: World, config: Config, seed: int) -> Examples:
                      np.minimum(log.range_m, sensors.max_range_m), sensors.max_range_m)
     ends_x, ends_y = x + reach * np.cos(yaw), y + reach * np.sin(yaw)
     door = np.zeros(len(log), dtype=bool)
+    seen = []
     for segment in world.doorways_m:
-        door |= crosses(x, y, ends_x, ends_y, segment)
-    return Examples(candidates, door & candidates.valid)
+        through = crosses(x, y, ends_x, ends_y, segment) & candidates.valid
+        door |= through
+        seen.append(bool(through.any()))
+    return Examples(candidates, door, world.doorways_m, np.array(seen, dtype=bool))
 
 
 def count(found: npt.NDArray[np.bool_], door: npt.NDArray[np.bool_]) -> Counts:
@@ -120,7 +129,48 @@ def train(train_set: Sequence[Examples], base: DoorwayConfig) -> DoorwayConfig:
 
 
 def evaluate(test_set: Sequence[Examples], thresholds: DoorwayConfig) -> Counts:
-    """Detections of ``thresholds`` on ``test_set``, summed."""
+    """Reading-level detections of ``thresholds`` on ``test_set``, summed."""
     totals = [count(e.candidates.detected(thresholds), e.door) for e in test_set]
+    return _summed(totals)
+
+
+def evaluate_doorways(test_set: Sequence[Examples], thresholds: DoorwayConfig,
+                      match_m: float = MATCH_M) -> Counts:
+    """Doorway-level: recognitions clustered (:mod:`sonarmap.doorways`) against true doorways.
+
+    A cluster within ``match_m`` of a doorway segment finds it (true positive) and
+    any other cluster is false; a doorway some labelled scan looked through but no
+    cluster found is missed.
+    """
+    totals = []
+    for run in test_set:
+        c = run.candidates
+        found = c.detected(thresholds)
+        n = int(np.count_nonzero(found))
+        readings = DoorwayReadings(np.zeros(n), np.zeros(n, dtype=np.int64), c.point_x_m[found],
+                                   c.point_y_m[found], c.alpha_deg[found], c.beta_deg[found],
+                                   c.d_m[found], c.wall_yaw_rad[found])
+        _, clusters = cluster_doorways(readings)
+        hit = np.zeros(len(run.doorways_m), dtype=bool)
+        false = 0
+        for cluster in clusters:
+            near = [_distance(cluster.x_m, cluster.y_m, s) < match_m for s in run.doorways_m]
+            hit |= np.array(near, dtype=bool)
+            false += not any(near)
+        totals.append(Counts(int(np.count_nonzero(hit & run.seen)), false,
+                             int(np.count_nonzero(~hit & run.seen))))
+    return _summed(totals)
+
+
+def _summed(totals: Sequence[Counts]) -> Counts:
     return Counts(sum(c.true_positives for c in totals), sum(c.false_positives for c in totals),
                   sum(c.false_negatives for c in totals))
+
+
+def _distance(x: float, y: float, segment: tuple[tuple[float, float], tuple[float, float]]
+              ) -> float:
+    """From point (x, y) to the nearest point of ``segment``."""
+    (ax, ay), (bx, by) = segment
+    dx, dy = bx - ax, by - ay
+    t = max(0.0, min(1.0, ((x - ax) * dx + (y - ay) * dy) / max(dx * dx + dy * dy, 1e-300)))
+    return math.hypot(x - ax - t * dx, y - ay - t * dy)
