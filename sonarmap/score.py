@@ -83,8 +83,9 @@ def truth_on_map_grid(truth: Raster, map_like: Raster) -> npt.NDArray[np.int8]:
     t_height, t_width = truth.cells.shape
     j0, j1 = max(0, -dj), min(height, t_height - dj)
     i0, i1 = max(0, -di), min(width, t_width - di)
-    if j0 < j1 and i0 < i1:
-        out[j0:j1, i0:i1] = truth.cells[j0 + dj:j1 + dj, i0 + di:i1 + di]
+    if not (j0 < j1 and i0 < i1):
+        raise InputError("the map and the truth do not overlap: are they of the same world?")
+    out[j0:j1, i0:i1] = truth.cells[j0 + dj:j1 + dj, i0 + di:i1 + di]
     return out
 
 

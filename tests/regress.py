@@ -5,8 +5,10 @@ Every simulated sample log (``samples/<world>.csv``, made from
 against its world's ground truth; the scores are compared with
 ``samples/baseline.json``.  A metric is a regression when it is worse than its
 baseline by more than its tolerance below; better is fine (``--update`` then
-records it).  Runs are deterministic, so the tolerances only absorb floating
-point differences between machines and library versions.
+records it).  Runs are deterministic on one machine; the tolerances allow for
+other machines and library versions, where a float rounding a hair differently
+can move a cell across a threshold.  A leak-free map must stay leak-free: where
+the baseline has no leaks, the tolerance is zero.
 
 Usage: python tests/regress.py [--update] [--out DIR]
 """
@@ -75,9 +77,12 @@ def regressions(baseline: dict[str, dict], now: dict[str, dict]) -> list[str]:
                     problems.append(f"{run_name} {metric}: baseline {was}, now {is_}")
                 continue
             worse = (was - is_) if metric in HIGHER_IS_BETTER else (is_ - was)
-            if worse > TOLERANCE[metric]:
+            allowed = 0 if metric == "leaks" and was == 0 else TOLERANCE[metric]
+            if worse > allowed:
                 problems.append(f"{run_name:<28} {metric:<24} baseline {was:>9.4f}  now {is_:>9.4f}"
-                                f"  worse by {worse:.4f} (tolerance {TOLERANCE[metric]})")
+                                f"  worse by {worse:.4f} (tolerance {allowed})")
+    problems += [f"{name}: not in the baseline (make regress-update)" for name in sorted(now)
+                 if name not in baseline]
     return problems
 
 

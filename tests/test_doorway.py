@@ -155,6 +155,7 @@ def test_detect_doors_finds_the_laboratorys_two_doorways(tmp_path) -> None:
 
 
 def test_train_writes_a_thresholds_file_that_fuse_and_detect_doors_accept(tmp_path) -> None:
+    import re
     from pathlib import Path
 
     import yaml
@@ -170,7 +171,9 @@ def test_train_writes_a_thresholds_file_that_fuse_and_detect_doors_accept(tmp_pa
     result = runner.invoke(main, ["detect-doors", "train", str(world), "--out", str(thresholds),
                                   "--seeds", "3", "--held-out", "1"])
     assert result.exit_code == 0, result.output
-    assert "held out, laboratory, doorways: precision" in result.output
+    found = re.search(r"held out, overall, doorways: precision \S+, recall (\S+) \((\d+) found",
+                      result.output)
+    assert found is not None and int(found.group(2)) >= 1, result.output
     learned = yaml.safe_load(thresholds.read_text())["doorway"]
     assert 1 <= learned["max_angle_deg"] <= 45 and 0.02 <= learned["max_dist_m"] <= 1.0
     config = load_config(None, [], thresholds)
@@ -197,3 +200,17 @@ def test_a_thresholds_file_holds_only_a_doorway_section(tmp_path) -> None:
     path.write_text("doorway:\n  max_angel_deg: 12\n")
     with pytest.raises(ConfigError, match="t.yaml:2: doorway.max_angel_deg: unknown key"):
         load_config(None, [], path)
+
+
+def test_train_refuses_worlds_without_a_doorway(tmp_path) -> None:
+    from pathlib import Path
+
+    from click.testing import CliRunner
+
+    from sonarmap.cli import main
+
+    world = Path(__file__).resolve().parents[1] / "samples" / "worlds" / "specular_room.yaml"
+    result = CliRunner().invoke(main, ["detect-doors", "train", str(world), "--out",
+                                       str(tmp_path / "t.yaml"), "--seeds", "2", "--held-out", "1"])
+    assert result.exit_code == 1 and "no labelled doorway" in result.output
+    assert not (tmp_path / "t.yaml").exists()

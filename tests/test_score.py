@@ -120,3 +120,47 @@ def test_paper_writes_the_figures_and_the_table(tmp_path: Path) -> None:
 def test_paper_without_worlds_is_one_clear_error(tmp_path: Path) -> None:
     result = CliRunner().invoke(main, ["paper", "--samples", str(tmp_path), "--out", str(tmp_path)])
     assert result.exit_code == 1 and "no world files" in result.output
+
+
+GOOD_MAP = {"labels": np.zeros((3, 3), np.int8), "occupancy": np.full((3, 3), 0.5, np.float32),
+            "resolution_m": np.float64(0.1), "origin_m": np.array([0.0, 0.0])}
+
+
+@pytest.mark.parametrize(("change", "message"), [
+    ({"origin_m": np.array([0.0, 0.0, 0.0])}, "origin_m must be two finite coordinates"),
+    ({"origin_m": np.array([np.inf, 0.0])}, "origin_m must be two finite coordinates"),
+    ({"occupancy": np.zeros((2, 2), np.float32)}, "occupancy must be a float grid the shape"),
+    ({"labels": np.zeros(3, np.int8), "occupancy": np.zeros(3, np.float32)}, "2-D integer grid"),
+    ({"resolution_m": np.array([0.1, 0.1])}, "resolution_m must be one positive number"),
+    ({"labels": np.full((3, 3), 7, np.int8)}, "labels hold [7]"),
+    ({"origin_m": np.array([1e8, 0.0])}, "do not overlap"),
+])
+def test_hostile_maps_are_one_line_errors(tmp_path: Path, change, message) -> None:
+    truth = tmp_path / "truth"
+    truth.mkdir()
+    np.savez(truth / "truth.npz", labels=np.zeros((3, 3), np.int8), labels_meaning=np.array("x"),
+             resolution_m=np.float64(0.1), origin_m=np.array([0.0, 0.0]))
+    (tmp_path / "map").mkdir()
+    np.savez(tmp_path / "map" / "grid.npz", **{**GOOD_MAP, **change})
+    result = CliRunner().invoke(main, ["score", str(tmp_path / "map"), "--truth", str(truth)])
+    assert result.exit_code == 1
+    assert message in result.output and result.output.count("\n") == 1
+
+
+def test_a_map_is_not_taken_for_the_truth(tmp_path: Path) -> None:
+    np.savez(tmp_path / "grid.npz", **GOOD_MAP)
+    result = CliRunner().invoke(main, ["score", str(tmp_path), "--truth", str(tmp_path / "grid.npz")])
+    assert result.exit_code == 1 and "lacks labels_meaning" in result.output
+
+
+def test_paper_refuses_an_out_that_is_a_file(tmp_path: Path) -> None:
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    result = CliRunner().invoke(main, ["paper", "--samples", str(ROOT / "samples"), "--configs",
+                                       str(ROOT / "configs"), "--out", str(blocker)])
+    assert result.exit_code == 1 and "cannot write there" in result.output
+
+
+def test_the_readme_shows_the_table_make_paper_wrote() -> None:
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    assert (ROOT / "samples" / "paper" / "table.md").read_text(encoding="utf-8") in readme

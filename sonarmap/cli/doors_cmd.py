@@ -15,7 +15,7 @@ from sonarmap.cli.errors import reports_errors
 from sonarmap.cli.options import config_options
 from sonarmap.config import load_config, thresholds_to_yaml
 from sonarmap.doorways import Doorway, cluster_doorways
-from sonarmap.errors import OutputError
+from sonarmap.errors import InputError, OutputError
 from sonarmap.fuse import FuseResult, fuse
 from sonarmap.heuristics.doorway_training import (
     Counts,
@@ -164,10 +164,14 @@ def train_command(worlds: Sequence[Path], out_path: str, seeds: int, held_out: i
     runs = {path: [examples(load_world(path), config, load_world(path).seed + s)
                    for s in range(seeds)] for path in worlds}
     split = seeds - held_out
-    thresholds = train([e for run in runs.values() for e in run[:split]], config.doorway)
+    training = [e for run in runs.values() for e in run[:split]]
+    if not any(e.door.any() for e in training):
+        raise InputError("no labelled doorway in the training runs: give worlds whose trajectory "
+                         "looks through one of their doorways")
+    thresholds = train(training, config.doorway)
     lines = [f"trained on {', '.join(str(p) for p in worlds)}: {split} of {seeds} seeds each",
              f"max_angle_deg {thresholds.max_angle_deg:g}, max_dist_m {thresholds.max_dist_m:g}"]
-    held = {path.stem: run[split:] for path, run in runs.items()}
+    held = {str(path): run[split:] for path, run in runs.items()}
     held["overall"] = [e for run in held.values() for e in run]
     for name, tests in held.items():
         lines.append(f"held out, {name}, readings: " + _rates(evaluate(tests, thresholds)))

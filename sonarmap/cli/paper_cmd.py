@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import json
 from pathlib import Path
 
@@ -9,8 +10,9 @@ import click
 
 from sonarmap.cli.errors import reports_errors
 from sonarmap.config import load_config
-from sonarmap.errors import InputError
+from sonarmap.errors import InputError, OutputError
 from sonarmap.fuse import fuse
+from sonarmap.io.atomic import write_atomically
 from sonarmap.io.export import map_image, write_panels_png
 from sonarmap.score import Raster, score
 from sonarmap.simulate import truth_raster
@@ -51,7 +53,10 @@ def paper_command(samples_dir: str, configs_dir: str, out_dir: str) -> None:
         raise InputError(f"{samples_dir}/worlds: no world files (run from the repository root, "
                          f"or give --samples)")
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise OutputError(f"--out {out}: cannot write there: {err.strerror}") from err
     metrics: dict[str, dict[str, dict[str, float | int | None]]] = {}
     for world_path in worlds:
         name = world_path.stem
@@ -66,11 +71,13 @@ def paper_command(samples_dir: str, configs_dir: str, out_dir: str) -> None:
             labels = Raster(result.labels, grid.resolution_m, grid.origin_x_m, grid.origin_y_m)
             metrics.setdefault(name, {})[config_name] = score(labels, result.occupancy, truth)
             panels.append((caption, map_image(result)))
-        write_panels_png(out / f"{name}.png", panels)
+        write_atomically(out / f"{name}.png", functools.partial(write_panels_png, panels=panels))
         click.echo(f"{out / name}.png")
-    (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
-    (out / "table.md").write_text(_table(metrics), encoding="utf-8")
-    click.echo(_table(metrics), nl=False)
+    document = (json.dumps(metrics, indent=2) + "\n").encode("utf-8")
+    write_atomically(out / "metrics.json", lambda handle: handle.write(document))
+    table = _table(metrics)
+    write_atomically(out / "table.md", lambda handle: handle.write(table.encode("utf-8")))
+    click.echo(table, nl=False)
 
 
 def _table(metrics: dict[str, dict[str, dict[str, float | int | None]]]) -> str:

@@ -18,7 +18,7 @@ import tempfile
 from collections.abc import Callable
 from pathlib import Path
 from types import TracebackType
-from typing import TYPE_CHECKING
+from typing import IO, TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
@@ -181,7 +181,7 @@ def write_map_png(path: Path, result: FuseResult) -> None:
     map_image(result).save(path, format="PNG")
 
 
-def write_panels_png(path: Path, panels: list[tuple[str, Image.Image]]) -> None:
+def write_panels_png(path: Path | IO[bytes], panels: list[tuple[str, Image.Image]]) -> None:
     """Pictures side by side, each with its caption above it, like the paper's Figs. 7-8."""
     caption_px, gap_px = 16, 8
     width = sum(image.width for _, image in panels) + gap_px * (len(panels) + 1)

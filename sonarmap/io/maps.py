@@ -25,12 +25,34 @@ def _load(path: Path, keys: tuple[str, ...]) -> dict[str, npt.NDArray[np.generic
         raise InputError(f"{path}: not a readable .npz file: {err}") from err
 
 
+def _raster(path: Path, data: dict[str, npt.NDArray[np.generic]], values: set[int]) -> Raster:
+    """The labels of ``data`` as a :class:`Raster`, checked: 2-D, known values, sane geometry."""
+    labels, origin, resolution = data["labels"], data["origin_m"], data["resolution_m"]
+    if labels.ndim != 2 or labels.size == 0 or not np.issubdtype(labels.dtype, np.integer):
+        raise InputError(f"{path}: labels must be a non-empty 2-D integer grid; got shape "
+                         f"{labels.shape}, {labels.dtype}")
+    unknown = sorted(set(np.unique(labels).tolist()) - values)
+    if unknown:
+        raise InputError(f"{path}: labels hold {unknown[:5]}, not among {sorted(values)}; "
+                         f"is it the right kind of file?")
+    if origin.shape != (2,) or not np.all(np.isfinite(origin)) or np.max(np.abs(origin)) > 1e9:
+        raise InputError(f"{path}: origin_m must be two finite coordinates; got {origin.tolist()}")
+    if resolution.shape != () or not (0 < float(resolution) < 1e6):
+        raise InputError(f"{path}: resolution_m must be one positive number; got "
+                         f"{resolution.tolist()}")
+    return Raster(labels, float(resolution), float(origin[0]), float(origin[1]))
+
+
 def read_fused_map(map_dir: str | Path) -> tuple[Raster, npt.NDArray[np.float64]]:
     """The labels and the occupancy of ``map_dir/grid.npz`` (written by ``sonarmap fuse``)."""
-    data = _load(Path(map_dir) / "grid.npz", ("labels", "occupancy", "resolution_m", "origin_m"))
-    x0, y0 = (float(v) for v in data["origin_m"])
-    labels = Raster(data["labels"], float(data["resolution_m"]), x0, y0)
-    return labels, data["occupancy"].astype(np.float64)
+    path = Path(map_dir) / "grid.npz"
+    data = _load(path, ("labels", "occupancy", "resolution_m", "origin_m"))
+    labels = _raster(path, data, {-1, 0, 100})
+    occupancy = data["occupancy"]
+    if occupancy.shape != labels.cells.shape or not np.issubdtype(occupancy.dtype, np.floating):
+        raise InputError(f"{path}: occupancy must be a float grid the shape of labels "
+                         f"{labels.cells.shape}; got {occupancy.shape}")
+    return labels, occupancy.astype(np.float64)
 
 
 def read_truth(path: str | Path) -> Raster:
@@ -38,6 +60,5 @@ def read_truth(path: str | Path) -> Raster:
     path = Path(path)
     if path.is_dir():
         path = path / "truth.npz"
-    data = _load(path, ("labels", "resolution_m", "origin_m"))
-    x0, y0 = (float(v) for v in data["origin_m"])
-    return Raster(data["labels"], float(data["resolution_m"]), x0, y0)
+    data = _load(path, ("labels", "labels_meaning", "resolution_m", "origin_m"))
+    return _raster(path, data, {0, 1, 2})
