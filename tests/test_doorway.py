@@ -214,3 +214,16 @@ def test_train_refuses_worlds_without_a_doorway(tmp_path) -> None:
                                        str(tmp_path / "t.yaml"), "--seeds", "2", "--held-out", "1"])
     assert result.exit_code == 1 and "no labelled doorway" in result.output
     assert not (tmp_path / "t.yaml").exists()
+
+
+def test_unevenly_spaced_transducers_are_not_consecutive() -> None:
+    ranges = square_wall(2.0)
+    ranges[2] = 4.0
+    gap = np.radians([-54.0, -18.0, 0.0, 18.0, 36.0])  # d1 is 36° from d2: one is missing
+    found = doorway_candidates(np.zeros(5), np.arange(5), 5, np.zeros(5), np.zeros(5), gap,
+                               ranges, 7.0, 1.0, 0.5)
+    assert not found.valid[2]
+    wide = np.radians([-120.0, -60.0, 0.0, 60.0, 120.0])  # five spanning two thirds of a turn
+    found = doorway_candidates(np.zeros(5), np.arange(5), 5, np.zeros(5), np.zeros(5), wide,
+                               ranges, 7.0, 1.0, 0.5)
+    assert not found.valid.any()

@@ -20,10 +20,13 @@ Angles are measured counter-clockwise from the main axis to the line drawn from
 the clockwise point to the counter-clockwise one (P2 to P4, P1 to P5), in
 [0°, 180°): a wall square to d3 gives α = β = 90°, and walls tilted opposite
 ways give angles on opposite sides of 90°.  "Consecutive" is the ring's
-angular order (any count and spacing), and the five readings are those of one
-scan: each neighbour's reading nearest in time to d3 within ``window_s``, as
-for the safety circle (:mod:`sonarmap.heuristics.safety_circle`), each point
-placed in the world where its reading was taken.
+angular order (any count and spacing; five readings unevenly spaced, or
+spanning half a turn or more, are not consecutive: a transducer missing from
+the log, or the open ends of a partial ring), and the five readings are those
+of one scan: each neighbour's reading nearest in time to d3 within
+``window_s``, as for the safety circle
+(:mod:`sonarmap.heuristics.safety_circle`), each point placed in the world
+where its reading was taken.
 """
 
 from __future__ import annotations
@@ -132,6 +135,10 @@ def doorway_candidates(time_s: FloatArray, ring_position: IntArray, count: int,
     valid = np.all(near >= 0, axis=1)
     rows = np.where(valid[:, None], near, 0)
     valid &= echo[rows[:, [0, 1, 3, 4]]].all(axis=1) if n else valid
+    # consecutive: evenly spaced, counter-clockwise, within half a turn (module docstring)
+    gaps = np.mod(np.diff(sensor_yaw_rad[rows], axis=1), 2.0 * np.pi)
+    valid &= ((gaps.max(axis=1) < 1.5 * gaps.min(axis=1)) & (gaps.sum(axis=1) < np.pi)
+              if n else valid)
     ux, uy = np.cos(sensor_yaw_rad), np.sin(sensor_yaw_rad)
     features = np.full((n, 4), np.nan)
     for k in np.flatnonzero(valid):
