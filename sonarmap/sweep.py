@@ -28,7 +28,6 @@ from typing import Any
 
 import numba
 import numpy as np
-import numpy.typing as npt
 from numba.extending import register_jitable
 
 from sonarmap.batch import BeamBatch
@@ -37,8 +36,6 @@ from sonarmap.config import BeamModelName, IntegratorName
 from sonarmap.decay import decay_multiplier
 from sonarmap.integrators import INTEGRATORS
 from sonarmap.vecmath import bearing
-
-FloatArray = npt.NDArray[np.float64]
 
 
 @register_jitable

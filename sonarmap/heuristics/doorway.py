@@ -43,7 +43,6 @@ from sonarmap.config import DoorwayConfig
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
-NEIGHBOURS = (-2, -1, 0, 1, 2)  # d1..d5 around d3, clockwise to counter-clockwise
 
 
 @register_jitable
