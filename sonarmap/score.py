@@ -38,9 +38,9 @@ A ratio with nothing to count (no cell labelled occupied, say) is reported as
 from __future__ import annotations
 
 import math
-from collections import deque
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 import numpy.typing as npt
 
@@ -100,35 +100,84 @@ def within_one_cell(mask: BoolGrid) -> BoolGrid:
     return grown
 
 
-def connected_to(seeds: BoolGrid, passable: BoolGrid) -> BoolGrid:
-    """Cells of ``passable`` 8-connected through ``passable`` to a seed (breadth-first)."""
-    reached = seeds & passable
-    queue = deque(zip(*np.nonzero(reached), strict=True))
+@numba.njit(cache=True, nogil=True)
+def _flood(reached, passable):  # type: ignore[no-untyped-def]
+    """Grow ``reached`` through 8-connected ``passable`` cells, in place (depth-first)."""
     height, width = passable.shape
-    while queue:
-        j, i = queue.popleft()
-        for dj in (-1, 0, 1):
-            for di in (-1, 0, 1):
-                nj, ni = j + dj, i + di
-                if 0 <= nj < height and 0 <= ni < width and passable[nj, ni] and not reached[nj, ni]:
+    stack = np.empty((height * width, 2), dtype=np.int64)
+    top = 0
+    for j in range(height):
+        for i in range(width):
+            if reached[j, i]:
+                stack[top, 0], stack[top, 1] = j, i
+                top += 1
+    while top > 0:
+        top -= 1
+        j, i = stack[top, 0], stack[top, 1]
+        for nj in range(max(j - 1, 0), min(j + 2, height)):
+            for ni in range(max(i - 1, 0), min(i + 2, width)):
+                if passable[nj, ni] and not reached[nj, ni]:
                     reached[nj, ni] = True
-                    queue.append((nj, ni))
+                    stack[top, 0], stack[top, 1] = nj, ni
+                    top += 1
+
+
+def connected_to(seeds: BoolGrid, passable: BoolGrid) -> BoolGrid:
+    """Cells of ``passable`` 8-connected through ``passable`` to a seed."""
+    reached = seeds & passable
+    _flood(reached, passable)
     return reached
+
+
+_FAR = 1e20  # "no target": squared distances stay exact far below it
+
+
+@numba.njit(cache=True, nogil=True)
+def _lower_envelope(f, out, v, z):  # type: ignore[no-untyped-def]
+    """out[q] = min_p (q - p)² + f[p]: the parabola envelope of Felzenszwalb and Huttenlocher."""
+    k = 0
+    v[0] = 0
+    z[0], z[1] = -np.inf, np.inf
+    for q in range(1, f.size):
+        s = ((f[q] + q * q) - (f[v[k]] + v[k] * v[k])) / (2.0 * q - 2.0 * v[k])
+        while s <= z[k]:
+            k -= 1
+            s = ((f[q] + q * q) - (f[v[k]] + v[k] * v[k])) / (2.0 * q - 2.0 * v[k])
+        k += 1
+        v[k], z[k], z[k + 1] = q, s, np.inf
+    k = 0
+    for q in range(f.size):
+        while z[k + 1] < q:
+            k += 1
+        out[q] = (q - v[k]) ** 2 + f[v[k]]
+
+
+@numba.njit(cache=True, nogil=True)
+def _squared_distances(targets):  # type: ignore[no-untyped-def]
+    """Squared distance, in cells, from every cell to the nearest True one (exact, O(cells))."""
+    height, width = targets.shape
+    grid = np.where(targets, 0.0, _FAR)
+    longest = max(height, width)
+    line, out = np.empty(longest), np.empty(longest)
+    v, z = np.empty(longest, dtype=np.int64), np.empty(longest + 1)
+    for i in range(width):  # columns, then rows: the transform is separable
+        line[:height] = grid[:, i]
+        _lower_envelope(line[:height], out[:height], v, z)
+        grid[:, i] = out[:height]
+    for j in range(height):
+        line[:width] = grid[j]
+        _lower_envelope(line[:width], out[:width], v, z)
+        grid[j] = out[:width]
+    return grid
 
 
 def nearest_distance_m(points: BoolGrid, targets: BoolGrid, resolution_m: float
                        ) -> npt.NDArray[np.float64]:
     """For each True cell of ``points`` (in row-major order), the distance to the nearest target."""
-    source = np.argwhere(points).astype(np.float64)
-    target = np.argwhere(targets).astype(np.float64)
-    if len(target) == 0:
-        return np.full(len(source), np.inf)
-    best = np.empty(len(source))
-    for start in range(0, len(source), 512):  # bounded memory: 512 x targets at a time
-        part = source[start:start + 512]
-        squared = ((part[:, None, :] - target[None, :, :]) ** 2).sum(axis=2)
-        best[start:start + 512] = np.sqrt(squared.min(axis=1))
-    return best * resolution_m
+    if not targets.any():
+        return np.full(int(np.count_nonzero(points)), np.inf)
+    squared: npt.NDArray[np.float64] = _squared_distances(targets)[points]
+    return np.sqrt(squared) * resolution_m
 
 
 def _ratio(part: int, whole: int) -> float | None:

@@ -164,3 +164,37 @@ def test_paper_refuses_an_out_that_is_a_file(tmp_path: Path) -> None:
 def test_the_readme_shows_the_table_make_paper_wrote() -> None:
     readme = (ROOT / "README.md").read_text(encoding="utf-8")
     assert (ROOT / "samples" / "paper" / "table.md").read_text(encoding="utf-8") in readme
+
+
+def test_distances_and_connectivity_match_brute_force_on_random_grids() -> None:
+    from collections import deque
+
+    from sonarmap.score import nearest_distance_m
+
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        shape = tuple(rng.integers(1, 30, 2))
+        targets = rng.random(shape) < rng.uniform(0.01, 0.3)
+        points = rng.random(shape) < 0.5
+        got = nearest_distance_m(points, targets, 0.1)
+        t = np.argwhere(targets)
+        if len(t) == 0:
+            assert np.all(np.isinf(got))
+            continue
+        expected = [np.sqrt(((t - p) ** 2).sum(axis=1)).min() * 0.1 for p in np.argwhere(points)]
+        np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12)
+        passable = rng.random(shape) < 0.6
+        seeds = np.zeros(shape, dtype=bool)
+        seeds[tuple(rng.integers(0, shape))] = True
+        reached = np.zeros(shape, dtype=bool)
+        queue = deque(map(tuple, np.argwhere(seeds & passable)))
+        for cell in queue:
+            reached[cell] = True
+        while queue:
+            j, i = queue.popleft()
+            for nj in range(max(j - 1, 0), min(j + 2, shape[0])):
+                for ni in range(max(i - 1, 0), min(i + 2, shape[1])):
+                    if passable[nj, ni] and not reached[nj, ni]:
+                        reached[nj, ni] = True
+                        queue.append((nj, ni))
+        np.testing.assert_array_equal(connected_to(seeds, passable), reached)
