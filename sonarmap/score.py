@@ -2,7 +2,7 @@
 
 Inputs are a fused map (labels and occupancy on its grid, :mod:`sonarmap.fuse`)
 and a ground-truth raster (0 free, 1 occupied, 2 unreachable, as
-:func:`sonarmap.simulate.truth_raster` writes it) on a grid of the same
+:func:`sonarmap.truth.truth_raster` writes it) on a grid of the same
 resolution whose corner lies a whole number of cells away.  Map cells outside
 the truth's extent count as unreachable.  A cell is *observed* when some
 reading changed it (its occupancy is no longer exactly 0.5, the unknown
@@ -46,8 +46,9 @@ import numpy.typing as npt
 
 from sonarmap.decision import Label
 from sonarmap.errors import InputError
+from sonarmap.truth import TruthLabel
 
-FREE, OCCUPIED, UNREACHABLE = 0, 1, 2
+FREE, OCCUPIED, UNREACHABLE = TruthLabel.FREE, TruthLabel.OCCUPIED, TruthLabel.UNREACHABLE
 BoolGrid = npt.NDArray[np.bool_]
 
 METRICS = ("occupied_precision", "occupied_recall", "free_coverage", "false_free_rate",

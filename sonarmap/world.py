@@ -24,7 +24,7 @@ forward, y north / left, angles counter-clockwise).  Every key but ``walls`` /
     for doorway detection (§5); the simulator ignores them.
 ``free``
     list of polygons ``[[x, y], ...]``: the free space the robot can reach,
-    ground truth for :func:`sonarmap.simulate.truth_raster`.
+    ground truth for :func:`sonarmap.truth.truth_raster`.
 ``trajectory``
     ``waypoints: [[x, y], ...]`` driven in straight lines at ``speed_m_s``
     (default 0.2), heading along each segment, one firing round every

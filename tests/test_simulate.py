@@ -16,7 +16,8 @@ import pytest
 from sonarmap.config import Firing, SensorConfig
 from sonarmap.grid import GridGeometry
 from sonarmap.scans import group_scans
-from sonarmap.simulate import TruthLabel, simulate, truth_raster
+from sonarmap.simulate import simulate
+from sonarmap.truth import TruthLabel, truth_raster
 from sonarmap.world import (
     DEFAULT_SURFACES,
     Noise,

@@ -15,7 +15,7 @@ from sonarmap.fuse import fuse
 from sonarmap.io.atomic import write_atomically
 from sonarmap.io.export import map_image, write_panels_png
 from sonarmap.score import Raster, score
-from sonarmap.simulate import truth_raster
+from sonarmap.truth import truth_raster
 from sonarmap.world import load_world
 
 # (config file, caption): the paper's comparisons, §6

@@ -20,7 +20,8 @@ from sonarmap.grid import GridGeometry, grid_for
 from sonarmap.io.atomic import write_atomically
 from sonarmap.io.csv_writer import CsvLogWriter
 from sonarmap.io.export import MAX_PNG_PIXELS
-from sonarmap.simulate import Simulation, TruthLabel, simulate, truth_raster
+from sonarmap.simulate import Simulation, simulate
+from sonarmap.truth import TruthLabel, truth_raster
 from sonarmap.world import World, load_world
 
 TRUTH_FILES = ("truth.npz", "truth.png")
