@@ -4,10 +4,14 @@ Inputs are a fused map (labels and occupancy on its grid, :mod:`sonarmap.fuse`)
 and a ground-truth raster (0 free, 1 occupied, 2 unreachable, as
 :func:`sonarmap.truth.truth_raster` writes it) on a grid of the same
 resolution whose corner lies a whole number of cells away.  Map cells outside
-the truth's extent count as unreachable.  A cell is *observed* when some
-reading changed it (its occupancy is no longer exactly 0.5, the unknown
-level); a truly occupied cell counts as observed when any cell within one cell
-of it (its 8-neighbourhood) is.  "Within one cell" is the 8-neighbourhood.
+the truth's extent count as unreachable.  A cell is *observed* when it is in
+line of sight of the robot's true path within the maximum range (the truth's
+``visible`` mask, :func:`sonarmap.truth.visible_cells`): what any map of that
+run could know, the same for every config.  Without a mask, a cell is observed
+when some reading changed it (its occupancy is no longer exactly 0.5), which
+judges a map that touches fewer cells on fewer.  A truly occupied cell counts
+as observed when any cell within one cell of it is.  "Within one cell" is the
+8-neighbourhood.
 
 ============================  ===============================================================
 ``occupied_precision``        cells labelled occupied that lie within one cell of a truly
@@ -66,8 +70,9 @@ class Raster:
     origin_y_m: float
 
 
-def truth_on_map_grid(truth: Raster, map_like: Raster) -> npt.NDArray[np.int8]:
-    """The truth labels on the map's grid; cells beyond the truth are unreachable."""
+def truth_on_map_grid(truth: Raster, map_like: Raster, outside: int = UNREACHABLE
+                      ) -> npt.NDArray[np.int8]:
+    """The truth's cells on the map's grid; cells beyond the truth get ``outside``."""
     if not math.isclose(truth.resolution_m, map_like.resolution_m, rel_tol=1e-9):
         raise InputError(f"the truth's cells are {truth.resolution_m:g} m and the map's "
                          f"{map_like.resolution_m:g} m: fuse with grid.resolution_m="
@@ -80,7 +85,7 @@ def truth_on_map_grid(truth: Raster, map_like: Raster) -> npt.NDArray[np.int8]:
                          "whole number of cells apart)")
     di, dj = round(shift_x), round(shift_y)
     height, width = map_like.cells.shape
-    out = np.full((height, width), UNREACHABLE, dtype=np.int8)
+    out = np.full((height, width), outside, dtype=np.int8)
     t_height, t_width = truth.cells.shape
     j0, j1 = max(0, -dj), min(height, t_height - dj)
     i0, i1 = max(0, -di), min(width, t_width - di)
@@ -185,14 +190,18 @@ def _ratio(part: int, whole: int) -> float | None:
     return part / whole if whole else None
 
 
-def score(labels: Raster, occupancy: npt.NDArray[np.floating], truth: Raster
-          ) -> dict[str, float | int | None]:
-    """Every metric of the module docstring, for one fused map."""
+def score(labels: Raster, occupancy: npt.NDArray[np.floating], truth: Raster,
+          visible: Raster | None = None) -> dict[str, float | int | None]:
+    """Every metric of the module docstring, for one fused map.
+
+    ``visible``, the truth's visibility mask, defines the observed cells when given.
+    """
     truth_cells = truth_on_map_grid(truth, labels)
     occupied, empty = labels.cells == Label.OCCUPIED, labels.cells == Label.EMPTY
     true_occ, true_free = truth_cells == OCCUPIED, truth_cells == FREE
     true_unreachable = truth_cells == UNREACHABLE
-    observed = occupancy != 0.5
+    observed = (occupancy != 0.5 if visible is None
+                else truth_on_map_grid(visible, labels, outside=0).astype(bool))
     seen_walls = true_occ & within_one_cell(observed)
     found = within_one_cell(occupied)
     behind = empty & true_unreachable

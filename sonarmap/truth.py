@@ -88,3 +88,50 @@ def _mark_segment(cells: npt.NDArray[np.bool_], grid: GridGeometry, a: Point, b:
             row = np.floor(v + dv).astype(np.int64)
             ok = (row >= 0) & (row < grid.height) & (col >= 0) & (col < grid.width)
             cells[row[ok], col[ok]] = True
+
+
+VISIBILITY_RAYS = 720  # 0.5° apart: at 7 m, 6 cm between rays, under a 0.1 m cell
+
+
+def visible_cells(world: World, grid: GridGeometry, x_m: FloatArray, y_m: FloatArray,
+                  max_range_m: float) -> npt.NDArray[np.bool_]:
+    """Cells in line of sight within ``max_range_m`` of any of the positions (x, y).
+
+    From each distinct position, rays every 0.5° run until the first wall or
+    obstacle edge (or the range); every cell they cross is visible, and so is the
+    cell of the wall point they stop at.  This is what a sensor on that path
+    could observe at all, whatever a map made of it: the fair denominator for
+    recall and coverage (:mod:`sonarmap.score`).
+    """
+    segments = np.array([(a[0], a[1], b[0], b[1]) for (a, b), _ in world.segments()],
+                        dtype=np.float64).reshape(-1, 4)
+    angles = np.linspace(0.0, 2.0 * math.pi, VISIBILITY_RAYS, endpoint=False)
+    dx, dy = np.cos(angles), np.sin(angles)
+    steps = np.arange(0.0, max_range_m, 0.5 * grid.resolution_m)
+    visible = np.zeros(grid.shape, dtype=bool)
+    for x, y in sorted(set(zip(np.round(x_m, 3).tolist(), np.round(y_m, 3).tolist(), strict=True))):
+        reach = np.minimum(_first_hit(segments, x, y, dx, dy), max_range_m)
+        t = np.minimum(steps[None, :], reach[:, None])  # points along each ray, the last on the wall
+        t = np.concatenate([t, reach[:, None]], axis=1)
+        col = np.floor((x + t * dx[:, None] - grid.origin_x_m) / grid.resolution_m).astype(np.int64)
+        row = np.floor((y + t * dy[:, None] - grid.origin_y_m) / grid.resolution_m).astype(np.int64)
+        ok = (row >= 0) & (row < grid.height) & (col >= 0) & (col < grid.width)
+        visible[row[ok], col[ok]] = True
+    return visible
+
+
+def _first_hit(segments: npt.NDArray[np.float64], x: float, y: float, dx: FloatArray,
+               dy: FloatArray) -> FloatArray:
+    """Distance along each ray from (x, y) to the nearest segment (inf where none)."""
+    if len(segments) == 0:
+        return np.full(dx.shape, np.inf)
+    ax, ay = segments[:, 0][None, :], segments[:, 1][None, :]
+    ex, ey = (segments[:, 2] - segments[:, 0])[None, :], (segments[:, 3] - segments[:, 1])[None, :]
+    rx, ry = dx[:, None], dy[:, None]
+    denominator = rx * ey - ry * ex
+    with np.errstate(divide="ignore", invalid="ignore"):  # parallel rays: no hit
+        t = ((ax - x) * ey - (ay - y) * ex) / denominator
+        u = ((ax - x) * ry - (ay - y) * rx) / denominator
+    hit = (np.abs(denominator) > 1e-12) & (t > 1e-9) & (u >= 0.0) & (u <= 1.0)
+    distances: FloatArray = np.where(hit, t, np.inf).min(axis=1)
+    return distances

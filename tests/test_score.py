@@ -198,3 +198,30 @@ def test_distances_and_connectivity_match_brute_force_on_random_grids() -> None:
                         reached[nj, ni] = True
                         queue.append((nj, ni))
         np.testing.assert_array_equal(connected_to(seeds, passable), reached)
+
+
+def test_with_a_visibility_mask_unseen_is_what_the_truth_says() -> None:
+    """A map that leaves a visible free cell unknown is not excused for it."""
+    truth = raster([[F, F, W]])
+    visible = Raster(np.array([[True, True, True]]), 0.1, 0.0, 0.0)
+    occupancy = np.array([[0.1, 0.5, 0.5]])
+    assert score(raster([[E, K, K]]), occupancy, truth)["free_coverage"] == 1.0
+    judged = score(raster([[E, K, K]]), occupancy, truth, visible)
+    assert judged["free_coverage"] == 0.5
+    assert judged["occupied_recall"] == 0.0  # the visible wall was not found
+
+
+def test_a_wall_hides_what_lies_behind_it() -> None:
+    from sonarmap.grid import GridGeometry
+    from sonarmap.truth import visible_cells
+    from sonarmap.world import load_world
+
+    world_file = ROOT / "samples" / "worlds" / "specular_room.yaml"
+    world = load_world(world_file)  # a 6 m x 4.5 m room with walls all round
+    grid = GridGeometry(-2.0, -2.0, 0.1, 100, 85)
+    seen = visible_cells(world, grid, np.array([3.0]), np.array([2.0]), 7.0)
+    assert seen[grid.cell_of(3.0, 2.0)] and seen[grid.cell_of(5.9, 2.0)]
+    assert seen[grid.cell_of(6.0, 2.0)]  # the wall itself
+    assert not seen[grid.cell_of(6.5, 2.0)] and not seen[grid.cell_of(-1.0, 2.0)]
+    near = visible_cells(world, grid, np.array([3.0]), np.array([2.0]), 1.0)
+    assert near[grid.cell_of(3.9, 2.0)] and not near[grid.cell_of(4.5, 2.0)]  # the range

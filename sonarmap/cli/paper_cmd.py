@@ -15,7 +15,8 @@ from sonarmap.fuse import fuse
 from sonarmap.io.atomic import write_atomically
 from sonarmap.io.export import map_image, write_panels_png
 from sonarmap.score import Raster, score
-from sonarmap.truth import truth_raster
+from sonarmap.simulate import simulate
+from sonarmap.truth import truth_raster, visible_cells
 from sonarmap.world import load_world
 
 # (config file, caption): the paper's comparisons, §6
@@ -61,15 +62,19 @@ def paper_command(samples_dir: str, configs_dir: str, out_dir: str) -> None:
     for world_path in worlds:
         name = world_path.stem
         world = load_world(world_path)
+        path = simulate(world, load_config().sensors).true_poses
         panels = []
         for config_name, caption in RUNS:
             result = fuse([Path(samples_dir, f"{name}.csv")],
                           load_config(Path(configs_dir, f"{config_name}.yaml")))
             grid = result.grid
-            truth = Raster(truth_raster(world, grid), grid.resolution_m, grid.origin_x_m,
-                           grid.origin_y_m)
-            labels = Raster(result.labels, grid.resolution_m, grid.origin_x_m, grid.origin_y_m)
-            metrics.setdefault(name, {})[config_name] = score(labels, result.occupancy, truth)
+            place = (grid.resolution_m, grid.origin_x_m, grid.origin_y_m)
+            truth = Raster(truth_raster(world, grid), *place)
+            visible = Raster(visible_cells(world, grid, path.x_m, path.y_m,
+                                           result.config.sensors.max_range_m), *place)
+            labels = Raster(result.labels, *place)
+            metrics.setdefault(name, {})[config_name] = score(labels, result.occupancy, truth,
+                                                              visible)
             panels.append((caption, map_image(result)))
         write_atomically(out / f"{name}.png", functools.partial(write_panels_png, panels=panels))
         click.echo(f"{out / name}.png")

@@ -24,7 +24,8 @@ def score_command(map_dir: str, truth_path: str, json_path: str | None) -> None:
     """Score the map that `sonarmap fuse` wrote in MAP_DIR against ground truth.
 
     \b
-    Within one cell = in the 8-neighbourhood; observed = changed by a reading.
+    Within one cell = in the 8-neighbourhood; observed = in sight of the true
+    path (the truth's visibility mask; without one, changed by a reading).
       occupied_precision      labelled occupied, within one cell of a true wall
       occupied_recall         observed true walls with a labelled-occupied cell
                               within one cell
@@ -45,7 +46,8 @@ def score_command(map_dir: str, truth_path: str, json_path: str | None) -> None:
     cells (fuse with the resolution the truth was made at).
     """
     labels, occupancy = read_fused_map(map_dir)
-    metrics = score(labels, occupancy, read_truth(truth_path))
+    truth, visible = read_truth(truth_path)
+    metrics = score(labels, occupancy, truth, visible)
     for name in METRICS:
         value = metrics[name]
         shown = "n/a" if value is None else (f"{value:d}" if isinstance(value, int)

@@ -21,7 +21,7 @@ from sonarmap.io.atomic import write_atomically
 from sonarmap.io.csv_writer import CsvLogWriter
 from sonarmap.io.export import MAX_PNG_PIXELS
 from sonarmap.simulate import Simulation, simulate
-from sonarmap.truth import TruthLabel, truth_raster
+from sonarmap.truth import TruthLabel, truth_raster, visible_cells
 from sonarmap.world import World, load_world
 
 TRUTH_FILES = ("truth.npz", "truth.png")
@@ -108,7 +108,8 @@ def simulate_command(world_path: Path, out_text: str, truth_text: str | None, se
                 grid = grid_for(config.grid, world.bounds_m())
             except InputError as err:
                 raise InputError(f"--truth: the world's grid: {err}") from err
-            _write_truth(truth_dir, world, grid, sim, config.output.png_scale)
+            _write_truth(truth_dir, world, grid, sim, config.output.png_scale,
+                         config.sensors.max_range_m)
         writer.write(sim.log)
     echoes = int(np.count_nonzero(np.isfinite(sim.log.range_m)))
     click.echo(f"simulated {len(sim.log):,} readings ({echoes:,} with an echo) in "
@@ -128,10 +129,11 @@ def _refuse_overwrite(paths: Sequence[Path], overwrite: bool) -> None:
 
 
 def _write_truth(directory: Path, world: World, grid: GridGeometry, sim: Simulation,
-                 png_scale: int) -> None:
+                 png_scale: int, max_range_m: float) -> None:
     """truth.npz and truth.png, each renamed into place once complete."""
     labels = truth_raster(world, grid)
     poses = sim.true_poses
+    visible = visible_cells(world, grid, poses.x_m, poses.y_m, max_range_m)
     created = [d for d in (directory, *directory.parents) if not d.exists()]
     try:
         if directory.exists() and not directory.is_dir():
@@ -146,6 +148,7 @@ def _write_truth(directory: Path, world: World, grid: GridGeometry, sim: Simulat
             handle,
             labels=labels,
             labels_meaning=np.array("0 free, 1 occupied, 2 unreachable; row 0 = lowest y"),
+            visible=visible,
             resolution_m=np.float64(grid.resolution_m),
             origin_m=np.array([grid.origin_x_m, grid.origin_y_m]),
             doorways_m=np.array(world.doorways_m, dtype=np.float64).reshape(-1, 2, 2),

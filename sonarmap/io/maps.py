@@ -55,10 +55,23 @@ def read_fused_map(map_dir: str | Path) -> tuple[Raster, npt.NDArray[np.float64]
     return labels, occupancy.astype(np.float64)
 
 
-def read_truth(path: str | Path) -> Raster:
-    """The labels of a truth.npz (``sonarmap simulate --truth``): a file, or the directory holding it."""
+def read_truth(path: str | Path) -> tuple[Raster, Raster | None]:
+    """The labels of a truth.npz (``sonarmap simulate --truth``), and its visibility mask if any.
+
+    ``path`` is the file or the directory holding it.
+    """
     path = Path(path)
     if path.is_dir():
         path = path / "truth.npz"
     data = _load(path, ("labels", "labels_meaning", "resolution_m", "origin_m"))
-    return _raster(path, data, {0, 1, 2})
+    labels = _raster(path, data, {0, 1, 2})
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            visible = npz["visible"] if "visible" in npz.files else None
+    except (OSError, ValueError) as err:
+        raise InputError(f"{path}: not a readable .npz file: {err}") from err
+    if visible is None:
+        return labels, None
+    if visible.shape != labels.cells.shape or visible.dtype != np.bool_:
+        raise InputError(f"{path}: visible must be a boolean grid the shape of labels")
+    return labels, Raster(visible, labels.resolution_m, labels.origin_x_m, labels.origin_y_m)
