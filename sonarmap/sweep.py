@@ -151,6 +151,15 @@ def fill_offsets(offsets: Any, spans: Any, j0: int, j1: int, sx: float, sy: floa
 Sweep = Callable[..., int]
 
 
+@functools.cache
+def _sources_digest(package: Path) -> str:
+    """A digest of every source file of the package (read once per process)."""
+    digest = hashlib.sha256()
+    for source in sorted(package.rglob("*.py")):
+        digest.update(source.read_bytes())
+    return digest.hexdigest()[:16]
+
+
 @contextlib.contextmanager
 def _kernel_cache_dir() -> Iterator[None]:
     """Make numba cache the walker in a directory named after the package's sources.
@@ -163,15 +172,13 @@ def _kernel_cache_dir() -> Iterator[None]:
     else the system's temporary directory.
     """
     package = Path(__file__).resolve().parent
-    digest = hashlib.sha256()
-    for source in sorted(package.rglob("*.py")):
-        digest.update(source.read_bytes())
+    digest = _sources_digest(package)
     base = os.environ.get("NUMBA_CACHE_DIR") or str(package / "__pycache__")
     if not (os.environ.get("NUMBA_CACHE_DIR") or os.access(package, os.W_OK)):
         base = os.path.join(tempfile.gettempdir(), "sonarmap-numba-cache")
     settings: Any = numba.config
     previous = settings.CACHE_DIR
-    settings.CACHE_DIR = os.path.join(base, f"sonarmap-walker-{digest.hexdigest()[:16]}")
+    settings.CACHE_DIR = os.path.join(base, f"sonarmap-walker-{digest}")
     try:
         yield
     finally:

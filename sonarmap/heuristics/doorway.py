@@ -70,6 +70,14 @@ def doorway_features(px: FloatArray, py: FloatArray, sx: float, sy: float, ux: f
 
 
 @numba.njit(cache=True, nogil=True)
+def _all_features(readings, rows, ex, ey, sensor_x_m, sensor_y_m, ux, uy, out):  # type: ignore[no-untyped-def]
+    """out[k] = :func:`doorway_features` of reading k's five points, for each k in ``readings``."""
+    for k in readings:
+        out[k] = doorway_features(ex[rows[k]], ey[rows[k]], sensor_x_m[k], sensor_y_m[k],
+                                  ux[k], uy[k])
+
+
+@numba.njit(cache=True, nogil=True)
 def _scan_neighbours(time_s, ring_position, count, window_s):  # type: ignore[no-untyped-def]
     """For every reading, the indices of its ring neighbours' readings nearest in time (-1: none)."""
     n = time_s.size
@@ -140,9 +148,7 @@ def doorway_candidates(time_s: FloatArray, ring_position: IntArray, count: int,
               if n else valid)
     ux, uy = np.cos(sensor_yaw_rad), np.sin(sensor_yaw_rad)
     features = np.full((n, 4), np.nan)
-    for k in np.flatnonzero(valid):
-        features[k] = doorway_features(ex[rows[k]], ey[rows[k]], sensor_x_m[k], sensor_y_m[k],
-                                       ux[k], uy[k])
+    _all_features(np.flatnonzero(valid), rows, ex, ey, sensor_x_m, sensor_y_m, ux, uy, features)
     alpha, beta, d, t_b = features.T
     no_echo = range_m >= max_range_m  # +inf included; -inf and NaN are neither echo nor this
     deeper = valid & (no_echo | (echo & (range_m > t_b + min_depth_m)))

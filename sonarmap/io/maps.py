@@ -12,13 +12,15 @@ from sonarmap.errors import InputError
 from sonarmap.score import Raster
 
 
-def _load(path: Path, keys: tuple[str, ...]) -> dict[str, npt.NDArray[np.generic]]:
+def _load(path: Path, keys: tuple[str, ...], optional: tuple[str, ...] = ()
+          ) -> dict[str, npt.NDArray[np.generic]]:
+    """The arrays ``keys`` (all required) and those of ``optional`` that the file has."""
     try:
         with np.load(path, allow_pickle=False) as npz:
             missing = [key for key in keys if key not in npz.files]
             if missing:
                 raise InputError(f"{path}: lacks {', '.join(missing)}; is it a sonarmap file?")
-            return {key: npz[key] for key in keys}
+            return {key: npz[key] for key in (*keys, *optional) if key in npz.files}
     except FileNotFoundError as err:
         raise InputError(f"{path}: no such file") from err
     except (OSError, ValueError, zipfile.BadZipFile) as err:
@@ -63,13 +65,9 @@ def read_truth(path: str | Path) -> tuple[Raster, Raster | None]:
     path = Path(path)
     if path.is_dir():
         path = path / "truth.npz"
-    data = _load(path, ("labels", "labels_meaning", "resolution_m", "origin_m"))
+    data = _load(path, ("labels", "labels_meaning", "resolution_m", "origin_m"), ("visible",))
     labels = _raster(path, data, {0, 1, 2})
-    try:
-        with np.load(path, allow_pickle=False) as npz:
-            visible = npz["visible"] if "visible" in npz.files else None
-    except (OSError, ValueError) as err:
-        raise InputError(f"{path}: not a readable .npz file: {err}") from err
+    visible = data.get("visible")
     if visible is None:
         return labels, None
     if visible.shape != labels.cells.shape or visible.dtype != np.bool_:
