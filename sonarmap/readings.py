@@ -25,8 +25,14 @@ class SonarLog:
     ``mount_*`` are the transducers' mounts in the robot frame when the log gives
     them (else ``None``: the configured ring applies); ``scan`` groups readings
     fired together when the log says so (else ``None``: the firing scheme decides).
-    ``skipped`` counts rows dropped by ``--skip-bad`` and ``problems`` describes
-    the first of them.
+    ``beam_width_rad``, ``min_range_m`` and ``max_range_m`` are the transducer's
+    ω and range limits for each reading when the log states them (a ROS
+    ``sensor_msgs/Range`` does), else ``None``: the configured values apply.
+    ``skipped`` counts readings dropped (rows by ``--skip-bad``, messages that
+    could not be used) and ``problems`` describes the first of them;
+    ``mount_sources`` says where each transducer's mount came from (sensor,
+    source), and ``warnings`` are things the user should know about the file
+    (e.g. a recording cut short).
     """
 
     source: str
@@ -40,8 +46,13 @@ class SonarLog:
     mount_y_m: FloatArray | None = None
     mount_yaw_rad: FloatArray | None = None
     scan: IntArray | None = None
+    beam_width_rad: FloatArray | None = None
+    min_range_m: FloatArray | None = None
+    max_range_m: FloatArray | None = None
     skipped: Counter[str] = field(default_factory=Counter)
     problems: tuple[str, ...] = ()
+    mount_sources: tuple[tuple[int, str], ...] = ()
+    warnings: tuple[str, ...] = ()
 
     def __len__(self) -> int:
         return int(self.range_m.size)
@@ -57,9 +68,9 @@ class RangeKind(enum.IntEnum):
     ERRONEOUS = 4  # NaN: the sensor reported an error
 
 
-def classify_ranges(range_m: FloatArray, min_range_m: float, max_range_m: float
-                    ) -> npt.NDArray[np.int8]:
-    """The :class:`RangeKind` of each range."""
+def classify_ranges(range_m: FloatArray, min_range_m: float | FloatArray,
+                    max_range_m: float | FloatArray) -> npt.NDArray[np.int8]:
+    """The :class:`RangeKind` of each range (limits: one for all, or one per reading)."""
     kinds = np.full(range_m.shape, RangeKind.ECHO, dtype=np.int8)
     kinds[range_m >= max_range_m] = RangeKind.NO_ECHO  # includes +inf
     kinds[range_m < min_range_m] = RangeKind.BELOW_MIN_RANGE

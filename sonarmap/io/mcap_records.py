@@ -1,0 +1,276 @@
+"""The messages of an MCAP file, read record by record, robust to damage.
+
+An MCAP file (https://mcap.dev/spec) is a magic, then records framed by an
+opcode byte and a little-endian u64 length; messages live in top-level Message
+records or inside Chunk records (compressed with ``""``, ``"zstd"`` or
+``"lz4"``, the three the spec allows).  :func:`iter_mcap_messages` walks the
+records in file order, one at a time, so memory is bounded by the largest chunk,
+and it never trusts a declared length before checking it against the bytes
+that are there:
+
+- a file cut short (a recorder that crashed: no footer, perhaps half a record)
+  is read up to its last complete record and ``report.truncated_at`` says where
+  it ends; the caller warns with the count;
+- a chunk whose CRC does not match, that does not decompress to its declared
+  size, or whose records do not parse is an :class:`InputError` naming its byte
+  offset, or with ``skip_bad`` a skipped chunk counted in the report.
+
+The summary section (indexes, statistics) is not needed and not read, so a file
+without one is read the same way.  The record classes and their field layouts
+are ``mcap.records``'; the walk over them is ours.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import struct
+import zlib
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import BinaryIO
+
+import lz4.frame
+import zstandard
+from mcap.data_stream import ReadDataStream
+from mcap.exceptions import McapError
+from mcap.opcode import Opcode
+from mcap.records import Channel, Chunk, Message, Schema
+
+from sonarmap.errors import InputError
+
+MAGIC = b"\x89MCAP0\r\n"
+_RECORD_PREFIX = struct.Struct("<BQ")  # opcode, length
+MAX_CHUNK_BYTES = 1 << 31  # a declared uncompressed size beyond this is damage, not data
+MAX_PROBLEMS_KEPT = 20
+
+
+@dataclass(frozen=True)
+class McapMessage:
+    """One message with its channel and schema; ``offset`` is the byte offset of its record
+    (the chunk holding it, for a chunked file)."""
+
+    channel: Channel
+    schema: Schema | None
+    log_time_ns: int
+    publish_time_ns: int
+    data: bytes
+    offset: int
+
+
+@dataclass
+class McapReadReport:
+    """What :func:`iter_mcap_messages` met besides messages."""
+
+    messages: int = 0
+    truncated_at: int | None = None  # byte offset of the incomplete record, when cut short
+    complete: bool = False  # the footer and closing magic were read
+    skipped_records: int = 0
+    problems: list[str] = field(default_factory=list)
+
+    def warnings(self, path: Path) -> list[str]:
+        """Sentences for the user about damage that did not stop the read."""
+        notes = []
+        if self.truncated_at is not None:
+            notes.append(f"{path}: the recording ends inside a record at byte {self.truncated_at} "
+                         f"(a recorder that did not finish?); read the {self.messages:,} complete "
+                         f"messages before it")
+        elif not self.complete:
+            notes.append(f"{path}: the recording has no footer (a recorder that did not finish?); "
+                         f"read all {self.messages:,} messages")
+        if self.skipped_records:
+            notes.append(f"{path}: skipped {self.skipped_records} damaged record(s): "
+                         + "; ".join(self.problems[:3]))
+        return notes
+
+
+def iter_mcap_messages(path: Path, report: McapReadReport, *, skip_bad: bool = False
+                       ) -> Iterator[McapMessage]:
+    """Every message of the MCAP file ``path`` in file order (a chunk's in log-time order).
+
+    Raises
+    ------
+    InputError
+        The file is missing or not an MCAP file, or a record is damaged (unless
+        ``skip_bad``, which skips and counts damaged chunks).
+    """
+    try:
+        handle = path.open("rb")
+    except FileNotFoundError as err:
+        raise InputError(f"{path}: no such file") from err
+    except IsADirectoryError as err:
+        raise InputError(f"{path}: is a directory, not a log file") from err
+    except OSError as err:
+        raise InputError(f"{path}: cannot read: {err.strerror}") from err
+    with handle:
+        walker = _RecordWalker(path, handle, report, skip_bad)
+        yield from walker.messages()
+
+
+class _RecordWalker:
+    def __init__(self, path: Path, handle: BinaryIO, report: McapReadReport, skip_bad: bool) -> None:
+        self.path = path
+        self.handle = handle
+        self.report = report
+        self.skip_bad = skip_bad
+        self.schemas: dict[int, Schema] = {}
+        self.channels: dict[int, Channel] = {}
+
+    def messages(self) -> Iterator[McapMessage]:
+        magic = self.handle.read(len(MAGIC))
+        if magic != MAGIC:
+            raise InputError(f"{self.path}: not an MCAP file (it does not start with the MCAP "
+                             f"magic bytes)")
+        records = _records(self.handle, len(MAGIC), os.fstat(self.handle.fileno()).st_size)
+        try:
+            for offset, opcode, body in records:
+                if opcode == Opcode.FOOTER:
+                    self.report.complete = True
+                    return
+                if opcode == Opcode.CHUNK:
+                    yield from self._chunk_messages(body, offset)
+                    continue
+                try:
+                    message = self._record(opcode, body, offset)
+                except _Damaged as err:
+                    self._damaged(f"byte {offset}: {err}", "records")
+                    continue
+                if message is not None:
+                    yield message
+        except _Overrun as cut:
+            self.report.truncated_at = cut.offset
+
+    def _record(self, opcode: int, body: bytes, offset: int) -> McapMessage | None:
+        """Register a schema or channel, or return a message; other records are not needed."""
+        try:
+            stream = ReadDataStream(io.BytesIO(body))
+            if opcode == Opcode.SCHEMA:
+                schema = Schema.read(stream)
+                self.schemas[schema.id] = schema
+            elif opcode == Opcode.CHANNEL:
+                channel = Channel.read(stream)
+                self.channels[channel.id] = channel
+            elif opcode == Opcode.MESSAGE:
+                return self._message(Message.read(stream, len(body)), offset)
+        except (McapError, struct.error, UnicodeDecodeError, ValueError) as err:
+            raise _Damaged(f"a {_opcode_name(opcode)} record that does not parse ({err})") from err
+        return None
+
+    def _message(self, record: Message, offset: int) -> McapMessage:
+        channel = self.channels.get(record.channel_id)
+        if channel is None:
+            raise _Damaged(f"a message on channel {record.channel_id}, which no Channel record "
+                           f"declared before it")
+        self.report.messages += 1
+        return McapMessage(channel, self.schemas.get(channel.schema_id), record.log_time,
+                           record.publish_time, record.data, offset)
+
+    def _chunk_messages(self, body: bytes, offset: int) -> Iterator[McapMessage]:
+        try:
+            messages = self._chunk_contents(body, offset)
+        except _Damaged as err:
+            self._damaged(f"byte {offset}: damaged chunk: {err}", "chunks")
+            return
+        messages.sort(key=lambda m: m.log_time_ns)  # stable: ties keep file order
+        yield from messages
+
+    def _damaged(self, problem: str, what: str) -> None:
+        """Raise for a damaged record, or with ``skip_bad`` count it as skipped."""
+        if not self.skip_bad:
+            raise InputError(f"{self.path}: {problem}; the file is corrupt (--skip-bad skips "
+                             f"damaged {what}, counting them)")
+        self.report.skipped_records += 1
+        if len(self.report.problems) < MAX_PROBLEMS_KEPT:
+            self.report.problems.append(problem)
+
+    def _chunk_contents(self, body: bytes, offset: int) -> list[McapMessage]:
+        try:
+            chunk = Chunk.read(ReadDataStream(io.BytesIO(body)))
+        except (McapError, struct.error, UnicodeDecodeError) as err:
+            raise _Damaged(f"its header does not parse ({err})") from err
+        data = _decompress(chunk)
+        if chunk.uncompressed_crc and zlib.crc32(data) != chunk.uncompressed_crc:
+            raise _Damaged(f"CRC mismatch (the chunk says {chunk.uncompressed_crc:#010x}, its "
+                           f"data have {zlib.crc32(data):#010x})")
+        messages = []
+        before = self.report.messages
+        try:
+            for _, opcode, record_body in _records(io.BytesIO(data), 0, len(data)):
+                message = self._record(opcode, record_body, offset)
+                if message is not None:
+                    messages.append(message)
+        except _Overrun as cut:
+            self.report.messages = before
+            raise _Damaged(f"a record at byte {cut.offset} of its data overruns them") from None
+        except _Damaged:
+            self.report.messages = before
+            raise
+        return messages
+
+
+def _records(stream: BinaryIO, offset: int, end: int) -> Iterator[tuple[int, int, bytes]]:
+    """(offset, opcode, body) of each record from ``offset``; :class:`_Overrun` at an incomplete one.
+
+    A record's declared length is checked against ``end`` before it is read, so a
+    damaged length never allocates.
+    """
+    while True:
+        prefix = stream.read(_RECORD_PREFIX.size)
+        if not prefix:
+            return
+        if len(prefix) < _RECORD_PREFIX.size:
+            raise _Overrun(offset)
+        opcode, length = _RECORD_PREFIX.unpack(prefix)
+        if offset + _RECORD_PREFIX.size + length > end:
+            raise _Overrun(offset)
+        body = stream.read(length)
+        if len(body) < length:  # the file shrank while being read
+            raise _Overrun(offset)
+        yield offset, opcode, body
+        offset += _RECORD_PREFIX.size + length
+
+
+class _Overrun(Exception):
+    """A record starting at ``offset`` runs past the end of the data."""
+
+    def __init__(self, offset: int) -> None:
+        super().__init__(offset)
+        self.offset = offset
+
+
+class _Damaged(Exception):
+    """A record's contents are inconsistent; the message says how."""
+
+
+def _decompress(chunk: Chunk) -> bytes:
+    if chunk.uncompressed_size > MAX_CHUNK_BYTES:
+        raise _Damaged(f"it declares {chunk.uncompressed_size:,} bytes uncompressed, more than "
+                       f"any sane chunk ({MAX_CHUNK_BYTES:,})")
+    try:
+        if chunk.compression == "":
+            data = chunk.data
+        elif chunk.compression == "zstd":
+            data = zstandard.ZstdDecompressor().decompress(chunk.data,
+                                                           max_output_size=chunk.uncompressed_size)
+        elif chunk.compression == "lz4":
+            data = lz4.frame.decompress(chunk.data)
+        else:
+            raise _Damaged(f"unknown compression {chunk.compression!r} (the MCAP spec allows "
+                           f"'', 'zstd' and 'lz4')")
+    except (zstandard.ZstdError, RuntimeError, ValueError) as err:
+        raise _Damaged(f"its {chunk.compression} data do not decompress ({err})") from err
+    if len(data) != chunk.uncompressed_size:
+        raise _Damaged(f"it decompresses to {len(data):,} bytes, not the {chunk.uncompressed_size:,} "
+                       f"it declares")
+    return data
+
+
+def _opcode_name(opcode: int) -> str:
+    try:
+        return Opcode(opcode).name.title().replace("_", "")
+    except ValueError:
+        return f"opcode {opcode:#04x}"
+
+
+__all__ = ["McapMessage", "McapReadReport", "iter_mcap_messages"]
