@@ -15,8 +15,9 @@ that are there:
   size, or whose records do not parse is an :class:`InputError` naming its byte
   offset, or with ``skip_bad`` a skipped chunk counted in the report.
 
-The summary section (indexes, statistics) is not needed and not read, so a file
-without one is read the same way.  The record classes and their field layouts
+Of the summary section only the schemas and channels are read (so that a
+message whose declaring chunk was damaged stays readable); a file without one
+is read the same way.  The record classes and their field layouts
 are ``mcap.records``'; the walk over them is ours.
 """
 
@@ -42,6 +43,7 @@ from sonarmap.errors import InputError
 
 MAGIC = b"\x89MCAP0\r\n"
 _RECORD_PREFIX = struct.Struct("<BQ")  # opcode, length
+_FOOTER = struct.Struct("<BQQQI")  # opcode, length 20, summary start, summary offset start, CRC
 MAX_CHUNK_BYTES = 1 << 31  # a declared uncompressed size beyond this is damage, not data
 MAX_PROBLEMS_KEPT = 20
 
@@ -122,7 +124,9 @@ class _RecordWalker:
         if magic != MAGIC:
             raise InputError(f"{self.path}: not an MCAP file (it does not start with the MCAP "
                              f"magic bytes)")
-        records = _records(self.handle, len(MAGIC), os.fstat(self.handle.fileno()).st_size)
+        size = os.fstat(self.handle.fileno()).st_size
+        self._read_summary_declarations(size)
+        records = _records(self.handle, len(MAGIC), size)
         try:
             for offset, opcode, body in records:
                 if opcode == Opcode.FOOTER:
@@ -140,6 +144,30 @@ class _RecordWalker:
                     yield message
         except _Overrun as cut:
             self.report.truncated_at = cut.offset
+
+    def _read_summary_declarations(self, size: int) -> None:
+        """Schemas and channels from the summary section, when the file has one.
+
+        They repeat the data section's, so a message stays readable when the chunk
+        that declared its channel is damaged and skipped.  A missing or damaged
+        summary is not an error: the data section declares them too.
+        """
+        footer_at = size - len(MAGIC) - _FOOTER.size
+        if footer_at < len(MAGIC):
+            return
+        self.handle.seek(footer_at)
+        tail = self.handle.read(_FOOTER.size + len(MAGIC))
+        opcode, length, summary_start, _, _ = _FOOTER.unpack(tail[:_FOOTER.size])
+        if tail[_FOOTER.size:] == MAGIC and opcode == Opcode.FOOTER and length == 20 \
+                and len(MAGIC) <= summary_start < footer_at:
+            self.handle.seek(summary_start)
+            try:
+                for offset, kind, body in _records(self.handle, summary_start, footer_at):
+                    if kind in (Opcode.SCHEMA, Opcode.CHANNEL):
+                        self._record(kind, body, offset)
+            except (_Overrun, _Damaged):
+                pass
+        self.handle.seek(len(MAGIC))
 
     def _record(self, opcode: int, body: bytes, offset: int) -> McapMessage | None:
         """Register a schema or channel, or return a message; other records are not needed."""
