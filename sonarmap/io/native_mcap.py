@@ -1,0 +1,349 @@
+"""sonarmap's own MCAP recordings: the CSV contract's fields, one JSON message a reading.
+
+Written by ``sonarmap record`` and ``sonarmap convert``, read by every command
+that takes a log.  The layout (schema version 1):
+
+- profile ``""`` (not a ROS recording); a metadata record ``sonarmap`` with the
+  writer's version and the schema version;
+- one channel, topic ``/sonarmap/readings``, message encoding ``json``, schema
+  ``sonarmap.SonarReading`` (encoding ``jsonschema``, :data:`READING_SCHEMA`), so
+  Foxglove shows and plots the fields;
+- one message a reading, with the CSV contract's columns as fields: ``time``
+  (s), ``x``, ``y`` (m), ``theta`` (rad), ``sensor``, ``range`` (m) and,
+  when the log has them, ``sensor_x``, ``sensor_y``, ``sensor_yaw`` and ``scan``.
+  JSON has no infinities, so the REP 117 ranges are the strings ``"inf"`` (no
+  echo), ``"-inf"`` (too close) and ``"nan"`` (error).  Numbers are written in the
+  shortest form that reads back to the same float, so CSV -> MCAP -> CSV is lossless.
+- a message's log time is its ``time`` in integer nanoseconds (clamped at 0, as
+  MCAP times are unsigned); the ``time`` field, not the log time, is the reading's time.
+
+Chunks are ZSTD-compressed (mcap's default).  :class:`NativeMcapWriter` either
+writes atomically (``convert``: the file appears complete or not at all) or
+streams (``record``: every :meth:`~NativeMcapWriter.flush` makes what was written
+so far durable and readable, even if the process dies before closing).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from collections import Counter
+from collections.abc import Mapping
+from pathlib import Path
+from types import TracebackType
+from typing import IO, Any
+
+import numpy as np
+from mcap.writer import CompressionType, Writer
+
+from sonarmap import __version__
+from sonarmap.errors import InputError, LogFormatError, OutputError
+from sonarmap.io.csv_log import MOUNT_COLUMNS, REQUIRED_COLUMNS, SCAN_COLUMN, LogOptions
+from sonarmap.io.mcap_records import McapMessage
+from sonarmap.readings import FloatArray, SonarLog
+
+TOPIC = "/sonarmap/readings"
+SCHEMA_NAME = "sonarmap.SonarReading"
+SCHEMA_VERSION = "1"
+MAX_PROBLEMS_KEPT = 20
+_NON_FINITE = {"inf": math.inf, "-inf": -math.inf, "nan": math.nan}
+
+_NUMBER = {"type": "number"}
+READING_SCHEMA: dict[str, Any] = {
+    "title": SCHEMA_NAME,
+    "description": "One sonar reading in sonarmap's CSV log contract (metres, radians, REP 103 "
+                   "world frame; REP 117 ranges as strings).",
+    "type": "object",
+    "properties": {
+        "time": {**_NUMBER, "description": "seconds, non-decreasing"},
+        "x": {**_NUMBER, "description": "robot x in the world frame, m"},
+        "y": {**_NUMBER, "description": "robot y in the world frame, m"},
+        "theta": {**_NUMBER, "description": "robot heading, rad, counter-clockwise from +x"},
+        "sensor": {"type": "integer", "minimum": 0, "description": "transducer index"},
+        "range": {"description": "m; 'inf' no echo, '-inf' too close, 'nan' error (REP 117)",
+                  "oneOf": [{"type": "number"}, {"enum": list(_NON_FINITE)}]},
+        "sensor_x": {**_NUMBER, "description": "transducer mount x in the robot frame, m"},
+        "sensor_y": {**_NUMBER, "description": "transducer mount y in the robot frame, m"},
+        "sensor_yaw": {**_NUMBER, "description": "transducer mount yaw in the robot frame, rad"},
+        "scan": {"type": "integer", "minimum": 0, "description": "readings fired together"},
+    },
+    "required": list(REQUIRED_COLUMNS),
+    "additionalProperties": False,
+}
+_FIELDS = (*REQUIRED_COLUMNS, *MOUNT_COLUMNS, SCAN_COLUMN)
+
+
+class NativeMcapWriter:
+    """Context manager writing a native recording; see the module docstring.
+
+    Parameters
+    ----------
+    path
+        The recording to write; its directory must exist.
+    overwrite
+        Replace an existing file; without it an existing file is an :class:`OutputError`.
+    streaming
+        Write into ``path`` itself as readings arrive (for a recorder), instead of
+        into a temporary file renamed into place on a clean close.
+    """
+
+    def __init__(self, path: str | Path, *, overwrite: bool = False, streaming: bool = False) -> None:
+        self.path = Path(path)
+        self.overwrite = overwrite
+        self.streaming = streaming
+        self.readings = 0
+        self._handle: IO[bytes] | None = None
+        self._temp: Path | None = None
+        self._writer: Writer | None = None
+        self._channel = 0
+        self._columns: tuple[str, ...] | None = None
+
+    def __enter__(self) -> NativeMcapWriter:
+        _refuse_overwrite(self.path, self.overwrite)
+        if not self.path.parent.is_dir():
+            raise OutputError(f"{self.path}: directory {self.path.parent} does not exist")
+        try:
+            if self.streaming:
+                self._handle = self.path.open("wb" if self.overwrite else "xb")
+            else:
+                fd, temp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".tmp",
+                                            dir=self.path.parent)
+                umask = os.umask(0)
+                os.umask(umask)
+                os.fchmod(fd, 0o666 & ~umask)  # mkstemp's 0600 would outlive the rename
+                self._temp = Path(temp)
+                self._handle = os.fdopen(fd, "wb")
+        except FileExistsError as err:
+            raise OutputError(f"{self.path}: exists; pass --overwrite to replace it") from err
+        except OSError as err:
+            raise OutputError(f"{self.path}: cannot write there: {err.strerror}") from err
+        writer = Writer(self._handle, compression=CompressionType.ZSTD)
+        writer.start(profile="", library=f"sonarmap {__version__}")
+        writer.add_metadata("sonarmap", {"version": __version__, "schema_version": SCHEMA_VERSION})
+        schema = writer.register_schema(SCHEMA_NAME, "jsonschema",
+                                        json.dumps(READING_SCHEMA).encode())
+        self._channel = writer.register_channel(TOPIC, "json", schema)
+        self._writer = writer
+        return self
+
+    def write_reading(self, reading: Mapping[str, float | int]) -> None:
+        """Append one reading: the CSV contract's fields by name (ranges as floats, ±inf, NaN)."""
+        assert self._writer is not None, "use NativeMcapWriter as a context manager"
+        message = {name: _json_value(name, reading[name]) for name in _FIELDS if name in reading}
+        time_ns = min(max(0, round(float(reading["time"]) * 1e9)), 2**64 - 1)
+        self._writer.add_message(self._channel, log_time=time_ns, publish_time=time_ns,
+                                 data=json.dumps(message, separators=(",", ":")).encode())
+        self.readings += 1
+
+    def write(self, log: SonarLog) -> None:
+        """Append every reading of ``log``; every log written must have the same columns."""
+        columns: dict[str, list[Any]] = {
+            "time": log.time_s.tolist(), "x": log.robot_x_m.tolist(), "y": log.robot_y_m.tolist(),
+            "theta": log.robot_theta_rad.tolist(), "sensor": log.sensor.tolist(),
+            "range": log.range_m.tolist(),
+        }
+        if log.mount_x_m is not None and log.mount_y_m is not None and log.mount_yaw_rad is not None:
+            columns.update(sensor_x=log.mount_x_m.tolist(), sensor_y=log.mount_y_m.tolist(),
+                           sensor_yaw=log.mount_yaw_rad.tolist())
+        if log.scan is not None:
+            columns[SCAN_COLUMN] = log.scan.tolist()
+        if self._columns is None:
+            self._columns = tuple(columns)
+        elif self._columns != tuple(columns):
+            raise ValueError(f"columns {list(columns)} differ from the log's {list(self._columns)}")
+        for row in zip(*columns.values(), strict=True):
+            self.write_reading(dict(zip(columns, row, strict=True)))
+
+    def flush(self) -> None:
+        """Close the chunk in progress and make everything written so far durable (fsync)."""
+        assert self._writer is not None and self._handle is not None
+        try:
+            self._writer.flush()  # type: ignore[no-untyped-call]
+            os.fsync(self._handle.fileno())
+        except OSError as err:
+            raise OutputError(f"{self.path}: writing failed: {err}") from err
+
+    def __exit__(self, kind: type[BaseException] | None, error: BaseException | None,
+                 trace: TracebackType | None) -> None:
+        assert self._writer is not None and self._handle is not None
+        try:
+            if kind is None or self.streaming:  # a recording keeps what it received
+                self._finish(self._writer, self._handle)
+        finally:
+            if not self._handle.closed:
+                self._handle.close()
+            if self._temp is not None:
+                self._temp.unlink(missing_ok=True)
+
+    def _finish(self, writer: Writer, handle: IO[bytes]) -> None:
+        try:
+            writer.finish()  # type: ignore[no-untyped-call]
+            handle.flush()
+            os.fsync(handle.fileno())
+            handle.close()
+            if self._temp is not None:
+                _refuse_overwrite(self.path, self.overwrite)
+                os.replace(self._temp, self.path)
+            directory = os.open(self.path.parent, os.O_RDONLY)
+            try:
+                os.fsync(directory)
+            finally:
+                os.close(directory)
+        except OSError as err:
+            raise OutputError(f"{self.path}: writing failed: {err}") from err
+
+
+def write_native_mcap(path: str | Path, log: SonarLog, *, overwrite: bool = False) -> Path:
+    """Write ``log`` to ``path`` atomically as a native recording; returns the path."""
+    with NativeMcapWriter(path, overwrite=overwrite) as writer:
+        writer.write(log)
+    return writer.path
+
+
+class NativeCollector:
+    """Gathers the readings of a native recording from its messages, in order.
+
+    Each message is checked against the schema's rules: the field names, the
+    types, finite numbers, non-decreasing time and scan, a sensor index the ring
+    has (unless the mounts are given).  A bad message raises
+    :class:`LogFormatError` naming the topic, the message's number and log time,
+    the field and the value, or with ``options.skip_bad`` is counted and skipped.
+    """
+
+    def __init__(self, path: Path, options: LogOptions) -> None:
+        self.path = path
+        self.options = options
+        self.rows: dict[str, list[float]] | None = None
+        self.last_time = -math.inf
+        self.last_scan = -math.inf
+        self.count = 0
+        self.skipped: Counter[str] = Counter()
+        self.problems: list[str] = []
+
+    def accept(self, message: McapMessage) -> bool:
+        """Take ``message`` if it is a native reading; False for any other message."""
+        schema = message.schema
+        if schema is None or schema.name != SCHEMA_NAME or message.channel.message_encoding != "json":
+            return False
+        self.count += 1
+        try:
+            self._add(self._parse(message))
+        except LogFormatError as err:
+            if not self.options.skip_bad:
+                raise
+            self.skipped["malformed_message"] += 1
+            if len(self.problems) < MAX_PROBLEMS_KEPT:
+                self.problems.append(str(err))
+        return True
+
+    def _error(self, message: McapMessage, problem: str, name: str | None = None,
+               value: object = None) -> LogFormatError:
+        where = (f"{self.path}: {message.channel.topic} message {self.count} "
+                 f"(log time {message.log_time_ns} ns, record at byte {message.offset})")
+        if name is not None:
+            problem = f"field '{name}' = {json.dumps(value)}: {problem}"
+        return LogFormatError(where, 0, problem)
+
+    def _parse(self, message: McapMessage) -> dict[str, float]:
+        try:
+            fields = json.loads(message.data)
+        except (UnicodeDecodeError, json.JSONDecodeError) as err:
+            raise self._error(message, f"not JSON ({err})") from None
+        if not isinstance(fields, dict):
+            raise self._error(message, "not a JSON object")
+        unknown = sorted(set(fields) - set(_FIELDS))
+        missing = [name for name in REQUIRED_COLUMNS if name not in fields]
+        if unknown or missing:
+            raise self._error(message, f"fields {', '.join(unknown)} unknown" if unknown
+                              else f"lacks {', '.join(missing)}")
+        mounts = [name for name in MOUNT_COLUMNS if name in fields]
+        if mounts and len(mounts) != len(MOUNT_COLUMNS):
+            raise self._error(message, f"give all of {', '.join(MOUNT_COLUMNS)} or none")
+        return {name: self._value(message, name, value, bool(mounts)) for name, value in fields.items()}
+
+    def _value(self, message: McapMessage, name: str, value: object, has_mounts: bool) -> float:
+        if name == "range" and isinstance(value, str) and value in _NON_FINITE:
+            return _NON_FINITE[value]
+        if name in ("sensor", SCAN_COLUMN):
+            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                raise self._error(message, "must be a non-negative integer", name, value)
+            count = self.options.sensor_count
+            if name == "sensor" and not has_mounts and value >= count:
+                raise self._error(message, f"unknown transducer: the configured ring has {count} "
+                                           f"(0..{count - 1}); set sensors.count", name, value)
+            return value
+        if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+            raise self._error(message, "must be a finite number" + (
+                " or 'inf', '-inf', 'nan'" if name == "range" else ""), name, value)
+        if name == "range" and value < 0:
+            raise self._error(message, "a range cannot be negative; use '-inf' for 'too close' "
+                                       "(REP 117)", name, value)
+        return float(value)
+
+    def _add(self, fields: dict[str, float]) -> None:
+        if fields["time"] < self.last_time:
+            raise LogFormatError(str(self.path), 0, f"{TOPIC} message {self.count}: time goes "
+                                 f"backwards (the previous reading has {self.last_time!r})", "time",
+                                 repr(fields["time"]))
+        if fields.get(SCAN_COLUMN, self.last_scan) < self.last_scan:
+            raise LogFormatError(str(self.path), 0, f"{TOPIC} message {self.count}: scan numbers "
+                                 f"must not decrease", SCAN_COLUMN, repr(fields[SCAN_COLUMN]))
+        if self.rows is None:
+            self.rows = {name: [] for name in _FIELDS if name in fields}
+        if set(fields) != set(self.rows):
+            raise LogFormatError(str(self.path), 0, f"{TOPIC} message {self.count}: fields "
+                                 f"{sorted(fields)} differ from the first reading's "
+                                 f"{sorted(self.rows)}")
+        self.last_time = fields["time"]
+        self.last_scan = fields.get(SCAN_COLUMN, self.last_scan)
+        for name, value in fields.items():
+            self.rows[name].append(value)
+
+    def finish(self) -> SonarLog | None:
+        """The readings gathered, or None when there were no native messages."""
+        if self.count == 0:
+            return None
+        rows = self.rows
+        if rows is None:
+            raise InputError(f"{self.path}: no usable readings: all {self.skipped.total()} "
+                             f"messages are malformed; the first: {self.problems[0]}")
+
+        def column(name: str) -> FloatArray:
+            return np.asarray(rows[name], dtype=np.float64)
+
+        def optional(name: str) -> FloatArray | None:
+            return column(name) if name in rows else None
+
+        return SonarLog(
+            source=str(self.path), time_s=column("time"), robot_x_m=column("x"),
+            robot_y_m=column("y"), robot_theta_rad=column("theta"),
+            sensor=np.asarray(rows["sensor"], dtype=np.int64), range_m=column("range"),
+            mount_x_m=optional("sensor_x"), mount_y_m=optional("sensor_y"),
+            mount_yaw_rad=optional("sensor_yaw"),
+            scan=np.asarray(rows[SCAN_COLUMN], dtype=np.int64) if SCAN_COLUMN in rows else None,
+            skipped=self.skipped, problems=tuple(self.problems),
+        )
+
+
+def _json_value(name: str, value: float | int) -> float | int | str:
+    if name in ("sensor", SCAN_COLUMN):
+        return int(value)
+    value = float(value)
+    if math.isfinite(value):
+        return value
+    if name != "range":
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    return "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf")
+
+
+def _refuse_overwrite(path: Path, overwrite: bool) -> None:
+    if path.is_dir():
+        raise OutputError(f"{path}: is a directory, not a log file")
+    if path.exists() and not overwrite:
+        raise OutputError(f"{path}: exists; pass --overwrite to replace it")
+
+
+__all__ = ["READING_SCHEMA", "SCHEMA_NAME", "TOPIC", "NativeCollector", "NativeMcapWriter",
+           "write_native_mcap"]
