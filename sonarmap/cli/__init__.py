@@ -6,6 +6,7 @@ import click
 
 from sonarmap import __version__
 from sonarmap.cli.config_cmd import config_group
+from sonarmap.cli.convert_cmd import convert_command
 from sonarmap.cli.doors_cmd import detect_doors_group
 from sonarmap.cli.fuse_cmd import fuse_command
 from sonarmap.cli.paper_cmd import paper_command
@@ -31,3 +32,4 @@ main.add_command(paper_command)
 main.add_command(score_command)
 main.add_command(config_group)
 main.add_command(simulate_command)
+main.add_command(convert_command)

@@ -10,6 +10,7 @@ from sonarmap.config import Config
 from sonarmap.errors import InputError
 from sonarmap.io.csv_log import LogOptions, read_csv_log
 from sonarmap.io.csv_writer import write_csv_log
+from sonarmap.io.mcap_log import read_mcap_log
 from sonarmap.io.native_mcap import write_native_mcap
 from sonarmap.readings import SonarLog
 
@@ -24,6 +25,7 @@ class LogWriter(Protocol):
 
 LOG_READERS: dict[str, LogReader] = {
     ".csv": read_csv_log,
+    ".mcap": read_mcap_log,
 }
 LOG_WRITERS: dict[str, LogWriter] = {
     ".csv": write_csv_log,
