@@ -82,6 +82,10 @@ class Beams:
     scans: int
     path_m: tuple[FloatArray, ...]  # per log, an (n, 2) array of the robot's distinct positions
     doorways: DoorwayReadings
+    # Per batch entry, for outputs only (the kernel never sees them): the reading's log time
+    # and transducer index.
+    time_s: FloatArray
+    sensor: npt.NDArray[np.int64]
 
 
 def beams_from_logs(logs: Sequence[SonarLog], config: Config) -> Beams:
@@ -89,6 +93,8 @@ def beams_from_logs(logs: Sequence[SonarLog], config: Config) -> Beams:
     sensors = config.sensors
     parts: list[BeamBatch] = []
     doorways: list[DoorwayReadings] = []
+    times: list[FloatArray] = []
+    sensor: list[npt.NDArray[np.int64]] = []
     skipped: Counter[str] = Counter()
     read = cleared = scans = 0
     for log in logs:
@@ -96,8 +102,10 @@ def beams_from_logs(logs: Sequence[SonarLog], config: Config) -> Beams:
         read += len(log) + sum(log.skipped.values())
         scan = log.scan if log.scan is not None else group_scans(log.sensor, sensors.firing)
         scans += int(np.unique(scan).size)
-        batch, log_skips, log_cleared, log_doorways = _log_beams(log, config)
+        batch, log_skips, log_cleared, log_doorways, use = _log_beams(log, config)
         parts.append(batch)
+        times.append(log.time_s[use])
+        sensor.append(log.sensor[use])
         doorways.append(log_doorways)
         skipped.update(log_skips)
         cleared += log_cleared
@@ -105,11 +113,13 @@ def beams_from_logs(logs: Sequence[SonarLog], config: Config) -> Beams:
                         for f in BeamBatch.__dataclass_fields__))
     doors = DoorwayReadings(*(np.concatenate([getattr(p, f) for p in doorways])
                               for f in DoorwayReadings.__dataclass_fields__))
-    return Beams(batch, read, skipped, cleared, scans, tuple(robot_path(log) for log in logs), doors)
+    return Beams(batch, read, skipped, cleared, scans, tuple(robot_path(log) for log in logs), doors,
+                 np.concatenate(times), np.concatenate(sensor))
 
 
 def _log_beams(log: SonarLog, config: Config
-               ) -> tuple[BeamBatch, Counter[str], int, DoorwayReadings]:
+               ) -> tuple[BeamBatch, Counter[str], int, DoorwayReadings, npt.NDArray[np.bool_]]:
+    """The log's kernel input, its skips, no-echo count, doorways, and which rows were used."""
     sensors, safety_circle = config.sensors, config.safety_circle
     kinds = classify_ranges(log.range_m, sensors.min_range_m, sensors.max_range_m)
     clear = sensors.no_echo is NoEcho.CLEAR
@@ -150,7 +160,7 @@ def _log_beams(log: SonarLog, config: Config
         robot_y_m=log.robot_y_m[use],
         safe_radius_m=safe[use],
     )
-    return batch, skipped, int(np.count_nonzero(~echo)), doorways
+    return batch, skipped, int(np.count_nonzero(~echo)), doorways, use
 
 
 def transducer_poses(log: SonarLog, sensors: SensorConfig

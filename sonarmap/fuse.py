@@ -46,6 +46,12 @@ class FuseResult:
     path_m: tuple[npt.NDArray[np.float64], ...]
     summary: dict[str, Any]
     doorways: DoorwayReadings
+    beams: BeamBatch
+    """The fused readings in the world frame, in fusion order (for outputs that draw them)."""
+    time_s: npt.NDArray[np.float64]
+    """Each entry of ``beams``: its reading's log time, s."""
+    sensor: npt.NDArray[np.int64]
+    """Each entry of ``beams``: its transducer's index."""
 
 
 def fuse(
@@ -76,7 +82,7 @@ def fuse(
     labels = label_cells(occupancy, config.decision)
     summary = _summary(logs, sonar_logs, beams, grid, labels, config, cells, kernel_s, compile_s)
     return FuseResult(config, grid, state, integrator.layers, occupancy, labels, beams.path_m,
-                      summary, beams.doorways)
+                      summary, beams.doorways, beams.batch, beams.time_s, beams.sensor)
 
 
 def _bounds(beams: Beams, config: Config) -> tuple[float, float, float, float]:

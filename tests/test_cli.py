@@ -37,6 +37,7 @@ def test_fuse_writes_every_output_and_says_where_the_map_is(tmp_path: Path) -> N
     assert result.stdout.strip() == f"map: {out / 'map.png'}"
     assert "fused 2,400 of 2,400 readings" in result.stderr
     assert sorted(p.name for p in out.iterdir()) == sorted(OUTPUT_FILES)
+    assert "map.mcap" in OUTPUT_FILES and (out / "map.mcap").stat().st_size > 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["logs"] == [SAMPLE]
 

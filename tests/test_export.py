@@ -129,6 +129,7 @@ def test_a_failed_run_leaves_the_previous_outputs_untouched(result: FuseResult,
         raise RuntimeError("the run fails after writing into staging")
     assert {name: (out_dir / name).read_bytes() for name in OUTPUT_FILES} == before
     assert sorted(p.name for p in out_dir.iterdir()) == sorted(OUTPUT_FILES)
+    assert "map.mcap" in OUTPUT_FILES
 
 
 def test_a_failed_run_into_a_new_directory_leaves_nothing(tmp_path: Path) -> None:

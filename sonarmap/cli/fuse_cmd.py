@@ -50,6 +50,9 @@ def fuse_command(logs: Sequence[Path], out_dir: str, config_path: Path | None,
       probability.png  P(Oc) (Bayes) or (1 + p_O - p_E)/2 (addition) as grey
       map.pgm, map.yaml  ROS map_server (nav2) trinary map
       grid.npz         raw grids (float32), labels (int8 -1/0/100), origin, config
+      map.mcap         for Foxglove: /map (nav_msgs/OccupancyGrid, latched),
+                       /map_grid (foxglove.Grid), /path, /beams (each reading's
+                       sector at its time), /doorways (foxglove.SceneUpdate)
       summary.json     readings read/used/skipped by reason, grid, timings
 
     \b

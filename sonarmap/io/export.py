@@ -1,4 +1,4 @@
-"""Writing a fused map: pictures, ROS map_server files, raw grids and a summary.
+"""Writing a fused map: pictures, ROS map_server files, raw grids, map.mcap and a summary.
 
 All files of a run are first written into a staging directory inside ``--out``
 and moved into place only once every one of them is complete, so a failed run
@@ -28,11 +28,14 @@ from PIL import Image, ImageDraw
 from sonarmap.config import config_to_yaml
 from sonarmap.decision import Label
 from sonarmap.errors import OutputError
+from sonarmap.io.map_mcap import write_map_mcap
 
 if TYPE_CHECKING:
     from sonarmap.fuse import FuseResult
 
-OUTPUT_FILES = ("map.png", "probability.png", "map.pgm", "map.yaml", "grid.npz", "summary.json")
+OUTPUT_FILES = (
+    "map.png", "probability.png", "map.pgm", "map.yaml", "grid.npz", "map.mcap", "summary.json"
+)
 
 # The paper's figures: white empty, grey unknown, black occupied (§6).
 LABEL_RGB = {Label.EMPTY: (255, 255, 255), Label.UNKNOWN: (160, 160, 160), Label.OCCUPIED: (0, 0, 0)}
@@ -97,6 +100,7 @@ class StagedOutput:
             write_probability_png(stage / "probability.png", result)
             write_map_server(stage / "map.pgm", stage / "map.yaml", result)
             write_grid_npz(stage / "grid.npz", result)
+            write_map_mcap(stage / "map.mcap", result)
             write_summary(stage / "summary.json", result)
 
         self.write_with(outputs)

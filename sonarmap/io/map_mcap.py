@@ -1,0 +1,371 @@
+"""map.mcap: the fused map, the robot's path, every reading's beam and the doorways, for Foxglove.
+
+One MCAP file (ZSTD chunks) that opens in Foxglove with everything in frame ``map``:
+
+============  ==============================  ==========================================
+topic         schema (encoding)               what
+============  ==============================  ==========================================
+``/map``      nav_msgs/msg/OccupancyGrid      the labels, -1 / 0 / 100, as grid.npz's
+              (ros2msg, cdr)                  ``labels``; latched (transient-local QoS)
+``/map_grid`` foxglove.Grid (jsonschema,      the same map: ``occupancy`` float32 and
+              json)                           ``label`` int8 per cell
+``/path``     foxglove.SceneUpdate (json)     the robot's path, one line strip per log
+``/beams``    foxglove.SceneUpdate (json)     each reading's 30° sector outline at its
+                                              own time, one entity per transducer
+``/doorways`` foxglove.SceneUpdate (json)     a "D" at each doorway reading's point B (§5)
+============  ==============================  ==========================================
+
+Times: a message's log time is its reading's log time in integer nanoseconds (logs are shifted
+forward as a whole if any time is negative, since MCAP times are unsigned).  The map and the path
+are what the whole run produced; ROS publishes such a map latched, so a late subscriber still gets
+it.  A bag has no "late subscriber", so they are logged twice, at the first and at the last
+reading's time: Foxglove shows the latest message at or before the playhead, and the copy at the
+start makes the map visible as soon as the file opens.  Scrubbing the timeline then moves the
+beams and adds the doorways over the final map.  Every beam entity has the id of its transducer,
+so the newest beam of each transducer stays drawn until that transducer fires again (a ring
+shows as a ring).
+
+There is no ``foxglove.FrameTransform``: every message is in the one frame ``map`` (Foxglove's
+3D panel displays it without a transform), and a ``base_link`` transform would need the robot's
+heading, which the fused beams do not keep.
+
+References used (read, not copied, except the schemas, which are data):
+
+- MCAP ROS 2 profile, foxglove/mcap ``docs/specification/profiles/ros2.md``: schema encoding
+  ``ros2msg``, message encoding ``cdr``, the channel's ``offered_qos_profiles`` metadata
+  (required); ``mcap_ros2.writer.Writer`` omits it, so channels are registered here with
+  ``mcap.writer.Writer``.  The QoS YAML is rosbag2's (``rosbag2_transport/qos.cpp``, integer
+  rmw enums as Humble writes them and later releases still read).
+- ROS 2 message definitions, ros2/common_interfaces (``nav_msgs/msg/OccupancyGrid.msg``,
+  ``MapMetaData.msg``, ``std_msgs/msg/Header.msg``, ``geometry_msgs/msg/Pose.msg``, ``Point.msg``,
+  ``Quaternion.msg``) and ros2/rcl_interfaces ``builtin_interfaces/msg/Time.msg``; their fields
+  (comments left out) concatenated with 80 ``=`` and ``MSG: pkg/Type`` as rosbag2 does.
+- Foxglove schemas, foxglove/foxglove-sdk ``schemas/jsonschema/Grid.json`` and
+  ``SceneUpdate.json`` (MIT licence), shipped unchanged in ``foxglove_schemas/``.
+- map_server's latched map: nav2 ``map_server`` publishes ``/map`` with
+  ``rclcpp::QoS(1).transient_local().reliable()``.
+"""
+
+from __future__ import annotations
+
+import base64
+import heapq
+import json
+import math
+from collections.abc import Iterator
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import numpy.typing as npt
+from mcap.well_known import MessageEncoding, SchemaEncoding
+from mcap.writer import CompressionType, Writer
+from mcap_ros2._dynamic import serialize_dynamic
+
+from sonarmap import __version__
+
+if TYPE_CHECKING:
+    from sonarmap.fuse import FuseResult
+
+FRAME_ID = "map"
+TOPIC_MAP = "/map"
+TOPIC_GRID = "/map_grid"
+TOPIC_PATH = "/path"
+TOPIC_BEAMS = "/beams"
+TOPIC_DOORWAYS = "/doorways"
+
+_RULE = "=" * 80
+OCCUPANCY_GRID_TYPE = "nav_msgs/msg/OccupancyGrid"
+OCCUPANCY_GRID_MSG = "\n".join([
+    "std_msgs/Header header",
+    "MapMetaData info",
+    "int8[] data",
+    _RULE, "MSG: std_msgs/Header",
+    "builtin_interfaces/Time stamp",
+    "string frame_id",
+    _RULE, "MSG: builtin_interfaces/Time",
+    "int32 sec",
+    "uint32 nanosec",
+    _RULE, "MSG: nav_msgs/MapMetaData",
+    "builtin_interfaces/Time map_load_time",
+    "float32 resolution",
+    "uint32 width",
+    "uint32 height",
+    "geometry_msgs/Pose origin",
+    _RULE, "MSG: geometry_msgs/Pose",
+    "Point position",
+    "Quaternion orientation",
+    _RULE, "MSG: geometry_msgs/Point",
+    "float64 x",
+    "float64 y",
+    "float64 z",
+    _RULE, "MSG: geometry_msgs/Quaternion",
+    "float64 x 0",
+    "float64 y 0",
+    "float64 z 0",
+    "float64 w 1",
+]) + "\n"
+
+# nav2 map_server's /map publisher: QoS(1).transient_local().reliable(), i.e. history
+# KEEP_LAST (1) depth 1, reliability RELIABLE (1), durability TRANSIENT_LOCAL (1), liveliness
+# AUTOMATIC (1); zero durations are the rmw defaults ("unspecified").
+LATCHED_QOS_YAML = """\
+- history: 1
+  depth: 1
+  reliability: 1
+  durability: 1
+  deadline:
+    sec: 0
+    nsec: 0
+  lifespan:
+    sec: 0
+    nsec: 0
+  liveliness: 1
+  liveliness_lease_duration:
+    sec: 0
+    nsec: 0
+  avoid_ros_namespace_conventions: false
+"""
+
+# foxglove.NumericType
+_FLOAT32, _INT8 = 7, 2
+# foxglove.LineType
+_LINE_STRIP, _LINE_LOOP = 0, 1
+GRID_CELL = np.dtype({"names": ["occupancy", "label"], "formats": ["<f4", "i1"],
+                      "offsets": [0, 4], "itemsize": 5})  # packed: foxglove reads unaligned
+
+ARC_POINTS = 5
+"""Points on a beam's arc; with the transducer, a closed outline of 6 points per reading."""
+COORD_DECIMALS = 3  # millimetres: far below any grid's resolution, and it keeps the JSON short
+PATH_RGBA = (214 / 255, 39 / 255, 40 / 255, 1.0)  # map.png's path colour
+ECHO_RGBA = (0.12, 0.47, 0.71, 0.9)
+NO_ECHO_RGBA = (0.5, 0.5, 0.5, 0.6)  # a no-echo reading that clears its beam (sensors.no_echo)
+DOORWAY_RGBA = (0.0, 0.6, 0.0, 1.0)
+_IDENTITY_POSE = {"position": {"x": 0.0, "y": 0.0, "z": 0.0},
+                  "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}}
+
+
+def write_map_mcap(path: Path, result: FuseResult) -> None:
+    """Write map.mcap for ``result``; see the module docstring for its topics and times."""
+    times = _Times.of(result)
+    with open(path, "wb") as stream:
+        writer = Writer(stream, compression=CompressionType.ZSTD)
+        # No profile: the file mixes ROS 2 (cdr) and Foxglove (json) channels; the ros2
+        # channel still carries what the ros2 profile asks of it.
+        writer.start(profile="", library=f"sonarmap {__version__}")
+        channels = _register_channels(writer)
+        encode_grid = serialize_dynamic(OCCUPANCY_GRID_TYPE, OCCUPANCY_GRID_MSG)[OCCUPANCY_GRID_TYPE]
+
+        def latched(stamp_ns: int) -> None:
+            writer.add_message(channels["map"], stamp_ns,
+                               occupancy_grid_cdr(encode_grid, result, stamp_ns, times.end_ns),
+                               stamp_ns)
+            _add_json(writer, channels["grid"], stamp_ns, foxglove_grid(result, stamp_ns))
+            _add_json(writer, channels["path"], stamp_ns, path_update(result, stamp_ns))
+
+        latched(times.start_ns)
+        # In time order, so that chunks cover disjoint spans and a player reads them in turn.
+        timed = heapq.merge(((t, channels["beams"], u) for t, u in beam_updates(result, times)),
+                            ((t, channels["doorways"], u) for t, u in doorway_updates(result, times)),
+                            key=lambda item: item[0])
+        for stamp_ns, channel, update in timed:
+            _add_json(writer, channel, stamp_ns, update)
+        if times.end_ns != times.start_ns:
+            latched(times.end_ns)
+        writer.finish()  # type: ignore[no-untyped-call]
+
+
+@dataclass(frozen=True)
+class _Times:
+    """Log time (s) -> MCAP time (ns): shifted so that no time is negative."""
+
+    offset_s: float
+    start_ns: int
+    end_ns: int
+
+    @classmethod
+    def of(cls, result: FuseResult) -> _Times:
+        every = np.concatenate([result.time_s, result.doorways.time_s])
+        if every.size == 0:
+            return cls(0.0, 0, 0)
+        offset_s = max(0.0, -float(every.min()))
+        return cls(offset_s, _ns(float(every.min()) + offset_s), _ns(float(every.max()) + offset_s))
+
+    def ns(self, time_s: float) -> int:
+        return _ns(time_s + self.offset_s)
+
+
+def _ns(time_s: float) -> int:
+    return round(time_s * 1e9)
+
+
+def _register_channels(writer: Writer) -> dict[str, int]:
+    ros2 = writer.register_schema(OCCUPANCY_GRID_TYPE, SchemaEncoding.ROS2,
+                                  OCCUPANCY_GRID_MSG.encode())
+    grid = writer.register_schema("foxglove.Grid", SchemaEncoding.JSONSchema, _schema("Grid"))
+    scene = writer.register_schema("foxglove.SceneUpdate", SchemaEncoding.JSONSchema,
+                                   _schema("SceneUpdate"))
+    channels = {"map": writer.register_channel(TOPIC_MAP, MessageEncoding.CDR, ros2,
+                                               {"offered_qos_profiles": LATCHED_QOS_YAML})}
+    for name, topic, schema in (("grid", TOPIC_GRID, grid), ("path", TOPIC_PATH, scene),
+                                ("beams", TOPIC_BEAMS, scene), ("doorways", TOPIC_DOORWAYS, scene)):
+        channels[name] = writer.register_channel(topic, MessageEncoding.JSON, schema)
+    return channels
+
+
+def _schema(name: str) -> bytes:
+    return (resources.files("sonarmap.io") / "foxglove_schemas" / f"{name}.json").read_bytes()
+
+
+def _add_json(writer: Writer, channel: int, stamp_ns: int, message: dict[str, Any]) -> None:
+    data = json.dumps(message, separators=(",", ":"), allow_nan=False).encode()
+    writer.add_message(channel, stamp_ns, data, stamp_ns)
+
+
+def _stamp(stamp_ns: int) -> dict[str, int]:
+    sec, nsec = divmod(stamp_ns, 1_000_000_000)
+    return {"sec": sec, "nsec": nsec}
+
+
+def occupancy_grid_cdr(encode: Any, result: FuseResult, stamp_ns: int, made_ns: int) -> bytes:
+    """``nav_msgs/msg/OccupancyGrid`` of ``result.labels`` in CDR, stamped ``stamp_ns``.
+
+    ``info.map_load_time`` is ``made_ns``, when the map was complete.  mcap_ros2 encodes
+    ``int8[]`` one Python int at a time (seconds for a large grid); ``data`` is the message's
+    last field and CDR puts nothing after a sequence's bytes, so the message is encoded with
+    an empty ``data`` and the labels' bytes are spliced in place of its zero length.
+    """
+    grid = result.grid
+    sec, nanosec = divmod(stamp_ns, 1_000_000_000)
+    made_sec, made_nanosec = divmod(made_ns, 1_000_000_000)
+    message = {
+        "header": {"stamp": {"sec": sec, "nanosec": nanosec}, "frame_id": FRAME_ID},
+        "info": {
+            "map_load_time": {"sec": made_sec, "nanosec": made_nanosec},
+            "resolution": grid.resolution_m,
+            "width": grid.width,
+            "height": grid.height,
+            "origin": {"position": {"x": grid.origin_x_m, "y": grid.origin_y_m, "z": 0.0},
+                       "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}},
+        },
+        "data": [],
+    }
+    head: bytes = encode(message)
+    assert head[-4:] == b"\0\0\0\0", "an empty int8[] ends the encoded message"
+    labels = np.ascontiguousarray(result.labels, dtype=np.int8)  # row 0 = lowest y, as ROS
+    little = head[1] == 1  # CDR encapsulation: 0x0001 little-endian, 0x0000 big-endian
+    size = int(labels.size).to_bytes(4, "little" if little else "big")
+    return head[:-4] + size + labels.tobytes()
+
+
+def foxglove_grid(result: FuseResult, stamp_ns: int) -> dict[str, Any]:
+    """``foxglove.Grid`` of the occupancy (float32) and the labels (int8), cell (0, 0) at the corner."""
+    grid = result.grid
+    cells = np.empty(result.labels.shape, dtype=GRID_CELL)
+    cells["occupancy"] = result.occupancy
+    cells["label"] = result.labels
+    return {
+        "timestamp": _stamp(stamp_ns),
+        "frame_id": FRAME_ID,
+        "pose": {"position": {"x": grid.origin_x_m, "y": grid.origin_y_m, "z": 0.0},
+                 "orientation": _IDENTITY_POSE["orientation"]},
+        "column_count": grid.width,
+        "cell_size": {"x": grid.resolution_m, "y": grid.resolution_m},
+        "row_stride": GRID_CELL.itemsize * grid.width,
+        "cell_stride": GRID_CELL.itemsize,
+        "fields": [
+            {"name": "occupancy", "offset": 0, "type": _FLOAT32},
+            {"name": "label", "offset": 4, "type": _INT8},
+        ],
+        "data": base64.b64encode(cells.tobytes()).decode("ascii"),
+    }
+
+
+def _color(rgba: tuple[float, float, float, float]) -> dict[str, float]:
+    return dict(zip("rgba", rgba, strict=True))
+
+
+def _points(x_m: npt.NDArray[np.float64], y_m: npt.NDArray[np.float64]) -> list[dict[str, float]]:
+    xs = np.round(x_m, COORD_DECIMALS).tolist()
+    ys = np.round(y_m, COORD_DECIMALS).tolist()
+    return [{"x": x, "y": y, "z": 0.0} for x, y in zip(xs, ys, strict=True)]
+
+
+def _line(kind: int, points: list[dict[str, float]], rgba: tuple[float, float, float, float],
+          thickness_px: float) -> dict[str, Any]:
+    return {"type": kind, "pose": _IDENTITY_POSE, "thickness": thickness_px,
+            "scale_invariant": True, "points": points, "color": _color(rgba), "colors": [],
+            "indices": []}
+
+
+def _entity(entity_id: str, stamp_ns: int, *, lines: list[dict[str, Any]] | None = None,
+            texts: list[dict[str, Any]] | None = None) -> dict[str, Any]:
+    """A ``foxglove.SceneEntity`` in frame ``map`` that stays until replaced (zero lifetime)."""
+    return {"timestamp": _stamp(stamp_ns), "frame_id": FRAME_ID, "id": entity_id,
+            "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": False, "metadata": [],
+            "arrows": [], "cubes": [], "spheres": [], "cylinders": [], "lines": lines or [],
+            "triangles": [], "texts": texts or [], "models": []}
+
+
+def path_update(result: FuseResult, stamp_ns: int) -> dict[str, Any]:
+    """The robot's path of each log as a line strip, entity ``path/<log index>``."""
+    entities = [_entity(f"path/{k}", stamp_ns,
+                        lines=[_line(_LINE_STRIP, _points(xy[:, 0], xy[:, 1]), PATH_RGBA, 3.0)])
+                for k, xy in enumerate(result.path_m)]
+    return {"deletions": [], "entities": entities}
+
+
+def beam_outlines(result: FuseResult) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """Each reading's sector ω wide and R long as (n, 1 + ARC_POINTS) x and y, world frame, m.
+
+    Column 0 is the transducer; the others run along the arc at R from yaw - ω/2 to yaw + ω/2.
+    """
+    beams = result.beams
+    half_rad = result.config.sensors.beam_width_rad / 2.0
+    bearing = beams.sensor_yaw_rad[:, None] + np.linspace(-half_rad, half_rad, ARC_POINTS)[None, :]
+    x = beams.sensor_x_m[:, None] + beams.range_m[:, None] * np.cos(bearing)
+    y = beams.sensor_y_m[:, None] + beams.range_m[:, None] * np.sin(bearing)
+    return (np.concatenate([beams.sensor_x_m[:, None], x], axis=1),
+            np.concatenate([beams.sensor_y_m[:, None], y], axis=1))
+
+
+def beam_updates(result: FuseResult, times: _Times) -> Iterator[tuple[int, dict[str, Any]]]:
+    """One SceneUpdate per distinct reading time, in time order: its readings' beams.
+
+    Each beam is entity ``beam/<transducer>``, so it replaces that transducer's previous beam.
+    """
+    if len(result.beams) == 0:
+        return
+    order = np.argsort(result.time_s, kind="stable")  # several logs may overlap in time
+    x, y = beam_outlines(result)
+    echo = result.beams.occ_weight > 0
+    time_s = result.time_s[order]
+    starts = np.flatnonzero(np.r_[True, time_s[1:] != time_s[:-1]])
+    ends = np.r_[starts[1:], time_s.size]
+    for start, end in zip(starts.tolist(), ends.tolist(), strict=True):
+        stamp_ns = times.ns(float(time_s[start]))
+        entities = [
+            _entity(f"beam/{int(result.sensor[k])}", stamp_ns,
+                    lines=[_line(_LINE_LOOP, _points(x[k], y[k]),
+                                 ECHO_RGBA if echo[k] else NO_ECHO_RGBA, 1.5)])
+            for k in order[start:end].tolist()
+        ]
+        yield stamp_ns, {"deletions": [], "entities": entities}
+
+
+def doorway_updates(result: FuseResult, times: _Times) -> Iterator[tuple[int, dict[str, Any]]]:
+    """Each doorway reading (§5) as a text "D" at its point B, entity ``doorway/<index>``, at its time."""
+    doors = result.doorways
+    for k in np.argsort(doors.time_s, kind="stable").tolist():
+        x, y = float(doors.point_x_m[k]), float(doors.point_y_m[k])
+        if not (math.isfinite(x) and math.isfinite(y)):
+            continue
+        stamp_ns = times.ns(float(doors.time_s[k]))
+        text = {"pose": {"position": {"x": round(x, COORD_DECIMALS), "y": round(y, COORD_DECIMALS),
+                                      "z": 0.0},
+                         "orientation": _IDENTITY_POSE["orientation"]},
+                "billboard": True, "font_size": 16.0, "scale_invariant": True,
+                "color": _color(DOORWAY_RGBA), "text": "D"}
+        yield stamp_ns, {"deletions": [], "entities": [_entity(f"doorway/{k}", stamp_ns, texts=[text])]}
