@@ -15,7 +15,7 @@ help:
 	@echo "make paper    the paper's test runs on the shipped worlds: out/paper/ (and samples/paper/)"
 	@echo "make regress  score every sample log with every config against samples/baseline.json"
 	@echo "make regress-update  rewrite samples/baseline.json (after a deliberate change)"
-	@echo "make samples  regenerate the sample logs in samples/ (square room, simulated worlds)"
+	@echo "make samples  regenerate the sample logs in samples/ (square room, simulated worlds; CSV and MCAP)"
 	@echo "make clean    remove .venv, out/ and caches"
 
 $(BIN)/python:
@@ -67,6 +67,8 @@ samples: $(VENV)/.installed
 	for world in $(WORLDS); do \
 	  $(BIN)/sonarmap simulate samples/worlds/$$world.yaml --out samples/$$world.csv --overwrite \
 	  || exit 1; done
+	for log in square_room $(WORLDS); do \
+	  $(BIN)/sonarmap convert samples/$$log.csv samples/$$log.mcap --overwrite || exit 1; done
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .mypy_cache .ruff_cache .hypothesis .numba-cache

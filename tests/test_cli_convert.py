@@ -9,6 +9,8 @@ import pytest
 from click.testing import CliRunner, Result
 
 from sonarmap.cli import main
+from sonarmap.config import load_config
+from sonarmap.fuse import fuse
 from sonarmap.io import LogOptions, read_log
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -65,3 +67,25 @@ def test_a_bad_input_writes_nothing(tmp_path: Path, row: str) -> None:
     result = run("convert", str(source), str(tmp_path / "out.mcap"))
     assert result.exit_code == 1 and "in.csv:2: column 'range'" in result.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["in.csv"]
+
+
+@pytest.mark.parametrize("name", ["square_room", "specular_room", "laboratory", "corridor", "office"])
+def test_each_sample_comes_in_both_formats_with_the_same_readings(name: str) -> None:
+    """`make samples` writes the MCAP from the CSV; this fails if one was changed without the other."""
+    options = LogOptions(sensor_count=20)
+    csv_log = read_log(ROOT / "samples" / f"{name}.csv", options)
+    mcap_log = read_log(ROOT / "samples" / f"{name}.mcap", options)
+    for field in ("time_s", "robot_x_m", "robot_y_m", "robot_theta_rad", "sensor", "range_m", "scan"):
+        left, right = getattr(csv_log, field), getattr(mcap_log, field)
+        assert (left is None) == (right is None), field
+        if left is not None:
+            np.testing.assert_array_equal(right, left, err_msg=field)
+    assert mcap_log.warnings == () and not mcap_log.skipped
+
+
+def test_fusing_the_mcap_sample_gives_the_csv_samples_map() -> None:
+    config = load_config()
+    from_csv = fuse([ROOT / "samples" / "laboratory.csv"], config)
+    from_mcap = fuse([ROOT / "samples" / "laboratory.mcap"], config)
+    np.testing.assert_array_equal(from_mcap.labels, from_csv.labels)
+    np.testing.assert_array_equal(from_mcap.occupancy, from_csv.occupancy)
