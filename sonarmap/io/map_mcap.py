@@ -10,8 +10,8 @@ topic         schema (encoding)               what
 ``/map_grid`` foxglove.Grid (jsonschema,      the same map: ``occupancy`` float32 and
               json)                           ``label`` int8 per cell
 ``/path``     foxglove.SceneUpdate (json)     the robot's path, one line strip per log
-``/beams``    foxglove.SceneUpdate (json)     each reading's 30° sector outline at its
-                                              own time, one entity per transducer
+``/beams``    foxglove.SceneUpdate (json)     each reading's sector, ω wide, R long, at
+                                              its own time, one entity per transducer
 ``/doorways`` foxglove.SceneUpdate (json)     a "D" at each doorway reading's point B (§5)
 ============  ==============================  ==========================================
 
