@@ -86,6 +86,9 @@ class Beams:
     # and transducer index.
     time_s: FloatArray
     sensor: npt.NDArray[np.int64]
+    # Per batch entry: the transducer's beam width ω (the kernel takes it per call, and is
+    # called once per run of equal ω).
+    beam_width_rad: FloatArray
 
 
 def beams_from_logs(logs: Sequence[SonarLog], config: Config) -> Beams:
@@ -94,6 +97,7 @@ def beams_from_logs(logs: Sequence[SonarLog], config: Config) -> Beams:
     parts: list[BeamBatch] = []
     doorways: list[DoorwayReadings] = []
     times: list[FloatArray] = []
+    widths: list[FloatArray] = []
     sensor: list[npt.NDArray[np.int64]] = []
     skipped: Counter[str] = Counter()
     read = cleared = scans = 0
@@ -102,8 +106,9 @@ def beams_from_logs(logs: Sequence[SonarLog], config: Config) -> Beams:
         read += len(log) + sum(log.skipped.values())
         scan = log.scan if log.scan is not None else group_scans(log.sensor, sensors.firing)
         scans += int(np.unique(scan).size)
-        batch, log_skips, log_cleared, log_doorways, use = _log_beams(log, config)
+        batch, log_skips, log_cleared, log_doorways, use, width = _log_beams(log, config)
         parts.append(batch)
+        widths.append(width)
         times.append(log.time_s[use])
         sensor.append(log.sensor[use])
         doorways.append(log_doorways)
@@ -114,14 +119,26 @@ def beams_from_logs(logs: Sequence[SonarLog], config: Config) -> Beams:
     doors = DoorwayReadings(*(np.concatenate([getattr(p, f) for p in doorways])
                               for f in DoorwayReadings.__dataclass_fields__))
     return Beams(batch, read, skipped, cleared, scans, tuple(robot_path(log) for log in logs), doors,
-                 np.concatenate(times), np.concatenate(sensor))
+                 np.concatenate(times), np.concatenate(sensor), np.concatenate(widths))
+
+
+def reading_limits(log: SonarLog, sensors: SensorConfig
+                   ) -> tuple[float | FloatArray, float | FloatArray, float | FloatArray]:
+    """(min range, max range, beam width ω) for the log's readings: the log's own where it
+    states them (a ROS Range does, per message), else the configured ring's."""
+    return (sensors.min_range_m if log.min_range_m is None else log.min_range_m,
+            sensors.max_range_m if log.max_range_m is None else log.max_range_m,
+            sensors.beam_width_rad if log.beam_width_rad is None else log.beam_width_rad)
 
 
 def _log_beams(log: SonarLog, config: Config
-               ) -> tuple[BeamBatch, Counter[str], int, DoorwayReadings, npt.NDArray[np.bool_]]:
-    """The log's kernel input, its skips, no-echo count, doorways, and which rows were used."""
+               ) -> tuple[BeamBatch, Counter[str], int, DoorwayReadings, npt.NDArray[np.bool_],
+                          FloatArray]:
+    """The log's kernel input, its skips, no-echo count, doorways, which rows were used and
+    the beam width ω of each entry of the kernel input."""
     sensors, safety_circle = config.sensors, config.safety_circle
-    kinds = classify_ranges(log.range_m, sensors.min_range_m, sensors.max_range_m)
+    min_range, max_range, beam_width = reading_limits(log, sensors)
+    kinds = classify_ranges(log.range_m, min_range, max_range)
     clear = sensors.no_echo is NoEcho.CLEAR
     use = (kinds == RangeKind.ECHO) | ((kinds == RangeKind.NO_ECHO) & clear)
     skipped: Counter[str] = Counter()
@@ -134,12 +151,11 @@ def _log_beams(log: SonarLog, config: Config
     sensor_x, sensor_y, sensor_yaw, position, ring_count = transducer_poses(log, sensors)
     if safety_circle.enabled:
         safe = safe_radii(log.time_s, log.sensor, sensor_x, sensor_y, sensor_yaw, log.range_m,
-                          sensors.min_range_m, sensors.max_range_m, sensors.beam_width_rad,
-                          safety_circle.window_s)
+                          min_range, max_range, beam_width, safety_circle.window_s)
     else:
         safe = np.full(len(log), np.inf)
     candidates = doorway_candidates(log.time_s, position, ring_count, sensor_x, sensor_y,
-                                    sensor_yaw, log.range_m, sensors.max_range_m,
+                                    sensor_yaw, log.range_m, max_range,
                                     safety_circle.window_s, config.doorway.min_depth_m)
     door = candidates.detected(config.doorway)
     if config.doorway.exemption:  # §5: no safety circle where the scan is a doorway
@@ -153,14 +169,15 @@ def _log_beams(log: SonarLog, config: Config
         sensor_x_m=sensor_x[use],
         sensor_y_m=sensor_y[use],
         sensor_yaw_rad=sensor_yaw[use],
-        range_m=np.where(echo, log.range_m[use], sensors.max_range_m),
+        range_m=np.where(echo, log.range_m[use], np.broadcast_to(max_range, use.shape)[use]),
         empty_weight=np.where(echo, 1.0, sensors.no_echo_weight),
         occ_weight=np.where(echo, 1.0, 0.0),
         robot_x_m=log.robot_x_m[use],
         robot_y_m=log.robot_y_m[use],
         safe_radius_m=safe[use],
     )
-    return batch, skipped, int(np.count_nonzero(~echo)), doorways, use
+    width = np.broadcast_to(np.asarray(beam_width, dtype=np.float64), use.shape)[use]
+    return batch, skipped, int(np.count_nonzero(~echo)), doorways, use, width
 
 
 def transducer_poses(log: SonarLog, sensors: SensorConfig

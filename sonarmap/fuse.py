@@ -25,6 +25,7 @@ from sonarmap.errors import InputError
 from sonarmap.grid import GridGeometry, grid_for
 from sonarmap.integrators import INTEGRATORS, State
 from sonarmap.io import LogOptions, read_log
+from sonarmap.readings import SonarLog
 from sonarmap.sweep import build_sweep, sector_bounds
 
 Progress = Callable[[int, int], None]
@@ -72,15 +73,22 @@ def fuse(
     if not logs:
         raise InputError("no logs to fuse")
     options = LogOptions(config.sensors.count, config.input.allow_unknown_columns, skip_bad)
-    sonar_logs = [read_log(path, options) for path in logs]
+    return fuse_logs([read_log(path, options) for path in logs], config, progress=progress)
+
+
+def fuse_logs(sonar_logs: Sequence[SonarLog], config: Config, *,
+              progress: Progress | None = None) -> FuseResult:
+    """Fuse the readings of logs already read (see :func:`fuse`), in order."""
+    if not sonar_logs:
+        raise InputError("no logs to fuse")
     beams = beams_from_logs(sonar_logs, config)
     grid = grid_for(config.grid, _bounds(beams, config))
     integrator = INTEGRATORS[config.integrator.method]
     state = integrator.create(grid.height, grid.width)
-    cells, kernel_s, compile_s = _integrate(state, grid, beams.batch, config, progress)
+    cells, kernel_s, compile_s = _integrate(state, grid, beams, config, progress)
     occupancy = integrator.occupancy(state)
     labels = label_cells(occupancy, config.decision)
-    summary = _summary(logs, sonar_logs, beams, grid, labels, config, cells, kernel_s, compile_s)
+    summary = _summary(sonar_logs, beams, grid, labels, config, cells, kernel_s, compile_s)
     return FuseResult(config, grid, state, integrator.layers, occupancy, labels, beams.path_m,
                       summary, beams.doorways, beams.batch, beams.time_s, beams.sensor)
 
@@ -92,52 +100,61 @@ def _bounds(beams: Beams, config: Config) -> tuple[float, float, float, float]:
     y0, y1 = float(path[:, 1].min()), float(path[:, 1].max())
     if len(beams.batch) == 0:
         return x0, x1, y0, y1
-    bx0, bx1, by0, by1 = sector_bounds(beams.batch, config.sensors.beam_width_rad,
-                                       config.sensors.max_error_m)
+    bx0, bx1, by0, by1 = sector_bounds(beams.batch, beams.beam_width_rad, config.sensors.max_error_m)
     return min(x0, bx0), max(x1, bx1), min(y0, by0), max(y1, by1)
 
 
-def kernel_constants(config: Config) -> tuple[float, ...]:
-    """The kernel's trailing scalar arguments (see :func:`sonarmap.sweep.build_sweep`)."""
+def kernel_constants(config: Config, beam_width_rad: float | None = None) -> tuple[float, ...]:
+    """The kernel's trailing scalar arguments (see :func:`sonarmap.sweep.build_sweep`).
+
+    The beam width ω is the configured one unless given (a log may state its own).
+    """
     amplitude, inv_two_sigma_sq = decay_parameters(config.decay)
-    return (config.sensors.beam_width_rad, config.sensors.max_error_m,
+    width = config.sensors.beam_width_rad if beam_width_rad is None else beam_width_rad
+    return (width, config.sensors.max_error_m,
             config.integrator.max_confidence, amplitude, inv_two_sigma_sq,
             float(config.safety_circle.confine))
 
 
-def _integrate(state: State, grid: GridGeometry, batch: BeamBatch, config: Config,
+def _integrate(state: State, grid: GridGeometry, beams: Beams, config: Config,
                progress: Progress | None) -> tuple[int, float, float]:
-    """Run the kernel over the batch in chunks; (cell updates, kernel s, compile/load s)."""
-    sweep = build_sweep(config.beam.model, config.integrator.method, config.safety_circle.enabled)
-    constants = kernel_constants(config)
-    place = (grid.origin_x_m, grid.origin_y_m, grid.resolution_m)
+    """Run the kernel over the batch in order, in chunks; (cell updates, kernel s, compile/load s).
 
-    def run(part: BeamBatch) -> int:
+    The kernel takes one beam width per call, so a chunk also ends where ω changes
+    (readings keep their order: the result is that of one pass).
+    """
+    sweep = build_sweep(config.beam.model, config.integrator.method, config.safety_circle.enabled)
+    place = (grid.origin_x_m, grid.origin_y_m, grid.resolution_m)
+    batch, widths = beams.batch, beams.beam_width_rad
+
+    def run(part: BeamBatch, beam_width_rad: float | None) -> int:
         arrays = (getattr(part, name) for name in BeamBatch.__dataclass_fields__)
-        return int(sweep(state, *place, *arrays, *constants))
+        return int(sweep(state, *place, *arrays, *kernel_constants(config, beam_width_rad)))
 
     started = time.perf_counter()
-    run(batch[:0])  # compiles, or loads from numba's cache, before timing the kernel
+    run(batch[:0], None)  # compiles, or loads from numba's cache, before timing the kernel
     compile_s = time.perf_counter() - started
     cells = 0
     kernel_s = 0.0
     total = len(batch)
-    for start in range(0, total, CHUNK_READINGS):
+    starts = np.union1d(np.flatnonzero(np.diff(widths)) + 1, np.arange(0, total, CHUNK_READINGS))
+    for start, stop in zip(starts, [*starts[1:], total][:starts.size], strict=True):
         began = time.perf_counter()
-        cells += run(batch[start:start + CHUNK_READINGS])
+        cells += run(batch[start:stop], float(widths[start]))
         kernel_s += time.perf_counter() - began
         if progress is not None:
-            progress(min(start + CHUNK_READINGS, total), total)
+            progress(int(stop), total)
     return cells, kernel_s, compile_s
 
 
-def _summary(paths: Sequence[str | Path], logs: Sequence[Any], beams: Beams, grid: GridGeometry,
+def _summary(logs: Sequence[SonarLog], beams: Beams, grid: GridGeometry,
              labels: npt.NDArray[np.int8], config: Config, cells: int, kernel_s: float,
              compile_s: float) -> dict[str, Any]:
     problems = [p for log in logs for p in log.problems]
     return {
         "sonarmap_version": __version__,
-        "logs": [str(p) for p in paths],
+        "logs": [log.source for log in logs],
+        "warnings": [warning for log in logs for warning in log.warnings],
         "readings": {
             "read": beams.read,
             "used": len(beams.batch),

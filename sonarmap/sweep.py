@@ -28,6 +28,7 @@ from typing import Any
 
 import numba
 import numpy as np
+import numpy.typing as npt
 from numba.extending import register_jitable
 
 from sonarmap.batch import BeamBatch
@@ -265,9 +266,12 @@ def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: boo
         return numba.njit(cache=True, nogil=True, error_model="numpy", fastmath=_FASTMATH)(sweep)
 
 
-def sector_bounds(batch: BeamBatch, beam_width_rad: float, max_error_m: float
-                  ) -> tuple[float, float, float, float]:
-    """(x_min, x_max, y_min, y_max) of every cell any reading of ``batch`` can touch."""
+def sector_bounds(batch: BeamBatch, beam_width_rad: float | npt.NDArray[np.float64],
+                  max_error_m: float) -> tuple[float, float, float, float]:
+    """(x_min, x_max, y_min, y_max) of every cell any reading of ``batch`` can touch.
+
+    ``beam_width_rad`` is ω, one for all readings or one per reading.
+    """
     half = 0.5 * beam_width_rad
     r_max = np.maximum(0.0, np.where(batch.occ_weight > 0, batch.range_m + max_error_m,
                                      batch.range_m - max_error_m))
@@ -276,7 +280,7 @@ def sector_bounds(batch: BeamBatch, beam_width_rad: float, max_error_m: float
     for edge in (-half, half):
         xs.append(batch.sensor_x_m + r_max * np.cos(batch.sensor_yaw_rad + edge))
         ys.append(batch.sensor_y_m + r_max * np.sin(batch.sensor_yaw_rad + edge))
-    cos_half = math.cos(half)
+    cos_half = np.cos(half)
     ux, uy = np.cos(batch.sensor_yaw_rad), np.sin(batch.sensor_yaw_rad)
     for pole, facing, coords, base in ((1, ux, xs, batch.sensor_x_m), (-1, -ux, xs, batch.sensor_x_m),
                                        (1, uy, ys, batch.sensor_y_m), (-1, -uy, ys, batch.sensor_y_m)):

@@ -11,7 +11,8 @@ import pytest
 from sonarmap.config import load_config
 from sonarmap.decision import Label
 from sonarmap.errors import InputError
-from sonarmap.fuse import fuse
+from sonarmap.fuse import fuse, fuse_logs
+from sonarmap.readings import SonarLog
 
 HEADER = "time,x,y,theta,sensor,range"
 
@@ -59,3 +60,46 @@ def test_a_fixed_grid_keeps_its_extent_and_clips_beams(tmp_path: Path) -> None:
     assert (result.grid.origin_x_m, result.grid.width, result.grid.height) == (1.0, 20, 20)
     assert result.summary["cells_updated"] > 0
     assert math.isfinite(float(result.state.sum()))
+
+
+def beam_log(width_rad: list[float] | None, limits: tuple[float, float] | None = None) -> SonarLog:
+    """Transducer 0 of a robot at the origin facing +x, one echo at 3 m per entry of ``width_rad``."""
+    n = 4 if width_rad is None else len(width_rad)
+    zeros = np.zeros(n)
+    return SonarLog("mem", np.arange(n, dtype=np.float64), zeros, zeros, zeros,
+                    np.zeros(n, dtype=np.int64), np.full(n, 3.0),
+                    beam_width_rad=None if width_rad is None else np.asarray(width_rad),
+                    min_range_m=None if limits is None else np.full(n, limits[0]),
+                    max_range_m=None if limits is None else np.full(n, limits[1]))
+
+
+FIXED = ["grid.extent=fixed", "grid.origin_m=[-1, -4]", "grid.size_m=[6, 8]"]
+
+
+def test_a_beam_width_stated_by_the_log_overrides_the_configured_one() -> None:
+    narrow = math.radians(20.0)
+    stated = fuse_logs([beam_log([narrow] * 4)], load_config(None, FIXED))
+    configured = fuse_logs([beam_log(None)], load_config(None, [*FIXED, "sensors.beam_width_deg=20"]))
+    np.testing.assert_array_equal(stated.state, configured.state)
+    default = fuse_logs([beam_log(None)], load_config(None, FIXED))
+    assert stated.summary["cells_updated"] < default.summary["cells_updated"]
+
+
+def test_readings_of_different_beam_widths_are_fused_in_order_each_with_its_own() -> None:
+    narrow, wide = math.radians(20.0), math.radians(40.0)
+    config = load_config(None, [*FIXED, "safety_circle.enabled=false", "doorway.exemption=false"])
+    mixed = fuse_logs([beam_log([narrow, wide, narrow, wide])], config)
+    parts = [fuse_logs([beam_log([w, w])], config) for w in (narrow, wide)]
+    assert mixed.summary["cells_updated"] == sum(p.summary["cells_updated"] for p in parts)
+    # Bayes without decay adds log-odds: the mixed log is the sum of its two halves, up to
+    # the float32 state's rounding of sums taken in another order (an ulp of values near 1)
+    assert mixed.state.dtype == np.float32
+    np.testing.assert_allclose(mixed.state, parts[0].state + parts[1].state, rtol=0, atol=4e-7)
+
+
+def test_range_limits_stated_by_the_log_decide_what_is_an_echo() -> None:
+    """3 m is an echo for the configured 0.2-7 m sensor, and no echo for one that reaches 2.5 m."""
+    config = load_config(None, FIXED)
+    assert fuse_logs([beam_log(None)], config).summary["readings"]["skipped"] == {}
+    short = fuse_logs([beam_log(None, (0.2, 2.5))], config)
+    assert short.summary["readings"]["skipped"] == {"no_echo": 4}

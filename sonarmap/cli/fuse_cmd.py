@@ -102,6 +102,8 @@ def _report(result: FuseResult, out_dir: str) -> None:
         + f" in {summary['kernel_seconds']:.2f} s",
         err=True,
     )
+    for warning in summary["warnings"]:
+        click.echo(f"warning: {warning}", err=True)
     for problem in summary["problems"][:3]:
         click.echo(f"skipped: {problem}", err=True)
     click.echo(f"wrote {out_dir}: {' '.join(OUTPUT_FILES)}", err=True)

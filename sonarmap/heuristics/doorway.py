@@ -126,12 +126,13 @@ class DoorwayCandidates:
 
 def doorway_candidates(time_s: FloatArray, ring_position: IntArray, count: int,
                        sensor_x_m: FloatArray, sensor_y_m: FloatArray, sensor_yaw_rad: FloatArray,
-                       range_m: FloatArray, max_range_m: float, window_s: float,
+                       range_m: FloatArray, max_range_m: float | FloatArray, window_s: float,
                        min_depth_m: float) -> DoorwayCandidates:
     """The §5 features of every reading of one log taken as d3 (world-frame transducer poses).
 
     ``ring_position`` is each reading's transducer's place in the ring's angular
-    order (0..count-1, counter-clockwise); ``range_m`` the raw ranges.
+    order (0..count-1, counter-clockwise); ``range_m`` the raw ranges;
+    ``max_range_m`` one for all readings or one per reading.
     """
     n = time_s.size
     echo = np.isfinite(range_m) & (range_m < max_range_m) & (range_m > 0)

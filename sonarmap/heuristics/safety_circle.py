@@ -64,10 +64,13 @@ def arc_distance(px: float, py: float, cx: float, cy: float, radius_m: float, ux
 @numba.njit(cache=True, nogil=True)
 def _half_scan_minimum(time_s, transducer, sensor_x_m, sensor_y_m, sensor_yaw_rad,  # type: ignore[no-untyped-def]
                        bound_m, half_width_rad, window_s):
-    """M of every reading: two sweeps, over each transducer's reading before and after it."""
+    """M of every reading: two sweeps, over each transducer's reading before and after it.
+
+    ``half_width_rad`` is each reading's ω/2.
+    """
     count = transducer.max() + 1
     ux, uy = np.cos(sensor_yaw_rad), np.sin(sensor_yaw_rad)
-    cos_half, sin_half = math.cos(half_width_rad), math.sin(half_width_rad)
+    cos_half, sin_half = np.cos(half_width_rad), np.sin(half_width_rad)
     radius = np.full(time_s.size, math.inf)
     n = time_s.size
     for backward in (False, True):
@@ -82,7 +85,7 @@ def _half_scan_minimum(time_s, transducer, sensor_x_m, sensor_y_m, sensor_yaw_ra
 
 @register_jitable
 def _nearest_arc(k: int, latest: Any, time_s: Any, sensor_x_m: Any, sensor_y_m: Any, ux: Any,
-                 uy: Any, bound_m: Any, cos_half: float, sin_half: float, window_s: float) -> float:
+                 uy: Any, bound_m: Any, cos_half: Any, sin_half: Any, window_s: float) -> float:
     """Distance from reading k's transducer to the nearest echo arc of its half-scan in ``latest``."""
     nearest = math.inf
     for j in latest:
@@ -92,23 +95,25 @@ def _nearest_arc(k: int, latest: Any, time_s: Any, sensor_x_m: Any, sensor_y_m: 
             continue
         nearest = min(nearest, arc_distance(sensor_x_m[k], sensor_y_m[k], sensor_x_m[j],
                                             sensor_y_m[j], bound_m[j], ux[j], uy[j],
-                                            cos_half, sin_half))
+                                            cos_half[j], sin_half[j]))
     return nearest
 
 
 def safe_radii(time_s: FloatArray, transducer: npt.NDArray[np.int64], sensor_x_m: FloatArray,
                sensor_y_m: FloatArray, sensor_yaw_rad: FloatArray, range_m: FloatArray,
-               min_range_m: float, max_range_m: float, beam_width_rad: float, window_s: float
-               ) -> FloatArray:
+               min_range_m: float | FloatArray, max_range_m: float | FloatArray,
+               beam_width_rad: float | FloatArray, window_s: float) -> FloatArray:
     """M for every reading of one log, in log order (world-frame transducer poses).
 
-    ``range_m`` are the raw ranges (REP 117 values included).
+    ``range_m`` are the raw ranges (REP 117 values included); the limits and the
+    beam width ω are one for all readings or one per reading.
     """
     if time_s.size == 0:
         return np.empty(0)
     bound = np.where(range_m >= max_range_m, np.inf, range_m)
     bound = np.where((bound < min_range_m) | (bound == -np.inf), min_range_m, bound)
     dense = np.unique(transducer, return_inverse=True)[1].astype(np.int64)
+    half = np.broadcast_to(0.5 * np.asarray(beam_width_rad, dtype=np.float64), time_s.shape)
     radius: FloatArray = _half_scan_minimum(time_s, dense, sensor_x_m, sensor_y_m, sensor_yaw_rad,
-                                            bound, 0.5 * beam_width_rad, window_s)
+                                            bound, np.ascontiguousarray(half), window_s)
     return np.minimum(radius, max_range_m)
