@@ -47,3 +47,10 @@ output:
   draw_path: true  # draw the robot's path on map.png
 input:
   allow_unknown_columns: false  # ignore CSV columns outside the log contract
+ros:
+  range_topics: []  # sensor_msgs/Range topics to read; [] = every one
+  pose_source: auto  # auto (odometry, else tf, else pose_stamped), odometry, tf or pose_stamped
+  pose_topic: ''  # odometry: nav_msgs/Odometry topic ('' = /odom); pose_stamped: geometry_msgs/PoseStamped topic ('' = the only one)
+  base_frame: ''  # the robot's frame ('' = odometry child_frame_id, else base_link or base_footprint)
+  fixed_frame: ''  # tf: the frame the pose is in ('' = map if /tf reaches it, else odom)
+  infrared: skip  # INFRARED Range readings: skip (counted), or use them like sonar readings

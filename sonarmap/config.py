@@ -64,6 +64,22 @@ class IntegratorName(enum.StrEnum):
     ADDITION = "addition"
 
 
+class PoseSource(enum.StrEnum):
+    """Where a ROS 2 recording's robot pose comes from."""
+
+    AUTO = "auto"
+    ODOMETRY = "odometry"
+    TF = "tf"
+    POSE_STAMPED = "pose_stamped"
+
+
+class Infrared(enum.StrEnum):
+    """What to do with ``sensor_msgs/Range`` readings of radiation type INFRARED."""
+
+    SKIP = "skip"
+    USE = "use"
+
+
 class DecayKind(enum.StrEnum):
     """Decay toward unknown before each integration (§2.1, §2.2)."""
 
@@ -199,6 +215,23 @@ class InputConfig:
 
 
 @dataclass(frozen=True)
+class RosConfig:
+    """Reading ROS 2 recordings (MCAP): topics, frames and the pose source; empty means auto."""
+
+    range_topics: tuple[str, ...] = _key((), "sensor_msgs/Range topics to read; [] = every one")
+    pose_source: PoseSource = _key(
+        PoseSource.AUTO, "auto (odometry, else tf, else pose_stamped), odometry, tf or pose_stamped"
+    )
+    pose_topic: str = _key("", "odometry: nav_msgs/Odometry topic ('' = /odom); pose_stamped: "
+                               "geometry_msgs/PoseStamped topic ('' = the only one)")
+    base_frame: str = _key("", "the robot's frame ('' = odometry child_frame_id, else base_link "
+                               "or base_footprint)")
+    fixed_frame: str = _key("", "tf: the frame the pose is in ('' = map if /tf reaches it, else odom)")
+    infrared: Infrared = _key(Infrared.SKIP, "INFRARED Range readings: skip (counted), or use "
+                                             "them like sonar readings")
+
+
+@dataclass(frozen=True)
 class Config:
     """The whole effective configuration of one run."""
 
@@ -212,6 +245,7 @@ class Config:
     decision: DecisionConfig = field(default_factory=DecisionConfig)
     output: OutputConfig = field(default_factory=OutputConfig)
     input: InputConfig = field(default_factory=InputConfig)
+    ros: RosConfig = field(default_factory=RosConfig)
 
 
 Path_ = tuple[str, ...]
@@ -374,12 +408,27 @@ def _convert(value: Any, hint: Any, meta: Mapping[str, Any], source: str, key: s
         if not isinstance(value, bool):
             raise ConfigError(source, key, f"expected true or false; got {value!r}")
         return value
+    if hint is str:
+        return check_name(value, source, key)
+    if typing.get_args(hint) == (str, ...):
+        if not isinstance(value, list | tuple):
+            raise ConfigError(source, key, f"expected a list of names; got {value!r}")
+        return tuple(check_name(v, source, key) for v in value)
     if typing.get_origin(hint) is tuple:
         arity = len(typing.get_args(hint))
         if not isinstance(value, list | tuple) or len(value) != arity:
             raise ConfigError(source, key, f"expected a list of {arity} numbers; got {value!r}")
         return tuple(check_number(v, float, meta, source, key) for v in value)
     return check_number(value, hint, meta, source, key)
+
+
+def check_name(value: Any, source: str, key: str) -> str:
+    """``value`` as a topic or frame name: a string without spaces or control characters."""
+    if not isinstance(value, str):
+        raise ConfigError(source, key, f"expected a name (a string; quote it); got {value!r}")
+    if any(c.isspace() or not c.isprintable() for c in value):
+        raise ConfigError(source, key, f"a name has no spaces or control characters; got {value!r}")
+    return value
 
 
 def check_number(value: Any, kind: type, meta: Mapping[str, Any], source: str, key: str) -> Any:
@@ -457,6 +506,7 @@ def config_to_yaml(config: Config, *, comments: bool = True) -> str:
 
 
 __all__ = [
-    "BeamModelName", "Config", "DecayKind", "Extent", "Firing", "IntegratorName", "NoEcho",
+    "BeamModelName", "Config", "DecayKind", "Extent", "Firing", "Infrared", "IntegratorName",
+    "NoEcho", "PoseSource",
     "config_to_dict", "config_to_yaml", "load_config",
 ]

@@ -35,7 +35,8 @@ LOG_WRITERS: dict[str, LogWriter] = {
 
 def log_options(config: Config, *, skip_bad: bool = False) -> LogOptions:
     """How to read logs under ``config``."""
-    return LogOptions(config.sensors.count, config.input.allow_unknown_columns, skip_bad)
+    return LogOptions(config.sensors.count, config.input.allow_unknown_columns, skip_bad,
+                      sensors=config.sensors, ros=config.ros)
 
 
 def read_log(path: str | Path, options: LogOptions) -> SonarLog:

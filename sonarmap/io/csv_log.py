@@ -23,11 +23,12 @@ import math
 import re
 from collections import Counter
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from sonarmap.config import RosConfig, SensorConfig
 from sonarmap.errors import InputError, LogFormatError
 from sonarmap.readings import SonarLog
 
@@ -42,11 +43,22 @@ _UNDECODABLE = re.compile("[\udc80-\udcff]")  # bytes the UTF-8 decoder could no
 
 @dataclass(frozen=True)
 class LogOptions:
-    """How strictly to read a log."""
+    """How to read a log: how strictly, and what a ROS 2 recording's topics and frames are.
+
+    ``sensors`` is the configured ring (``None``: the default ring with
+    ``sensor_count`` transducers), which places transducers a recording gives
+    no mount for; ``ros`` chooses topics, frames and the pose source.
+    """
 
     sensor_count: int
     allow_unknown_columns: bool = False
     skip_bad: bool = False
+    sensors: SensorConfig | None = None
+    ros: RosConfig = field(default_factory=RosConfig)
+
+    def ring(self) -> SensorConfig:
+        """The configured ring."""
+        return self.sensors if self.sensors is not None else SensorConfig(count=self.sensor_count)
 
 
 def read_csv_log(path: Path, options: LogOptions) -> SonarLog:

@@ -19,6 +19,7 @@ from sonarmap.errors import InputError
 from sonarmap.io.csv_log import LogOptions
 from sonarmap.io.mcap_records import McapMessage, McapReadReport, iter_mcap_messages
 from sonarmap.io.native_mcap import NativeCollector
+from sonarmap.io.ros2_mcap import Ros2Collector
 from sonarmap.readings import SonarLog
 
 
@@ -40,6 +41,7 @@ class CollectorFactory(Protocol):
 
 MCAP_COLLECTORS: dict[str, CollectorFactory] = {
     "sonarmap": NativeCollector,
+    "ROS 2": Ros2Collector,
 }
 
 

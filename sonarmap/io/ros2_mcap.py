@@ -1,0 +1,342 @@
+"""ROS 2 recordings (MCAP, ``ros2msg`` schemas, CDR messages) as sonar logs.
+
+:class:`Ros2Collector` takes the messages of one file in file order and keeps
+only numbers (compact arrays, never message objects); :meth:`~Ros2Collector.finish`
+turns them into a :class:`SonarLog`.  What it uses:
+
+readings
+    ``sensor_msgs/msg/Range`` on every topic (or those of ``ros.range_topics``),
+    decoded by the schema embedded in the file, so both the Humble layout and
+    the Iron/Jazzy one with ``float32 variance`` read the same (variance is not
+    used).  ``header.stamp`` is the reading's time; ranges keep their REP 117
+    meaning (-inf too close, +inf no echo, NaN erroneous) and a finite range
+    outside [min_range, max_range] is kept, for the classification to judge
+    against that reading's limits.  ``field_of_view`` (ω), ``min_range`` and
+    ``max_range`` override the ``sensors.*`` values for that reading; a value
+    that cannot be one (ω not in (0, 90°), a negative or non-finite limit,
+    max < min) falls back to the configured one with a warning.
+infrared
+    ``radiation_type`` INFRARED readings are skipped and counted (``infrared``)
+    unless ``ros.infrared: use``: the spatial interpretation models of §3 and
+    the safety circle of §4 are the wide ultrasonic lobe's and its specular
+    reflections; an infrared ranger's narrow beam and different failures are
+    not what they model, and mixed into a sonar ring they would take part in
+    its half-scans.
+robot pose
+    ``nav_msgs/msg/Odometry`` (``ros.pose_topic``, default ``/odom``), the
+    ``/tf`` chain (``tf2_msgs/msg/TFMessage``) from ``ros.fixed_frame`` (map,
+    else odom) to ``ros.base_frame``, or ``geometry_msgs/msg/PoseStamped``;
+    ``ros.pose_source: auto`` takes the first of these the file has.  The pose
+    at each reading's stamp is interpolated (:mod:`sonarmap.io.ros2_frames`);
+    readings outside the pose timeline are skipped and counted
+    (``outside_pose_timeline``).
+mounts
+    ``/tf_static``, else the configured ring (:mod:`sonarmap.io.ros2_transducers`);
+    ``mount_sources`` says which, per transducer.
+
+A message that does not decode (or lacks the fields of its type) is an
+:class:`InputError` naming the topic, log time and byte offset, or with
+``skip_bad`` a skip counted as ``undecodable_message``.  Messages of other types
+are not accepted; the caller counts them.  A zero stamp (a driver that never
+set it) is replaced by the log time, with a warning.
+
+References: the message definitions of ros2/common_interfaces
+(sensor_msgs/msg/Range.msg, nav_msgs/msg/Odometry.msg,
+geometry_msgs/msg/PoseStamped.msg, TransformStamped.msg) and ros2/geometry2
+(tf2_msgs/msg/TFMessage.msg); REP 103 (units, axes), REP 105 (map, odom,
+base_link), REP 117 (non-finite ranges); the MCAP ROS 2 profile
+(https://mcap.dev/spec/registry: schema encoding ``ros2msg``, message
+encoding ``cdr``).
+"""
+
+from __future__ import annotations
+
+import math
+from array import array
+from collections import Counter
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from mcap.records import Schema
+from mcap_ros2.decoder import DecoderFactory
+
+from sonarmap.config import Infrared
+from sonarmap.errors import InputError
+from sonarmap.io.csv_log import MAX_PROBLEMS_KEPT, LogOptions
+from sonarmap.io.mcap_records import McapMessage
+from sonarmap.io.ros2_frames import FrameTree, Planar, Timeline, quaternion_yaw
+from sonarmap.io.ros2_poses import PoseChoice, choose_pose
+from sonarmap.io.ros2_transducers import Transducer, place_transducers, unplaced_message
+from sonarmap.readings import SonarLog
+
+RANGE = "sensor_msgs/msg/Range"
+ODOMETRY = "nav_msgs/msg/Odometry"
+TF_MESSAGE = "tf2_msgs/msg/TFMessage"
+POSE_STAMPED = "geometry_msgs/msg/PoseStamped"
+TF_TOPICS = ("/tf", "/tf_static")
+INFRARED = 1  # sensor_msgs/Range radiation_type
+MAX_BEAM_WIDTH_RAD = math.pi / 2  # as sensors.beam_width_deg: the cone walker's bound
+_ROS2_SCHEMA, _CDR = "ros2msg", "cdr"
+
+
+def type_name(schema: Schema | None, message_encoding: str) -> str | None:
+    """``pkg/msg/Type`` of a ROS 2 message (``pkg/Type`` spelled either way), else None."""
+    if schema is None or schema.encoding != _ROS2_SCHEMA or message_encoding != _CDR:
+        return None
+    package, _, name = schema.name.rpartition("/")
+    return f"{package.removesuffix('/msg')}/msg/{name}" if package else schema.name
+
+
+class PoseTopic:
+    """The poses of one Odometry or PoseStamped topic, and its frames as first seen."""
+
+    def __init__(self, frame: str, child_frame: str) -> None:
+        self.frame = frame
+        self.child_frame = child_frame
+        self.timeline = Timeline()
+
+
+class Ros2Collector:
+    """Gathers the readings, poses and transforms of a ROS 2 recording; see the module docstring."""
+
+    def __init__(self, path: Path, options: LogOptions) -> None:
+        self.path = path
+        self.options = options
+        self.ros = options.ros
+        self.sensors = options.ring()
+        self._factory = DecoderFactory()
+        self._decoders: dict[int, Callable[[bytes], Any]] = {}
+        self._broken: dict[int, str] = {}
+        self._handlers: dict[str, Callable[[McapMessage, Any], None]] = {
+            RANGE: self._range, ODOMETRY: self._odometry, TF_MESSAGE: self._tf,
+            POSE_STAMPED: self._pose_stamped,
+        }
+        self.transducers: list[Transducer] = []
+        self._ids: dict[str, int] = {}  # frame (or topic) -> place in transducers
+        self.stamp_ns: array[int] = array("q")
+        self.transducer: array[int] = array("l")
+        self.range_m: array[float] = array("d")
+        self.limits: array[float] = array("d")  # field_of_view, min_range, max_range per reading
+        self.odometry: dict[str, PoseTopic] = {}
+        self.poses: dict[str, PoseTopic] = {}
+        self.frames = FrameTree()
+        self.unselected: Counter[str] = Counter()
+        self.range_messages = 0
+        self.skipped: Counter[str] = Counter()
+        self.problems: list[str] = []
+        self.warnings: dict[str, None] = {}  # ordered, without repeats
+        self.pose: PoseChoice | None = None
+
+    def accept(self, message: McapMessage) -> bool:
+        """Use ``message`` if it is a type this collector reads; False for any other message."""
+        kind = type_name(message.schema, message.channel.message_encoding)
+        handler = self._handlers.get(kind or "")
+        topic = message.channel.topic
+        if handler is None or (kind == TF_MESSAGE and topic not in TF_TOPICS):
+            return False
+        if kind == RANGE:
+            if self.ros.range_topics and topic not in self.ros.range_topics:
+                self.unselected[topic] += 1
+                return True
+            self.range_messages += 1
+        decoded = self._decode(message)
+        if decoded is not None:
+            try:
+                handler(message, decoded)
+            except (AttributeError, TypeError, ValueError, OverflowError) as err:
+                self._bad(message, f"it lacks the fields of {kind} ({err})")
+        return True
+
+    def _decode(self, message: McapMessage) -> Any:
+        schema = message.schema
+        assert schema is not None  # type_name() checked it
+        decoder = self._decoders.get(schema.id)
+        if decoder is None and schema.id not in self._broken:
+            try:
+                found = self._factory.decoder_for(message.channel.message_encoding, schema)
+            except Exception as err:  # the msg-definition parser raises many kinds on bad text
+                self._broken[schema.id] = f"its schema {schema.name} does not parse ({err})"
+            else:
+                if found is None:
+                    self._broken[schema.id] = f"no decoder for schema {schema.name}"
+                else:
+                    decoder = self._decoders[schema.id] = found
+        if decoder is None:
+            self._bad(message, self._broken[schema.id])
+            return None
+        try:
+            return decoder(message.data)
+        except Exception as err:  # CDR parsing of arbitrary bytes: struct, index, unicode errors
+            self._bad(message, f"the CDR data do not decode as {schema.name} "
+                               f"({type(err).__name__}: {err})")
+            return None
+
+    def _bad(self, message: McapMessage, problem: str) -> None:
+        text = (f"{self.path}: {message.channel.topic} message at log time "
+                f"{message.log_time_ns} ns (record at byte {message.offset}): {problem}")
+        if not self.options.skip_bad:
+            raise InputError(text + " (--skip-bad skips such messages, counting them)")
+        self.skipped["undecodable_message"] += 1
+        if len(self.problems) < MAX_PROBLEMS_KEPT:
+            self.problems.append(text)
+
+    def _stamp_ns(self, message: McapMessage, header: Any) -> int:
+        stamp_ns = int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
+        if stamp_ns == 0:
+            self.warnings[f"{message.channel.topic}: header.stamp is zero; the log time is used "
+                          f"instead"] = None
+            return message.log_time_ns
+        return stamp_ns
+
+    def _range(self, message: McapMessage, msg: Any) -> None:
+        topic = message.channel.topic
+        frame = _frame(msg.header.frame_id)
+        stamp_ns = self._stamp_ns(message, msg.header)
+        values = (float(msg.range), float(msg.field_of_view), float(msg.min_range),
+                  float(msg.max_range))
+        if int(msg.radiation_type) == INFRARED and self.ros.infrared is Infrared.SKIP:
+            self.skipped["infrared"] += 1
+            self.warnings[f"{topic}: INFRARED Range readings are skipped (ros.infrared: skip; "
+                          f"the beam models are the sonar's)"] = None
+            return
+        key = frame or topic
+        number = self._ids.get(key)
+        if number is None:
+            number = self._ids[key] = len(self.transducers)
+            self.transducers.append(Transducer(frame, topic))
+        self.transducers[number].readings += 1
+        self.stamp_ns.append(stamp_ns)
+        self.transducer.append(number)
+        self.range_m.append(values[0])
+        self.limits.extend(values[1:])
+
+    def _odometry(self, message: McapMessage, msg: Any) -> None:
+        self._pose_message(self.odometry, message, msg, msg.pose.pose, _frame(msg.child_frame_id))
+
+    def _pose_stamped(self, message: McapMessage, msg: Any) -> None:
+        self._pose_message(self.poses, message, msg, msg.pose, "")
+
+    def _pose_message(self, topics: dict[str, PoseTopic], message: McapMessage, msg: Any,
+                      pose: Any, child_frame: str) -> None:
+        stamp_ns = self._stamp_ns(message, msg.header)
+        planar = _planar(pose.position, pose.orientation)
+        topic = topics.get(message.channel.topic)
+        if topic is None:
+            topic = topics[message.channel.topic] = PoseTopic(_frame(msg.header.frame_id), child_frame)
+        topic.timeline.append(stamp_ns, planar)
+
+    def _tf(self, message: McapMessage, msg: Any) -> None:
+        static = message.channel.topic == "/tf_static"
+        for transform in msg.transforms:
+            parent, child = _frame(transform.header.frame_id), _frame(transform.child_frame_id)
+            planar = _planar(transform.transform.translation, transform.transform.rotation)
+            if static:
+                self.frames.add_static(parent, child, planar)
+            else:
+                self.frames.add_dynamic(parent, child, self._stamp_ns(message, transform.header),
+                                        planar)
+
+    def finish(self) -> SonarLog | None:
+        """The log gathered, or None when the file has no Range messages."""
+        if not self.range_m:
+            self._check_no_readings()
+            return None
+        self.pose = choose_pose(self.path, self.ros, self.odometry, self.poses, self.frames)
+        placements = place_transducers(self.transducers, self.frames, self.pose.base_frame,
+                                       self.sensors)
+        for transducer, placement in zip(self.transducers, placements, strict=True):
+            if placement is None:
+                self.warnings[unplaced_message(transducer, self.pose.base_frame, self.sensors)] = None
+        for conflict in sorted(self.frames.conflicts):
+            self.warnings[f"tf: frame {conflict} has two parents; the first is kept"] = None
+        return self._log(placements)
+
+    def _check_no_readings(self) -> None:
+        """Range messages none of which can be used are an error, not "no Range messages"."""
+        if self.range_messages:
+            why = ", ".join(f"{reason} {count:,}" for reason, count in self.skipped.most_common())
+            first = f"; the first: {self.problems[0]}" if self.problems else ""
+            hint = "; set ros.infrared: use to read them" if self.skipped["infrared"] else ""
+            raise InputError(f"{self.path}: no usable Range readings: all {self.range_messages:,} "
+                             f"are skipped ({why}){first}{hint}")
+        if self.unselected:
+            found = ", ".join(sorted(self.unselected))
+            raise InputError(f"{self.path}: no sensor_msgs/msg/Range messages on ros.range_topics "
+                             f"({', '.join(self.ros.range_topics)}); the file has them on {found}")
+
+    def _log(self, placements: list[Any]) -> SonarLog:
+        assert self.pose is not None
+        stamp_ns = np.frombuffer(self.stamp_ns, dtype=np.int64)
+        which = np.frombuffer(self.transducer, dtype=np.int_).astype(np.int64)
+        order = np.argsort(stamp_ns, kind="stable")
+        stamp_ns, which = stamp_ns[order], which[order]
+        range_m = np.frombuffer(self.range_m, dtype=np.float64)[order]
+        limits = np.frombuffer(self.limits, dtype=np.float64).reshape(-1, 3)[order]
+        x, y, theta, inside = self.pose.at(stamp_ns)
+        placed = np.array([p is not None for p in placements], dtype=bool)
+        keep = inside & placed[which]
+        skipped = Counter(self.skipped)
+        for reason, count in (("outside_pose_timeline", np.count_nonzero(~inside)),
+                              ("no_mount", np.count_nonzero(inside & ~placed[which]))):
+            if count:
+                skipped[reason] += int(count)
+        if not np.any(keep):
+            raise InputError(self._nothing_usable(skipped))
+        index = np.array([p.index if p else -1 for p in placements], dtype=np.int64)
+        mounts = np.array([(p.mount.x_m, p.mount.y_m, p.mount.yaw_rad) if p else (0.0, 0.0, 0.0)
+                           for p in placements], dtype=np.float64)
+        which = which[keep]
+        beam_width, min_range, max_range = self._checked_limits(limits[keep], which)
+        return SonarLog(
+            source=str(self.path), time_s=stamp_ns[keep] / 1e9, robot_x_m=x[keep],
+            robot_y_m=y[keep], robot_theta_rad=theta[keep], sensor=index[which],
+            range_m=range_m[keep], mount_x_m=mounts[which, 0], mount_y_m=mounts[which, 1],
+            mount_yaw_rad=mounts[which, 2], beam_width_rad=beam_width, min_range_m=min_range,
+            max_range_m=max_range, skipped=skipped, problems=tuple(self.problems),
+            mount_sources=tuple(sorted((p.index, f"{t.frame or t.topic} on {t.topic}: {p.source}")
+                                       for t, p in zip(self.transducers, placements,
+                                                       strict=True) if p is not None)),
+            warnings=(*self.warnings, *self.pose.notes),
+        )
+
+    def _nothing_usable(self, skipped: Counter[str]) -> str:
+        assert self.pose is not None
+        why = ", ".join(f"{reason} {count:,}" for reason, count in skipped.most_common())
+        text = f"{self.path}: no usable Range readings ({why})"
+        if skipped["outside_pose_timeline"]:
+            text += f"; the pose ({self.pose.description}) spans {self.pose.span_text()}"
+        return text
+
+    def _checked_limits(self, limits: Any, which: Any) -> tuple[Any, Any, Any]:
+        """Per-reading ω, min and max range; values a Range cannot mean fall back to sensors.*."""
+        sensors = self.sensors
+        fov, low, high = (limits[:, k].copy() for k in range(3))
+        bad_fov = ~(np.isfinite(fov) & (fov > 0) & (fov < MAX_BEAM_WIDTH_RAD))
+        bad_limits = ~(np.isfinite(low) & np.isfinite(high) & (low >= 0) & (high > 0) & (high >= low))
+        fov[bad_fov] = sensors.beam_width_rad
+        low[bad_limits], high[bad_limits] = sensors.min_range_m, sensors.max_range_m
+        frames = self.transducers
+        for mask, what, keys in ((bad_fov, "field_of_view", "sensors.beam_width_deg"),
+                                 (bad_limits, "min_range/max_range",
+                                  "sensors.min_range_m/max_range_m")):
+            for k in np.unique(which[mask]):
+                t = frames[int(k)]
+                self.warnings[f"Range frame {t.frame or t.topic} on {t.topic}: {what} cannot be "
+                              f"used as it is; the configured {keys} apply"] = None
+        return fov, low, high
+
+
+def _frame(name: str) -> str:
+    """A frame name as tf2 spells it (no leading slash)."""
+    return str(name).lstrip("/")
+
+
+def _planar(position: Any, orientation: Any) -> Planar:
+    return Planar(float(position.x), float(position.y),
+                  quaternion_yaw(float(orientation.x), float(orientation.y), float(orientation.z),
+                                 float(orientation.w)))
+
+
+__all__ = ["Ros2Collector", "type_name"]
