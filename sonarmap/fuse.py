@@ -24,7 +24,7 @@ from sonarmap.decision import Label, label_cells
 from sonarmap.errors import InputError
 from sonarmap.grid import GridGeometry, grid_for
 from sonarmap.integrators import INTEGRATORS, State
-from sonarmap.io import LogOptions, read_log
+from sonarmap.io import log_options, read_log
 from sonarmap.readings import SonarLog
 from sonarmap.sweep import build_sweep, sector_bounds
 
@@ -53,6 +53,8 @@ class FuseResult:
     """Each entry of ``beams``: its reading's log time, s."""
     sensor: npt.NDArray[np.int64]
     """Each entry of ``beams``: its transducer's index."""
+    beam_width_rad: npt.NDArray[np.float64]
+    """Each entry of ``beams``: its transducer's beam width ω, rad."""
 
 
 def fuse(
@@ -72,7 +74,7 @@ def fuse(
     """
     if not logs:
         raise InputError("no logs to fuse")
-    options = LogOptions(config.sensors.count, config.input.allow_unknown_columns, skip_bad)
+    options = log_options(config, skip_bad=skip_bad)
     return fuse_logs([read_log(path, options) for path in logs], config, progress=progress)
 
 
@@ -90,7 +92,8 @@ def fuse_logs(sonar_logs: Sequence[SonarLog], config: Config, *,
     labels = label_cells(occupancy, config.decision)
     summary = _summary(sonar_logs, beams, grid, labels, config, cells, kernel_s, compile_s)
     return FuseResult(config, grid, state, integrator.layers, occupancy, labels, beams.path_m,
-                      summary, beams.doorways, beams.batch, beams.time_s, beams.sensor)
+                      summary, beams.doorways, beams.batch, beams.time_s, beams.sensor,
+                      beams.beam_width_rad)
 
 
 def _bounds(beams: Beams, config: Config) -> tuple[float, float, float, float]:
@@ -155,6 +158,9 @@ def _summary(logs: Sequence[SonarLog], beams: Beams, grid: GridGeometry,
         "sonarmap_version": __version__,
         "logs": [log.source for log in logs],
         "warnings": [warning for log in logs for warning in log.warnings],
+        # Where each transducer's mount came from, for logs that say (a ROS 2 recording does).
+        "mount_sources": [{"log": log.source, "sensor": sensor, "source": source}
+                          for log in logs for sensor, source in log.mount_sources],
         "readings": {
             "read": beams.read,
             "used": len(beams.batch),

@@ -323,8 +323,8 @@ def beam_outlines(result: FuseResult) -> tuple[npt.NDArray[np.float64], npt.NDAr
     Column 0 is the transducer; the others run along the arc at R from yaw - ω/2 to yaw + ω/2.
     """
     beams = result.beams
-    half_rad = result.config.sensors.beam_width_rad / 2.0
-    bearing = beams.sensor_yaw_rad[:, None] + np.linspace(-half_rad, half_rad, ARC_POINTS)[None, :]
+    half_rad = result.beam_width_rad[:, None] / 2.0
+    bearing = beams.sensor_yaw_rad[:, None] + np.linspace(-1.0, 1.0, ARC_POINTS)[None, :] * half_rad
     x = beams.sensor_x_m[:, None] + beams.range_m[:, None] * np.cos(bearing)
     y = beams.sensor_y_m[:, None] + beams.range_m[:, None] * np.sin(bearing)
     return (np.concatenate([beams.sensor_x_m[:, None], x], axis=1),
