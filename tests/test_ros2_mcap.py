@@ -370,3 +370,21 @@ def test_a_ros2_recording_fuses_to_the_labels_of_its_csv_twin(tmp_path: Path) ->
     assert from_mcap.summary["readings"]["used"] > 500
     assert np.array_equal(from_mcap.labels, from_csv.labels)
     np.testing.assert_allclose(from_mcap.occupancy, from_csv.occupancy, rtol=0, atol=1e-9)
+
+
+def test_fuse_uses_the_ros_config_and_reports_mount_sources(tmp_path: Path) -> None:
+    path = tmp_path / "r.mcap"
+    with Recording(path) as rec:
+        rec.transforms(0, [("base_link", "sonar_0", 0.2, 0.0, 0.0)], static=True)
+        for t in (1.0, 2.0):
+            rec.odometry(round(t * S), 0.0, 0.0, 0.0, child="base_footprint")
+            rec.transforms(round(t * S), [("odom", "base_link", 0.0, 0.0, 0.0)])
+        rec.range("/sonar_0", round(1.5 * S), "sonar_0", 2.0)
+        rec.range("/sonar_1", round(1.5 * S), "sonar_1", 2.0)
+    summary = fuse([path], load_config(None, ["ros.pose_source=tf", "sensors.count=2"])).summary
+    assert summary["mount_sources"] == [
+        {"log": str(path), "sensor": 0, "source": "sonar_0 on /sonar_0: /tf_static base_link -> sonar_0"},
+        {"log": str(path), "sensor": 1, "source": "sonar_1 on /sonar_1: configured ring, transducer 1 "
+                                                  "(named by its frame sonar_1; no /tf_static chain "
+                                                  "from base_link)"}]
+    assert summary["readings"]["read"] == 2
