@@ -8,6 +8,7 @@
 from __future__ import annotations
 
 import time
+from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -158,6 +159,7 @@ def _summary(logs: Sequence[SonarLog], beams: Beams, grid: GridGeometry,
         "sonarmap_version": __version__,
         "logs": [log.source for log in logs],
         "warnings": [warning for log in logs for warning in log.warnings],
+        "ignored_messages": dict(sorted(sum((log.ignored_messages for log in logs), Counter()).items())),
         # Where each transducer's mount came from, for logs that say (a ROS 2 recording does).
         "mount_sources": [{"log": log.source, "sensor": sensor, "source": source}
                           for log in logs for sensor, source in log.mount_sources],

@@ -31,8 +31,10 @@ class SonarLog:
     ``skipped`` counts readings dropped (rows by ``--skip-bad``, messages that
     could not be used) and ``problems`` describes the first of them;
     ``mount_sources`` says where each transducer's mount came from (sensor,
-    source), and ``warnings`` are things the user should know about the file
-    (e.g. a recording cut short).
+    source), ``ignored_messages`` counts by schema the messages of a recording
+    that are neither readings nor poses (not readings, so not in ``skipped``),
+    and ``warnings`` are things the user should know about the file (e.g. a
+    recording cut short).
     """
 
     source: str
@@ -52,6 +54,7 @@ class SonarLog:
     skipped: Counter[str] = field(default_factory=Counter)
     problems: tuple[str, ...] = ()
     mount_sources: tuple[tuple[int, str], ...] = ()
+    ignored_messages: Counter[str] = field(default_factory=Counter)
     warnings: tuple[str, ...] = ()
 
     def __len__(self) -> int:

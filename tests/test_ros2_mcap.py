@@ -258,7 +258,7 @@ def test_unknown_schemas_are_counted_not_used(tmp_path: Path) -> None:
         rec.string("/chatter", S + 1, "again")
         rec.range("/sonar_0", S, "sonar_0", 1.0)
     log = read_log(path, LogOptions(sensor_count=20))
-    assert len(log) == 1 and log.skipped["unknown_schema"] == 2
+    assert len(log) == 1 and not log.skipped and log.ignored_messages == {"std_msgs/msg/String": 2}
 
 
 def undecodable_recording(path: Path) -> None:
@@ -312,7 +312,7 @@ def test_a_zero_stamp_falls_back_to_the_log_time(tmp_path: Path) -> None:
         rec.range("/sonar_0", 0, "sonar_0", 1.0, log_time_ns=round(1.5 * S))
     log = collect(path)
     assert log is not None and log.time_s.tolist() == [1.5] and log.robot_x_m.tolist() == [1.0]
-    assert any("header.stamp is zero" in w for w in log.warnings)
+    assert "header.stamp is zero on /sonar_0; their log times are used instead" in log.warnings
 
 
 def test_ros_config_keys_are_checked() -> None:

@@ -104,6 +104,9 @@ def _report(result: FuseResult, out_dir: str) -> None:
     )
     for warning in summary["warnings"]:
         click.echo(f"warning: {warning}", err=True)
+    if summary["ignored_messages"]:
+        kinds = ", ".join(f"{name} {count:,}" for name, count in summary["ignored_messages"].items())
+        click.echo(f"ignored messages that are not sonar readings or poses: {kinds}", err=True)
     for problem in summary["problems"][:3]:
         click.echo(f"skipped: {problem}", err=True)
     click.echo(f"wrote {out_dir}: {' '.join(OUTPUT_FILES)}", err=True)

@@ -3,7 +3,7 @@
 Every message of the file goes, in file order, to a collector of each kind in
 :data:`MCAP_COLLECTORS` (a collector takes the messages of its kind and makes a
 :class:`SonarLog` of them); the one that found readings makes the log.
-Messages no collector takes are counted in ``skipped`` as ``unknown_schema``.
+Messages no collector takes are counted by schema in ``ignored_messages``.
 Damage (a file cut short, a bad chunk) is handled by
 :mod:`sonarmap.io.mcap_records` and reported in ``warnings``.
 """
@@ -64,10 +64,8 @@ def read_mcap_log(path: Path, options: LogOptions) -> SonarLog:
                          f"fuse them from separate files")
     [log] = found.values()
     skipped = Counter(log.skipped)
-    if ignored:
-        skipped["unknown_schema"] += ignored.total()
     if report.skipped_records:
         skipped["damaged_record"] += report.skipped_records
     problems = (*log.problems, *(f"{path}: {problem}" for problem in report.problems))
-    return dataclasses.replace(log, skipped=skipped, problems=problems,
+    return dataclasses.replace(log, skipped=skipped, problems=problems, ignored_messages=ignored,
                                warnings=(*log.warnings, *report.warnings(path)))
