@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 import re
+from array import array
 from collections import Counter
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -145,7 +146,8 @@ class _RowParser:
         self.columns = columns
         self.options = options
         self.has_mounts = MOUNT_COLUMNS[0] in columns
-        self.rows: dict[str, list[float]] = {c: [] for c in columns if c is not None}
+        # 8 bytes a value (a list of floats would hold ~32): logs of millions of rows
+        self.rows: dict[str, array[float]] = {c: array("d") for c in columns if c is not None}
         self.last_time = -math.inf
         self.last_time_line = 0
         self.last_scan = -math.inf

@@ -29,6 +29,7 @@ import json
 import math
 import os
 import tempfile
+from array import array
 from collections import Counter
 from collections.abc import Mapping
 from pathlib import Path
@@ -215,7 +216,7 @@ class NativeCollector:
     def __init__(self, path: Path, options: LogOptions) -> None:
         self.path = path
         self.options = options
-        self.rows: dict[str, list[float]] | None = None
+        self.rows: dict[str, array[float]] | None = None  # 8 bytes a value, unlike a list
         self.last_time = -math.inf
         self.last_scan = -math.inf
         self.count = 0
@@ -291,7 +292,7 @@ class NativeCollector:
             raise LogFormatError(str(self.path), 0, f"{TOPIC} message {self.count}: scan numbers "
                                  f"must not decrease", SCAN_COLUMN, repr(fields[SCAN_COLUMN]))
         if self.rows is None:
-            self.rows = {name: [] for name in _FIELDS if name in fields}
+            self.rows = {name: array("d") for name in _FIELDS if name in fields}
         if set(fields) != set(self.rows):
             raise LogFormatError(str(self.path), 0, f"{TOPIC} message {self.count}: fields "
                                  f"{sorted(fields)} differ from the first reading's "
