@@ -9,6 +9,7 @@ from sonarmap.cli.config_cmd import config_group
 from sonarmap.cli.convert_cmd import convert_command
 from sonarmap.cli.doors_cmd import detect_doors_group
 from sonarmap.cli.fuse_cmd import fuse_command
+from sonarmap.cli.info_cmd import info_command
 from sonarmap.cli.paper_cmd import paper_command
 from sonarmap.cli.score_cmd import score_command
 from sonarmap.cli.simulate_cmd import simulate_command
@@ -27,6 +28,7 @@ def main() -> None:
 
 
 main.add_command(fuse_command)
+main.add_command(info_command)
 main.add_command(detect_doors_group)
 main.add_command(paper_command)
 main.add_command(score_command)

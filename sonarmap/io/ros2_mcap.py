@@ -124,6 +124,7 @@ class Ros2Collector:
         self.frames = FrameTree()
         self.unselected: Counter[str] = Counter()
         self.range_messages = 0
+        self.unstamped: dict[str, None] = {}  # topics with zero stamps, in order
         self.skipped: Counter[str] = Counter()
         self.problems: list[str] = []
         self.warnings: dict[str, None] = {}  # ordered, without repeats
@@ -184,9 +185,8 @@ class Ros2Collector:
 
     def _stamp_ns(self, message: McapMessage, header: Any) -> int:
         stamp_ns = int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
-        if stamp_ns == 0:
-            self.warnings[f"{message.channel.topic}: header.stamp is zero; the log time is used "
-                          f"instead"] = None
+        if stamp_ns == 0 and message.log_time_ns != 0:
+            self.unstamped[message.channel.topic] = None
             return message.log_time_ns
         return stamp_ns
 
@@ -249,6 +249,9 @@ class Ros2Collector:
         for transducer, placement in zip(self.transducers, placements, strict=True):
             if placement is None:
                 self.warnings[unplaced_message(transducer, self.pose.base_frame, self.sensors)] = None
+        if self.unstamped:
+            self.warnings[f"header.stamp is zero on {', '.join(self.unstamped)}; their log times "
+                          f"are used instead"] = None
         for conflict in sorted(self.frames.conflicts):
             self.warnings[f"tf: frame {conflict} has two parents; the first is kept"] = None
         return self._log(placements)
