@@ -35,7 +35,10 @@ def fuse_command(logs: Sequence[Path], out_dir: str, config_path: Path | None,
     """Fuse sonar LOGS into one certainty grid and write the maps to --out.
 
     \b
-    LOGS are CSV files, one reading a row, with a header naming the columns:
+    LOGS are .mcap recordings (sonarmap's own, or ROS 2: sensor_msgs/msg/Range
+    with Odometry, /tf or PoseStamped poses and /tf_static mounts; see
+    `sonarmap info LOG`) or CSV files, one reading a row, with a header naming
+    the columns:
       time,x,y,theta,sensor,range
     time in s (non-decreasing); x, y robot position in the world frame, m;
     theta robot heading, rad, counter-clockwise from +x (REP 103); sensor the
@@ -43,6 +46,8 @@ def fuse_command(logs: Sequence[Path], out_dir: str, config_path: Path | None,
     nan = error (REP 117).  Optional columns: sensor_x,sensor_y,sensor_yaw (the
     transducer's mount on the robot, overriding the configured ring) and scan.
     Lines starting with # are comments.  Logs are fused in the order given.
+    A recording cut short (a crashed recorder) is read up to its last complete
+    message, with a warning.
 
     \b
     Outputs in --out (all or none: a failed run writes nothing):
