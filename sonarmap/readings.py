@@ -7,9 +7,12 @@ of each range.  :mod:`sonarmap.batch` turns logs into the kernel's input.
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 from collections import Counter
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -59,6 +62,51 @@ class SonarLog:
 
     def __len__(self) -> int:
         return int(self.range_m.size)
+
+    def readings(self, part: slice) -> SonarLog:
+        """The readings of ``part`` (with the same source), without the log's accounting."""
+        columns: dict[str, Any] = {name: None if (values := getattr(self, name)) is None
+                                   else values[part] for name in READING_FIELDS}
+        return SonarLog(self.source, **columns)
+
+    def accounting(self) -> SonarLog:
+        """The log's accounting (skips, problems, mounts, ignored messages, warnings), no readings."""
+        return dataclasses.replace(self.readings(slice(0, 0)), skipped=self.skipped,
+                                   problems=self.problems, mount_sources=self.mount_sources,
+                                   ignored_messages=self.ignored_messages, warnings=self.warnings)
+
+
+READING_FIELDS = ("time_s", "robot_x_m", "robot_y_m", "robot_theta_rad", "sensor", "range_m",
+                  "mount_x_m", "mount_y_m", "mount_yaw_rad", "scan", "beam_width_rad",
+                  "min_range_m", "max_range_m")
+"""The per-reading arrays of a :class:`SonarLog` (the other fields are the log's accounting)."""
+
+
+def concat_logs(parts: Sequence[SonarLog]) -> SonarLog:
+    """One log of ``parts`` (consecutive pieces of one log), readings and accounting joined.
+
+    An optional column must be present in every part or in none.
+    """
+    if not parts:
+        raise ValueError("no parts to join")
+    columns: dict[str, Any] = {}
+    for name in READING_FIELDS:
+        values = [getattr(part, name) for part in parts]
+        present = [v is not None for v in values]
+        if any(present) and not all(present):
+            raise ValueError(f"{parts[0].source}: column {name} is in some parts only")
+        columns[name] = np.concatenate(values) if all(present) else None
+    mounts: dict[int, str] = {}
+    for part in parts:
+        mounts.update(part.mount_sources)
+    return SonarLog(
+        parts[0].source, **columns,
+        skipped=sum((part.skipped for part in parts), Counter()),
+        problems=tuple(p for part in parts for p in part.problems),
+        mount_sources=tuple(sorted(mounts.items())),
+        ignored_messages=sum((part.ignored_messages for part in parts), Counter()),
+        warnings=tuple(w for part in parts for w in part.warnings),
+    )
 
 
 class RangeKind(enum.IntEnum):

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from sonarmap.errors import InputError, LogFormatError
-from sonarmap.io import LogOptions, read_log
+from sonarmap.io import LogOptions, iter_log, read_log
+from sonarmap.readings import concat_logs
 
 OPTIONS = LogOptions(sensor_count=20)
 HEADER = "time,x,y,theta,sensor,range"
@@ -151,3 +152,19 @@ def test_values_are_float64_and_int64() -> None:
     log = read_log(Path(__file__).resolve().parents[1] / "samples" / "square_room.csv", OPTIONS)
     assert log.range_m.dtype == np.float64 and log.sensor.dtype == np.int64
     assert len(log) == 2400
+
+
+def test_chunks_join_to_the_whole_log_with_its_accounting(tmp_path: Path) -> None:
+    rows = [f"{t * 0.1:.1f},1.0,2.0,0.5,{t % 20},{1 + t * 0.01:.2f}" for t in range(50)]
+    rows[7] = "0.7,1.0,2.0,0.5,7,far"
+    rows[33] = "3.3,1.0,2.0,0.5,99,1.0"
+    path = log_file(tmp_path, HEADER, *rows)
+    options = LogOptions(sensor_count=20, skip_bad=True)
+    chunks = list(iter_log(path, options, chunk_readings=8))
+    assert [len(c) for c in chunks] == [8, 8, 8, 8, 8, 8, 0]  # the last carries the rest
+    assert sum(c.skipped["malformed_row"] for c in chunks) == 2
+    joined, whole = concat_logs(chunks), read_log(path, options)
+    np.testing.assert_array_equal(joined.time_s, whole.time_s)
+    np.testing.assert_array_equal(joined.sensor, whole.sensor)
+    assert joined.skipped == whole.skipped == {"malformed_row": 2}
+    assert joined.problems == whole.problems and len(whole.problems) == 2

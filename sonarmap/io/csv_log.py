@@ -62,14 +62,19 @@ class LogOptions:
         return self.sensors if self.sensors is not None else SensorConfig(count=self.sensor_count)
 
 
-def read_csv_log(path: Path, options: LogOptions) -> SonarLog:
-    """Read a CSV log; raise :class:`LogFormatError` naming the line, column and value."""
+def iter_csv_log(path: Path, options: LogOptions, chunk_readings: int) -> Iterator[SonarLog]:
+    """Read a CSV log in chunks of ``chunk_readings`` readings (the last one carries the rest).
+
+    Raises :class:`LogFormatError` naming the line, column and value, or
+    :class:`InputError` for a log without readings.
+    """
     lines = _numbered_lines(path)
     header = next(lines, None)
     if header is None:
         raise InputError(f"{path}: empty log (no header row, no readings)")
     columns = _parse_header(path, *header, options)
     parser = _RowParser(str(path), columns, options)
+    readings = 0
     for number, text in lines:
         try:
             parser.parse(number, text)
@@ -77,12 +82,15 @@ def read_csv_log(path: Path, options: LogOptions) -> SonarLog:
             if not options.skip_bad:
                 raise
             parser.skip(err)
-    if not parser.rows["time"]:
+        if len(parser.rows["time"]) >= chunk_readings:
+            readings += chunk_readings
+            yield parser.take()
+    if not readings and not parser.rows["time"]:
         if parser.problems:
             raise InputError(f"{path}: no usable readings: all {parser.skipped.total()} rows "
                              f"are malformed; the first: {parser.problems[0]}")
         raise InputError(f"{path}: no readings after the header (line {header[0]})")
-    return parser.log()
+    yield parser.take()
 
 
 def _numbered_lines(path: Path) -> Iterator[tuple[int, str]]:
@@ -153,6 +161,7 @@ class _RowParser:
         self.last_scan = -math.inf
         self.skipped: Counter[str] = Counter()
         self.problems: list[str] = []
+        self.kept = 0  # problems kept over the whole log
 
     def parse(self, number: int, text: str) -> None:
         fields = text.split(",")
@@ -220,13 +229,15 @@ class _RowParser:
 
     def skip(self, err: LogFormatError) -> None:
         self.skipped["malformed_row"] += 1
-        if len(self.problems) < MAX_PROBLEMS_KEPT:
+        if self.kept < MAX_PROBLEMS_KEPT:
             self.problems.append(str(err))
+            self.kept += 1
 
-    def log(self) -> SonarLog:
+    def take(self) -> SonarLog:
+        """The readings and skips since the last call."""
         rows = self.rows
         floats = {name: np.asarray(values, dtype=np.float64) for name, values in rows.items()}
-        return SonarLog(
+        log = SonarLog(
             source=self.path,
             time_s=floats["time"],
             robot_x_m=floats["x"],
@@ -241,3 +252,7 @@ class _RowParser:
             skipped=self.skipped,
             problems=tuple(self.problems),
         )
+        self.rows = {name: array("d") for name in rows}
+        self.skipped = Counter()
+        self.problems = []
+        return log

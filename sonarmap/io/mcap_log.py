@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections import Counter
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Protocol
 
@@ -45,8 +46,11 @@ MCAP_COLLECTORS: dict[str, CollectorFactory] = {
 }
 
 
-def read_mcap_log(path: Path, options: LogOptions) -> SonarLog:
-    """Read the readings of the MCAP file ``path``; see the module docstring."""
+def iter_mcap_log(path: Path, options: LogOptions, chunk_readings: int) -> Iterator[SonarLog]:
+    """Read the readings of the MCAP file ``path``; see the module docstring.
+
+    ``chunk_readings`` is not used yet: the collectors make the log at the end.
+    """
     report = McapReadReport()
     collectors = {kind: make(path, options) for kind, make in MCAP_COLLECTORS.items()}
     ignored: Counter[str] = Counter()
@@ -67,5 +71,5 @@ def read_mcap_log(path: Path, options: LogOptions) -> SonarLog:
     if report.skipped_records:
         skipped["damaged_record"] += report.skipped_records
     problems = (*log.problems, *(f"{path}: {problem}" for problem in report.problems))
-    return dataclasses.replace(log, skipped=skipped, problems=problems, ignored_messages=ignored,
-                               warnings=(*log.warnings, *report.warnings(path)))
+    yield dataclasses.replace(log, skipped=skipped, problems=problems, ignored_messages=ignored,
+                              warnings=(*log.warnings, *report.warnings(path)))
