@@ -141,11 +141,16 @@ def fill_offsets(offsets: Any, spans: Any, j0: int, j1: int, sx: float, sy: floa
     """offsets[0 or 1, q]: x and y from the transducer to the q-th cell centre, row by row."""
     q = 0
     for j in range(j0, j1 + 1):
+        n = max(spans[j, 1] - spans[j, 0] + 1, 0)
+        x0 = origin_x_m + (spans[j, 0] + 0.5) * resolution_m - sx
         dy = origin_y_m + (j + 0.5) * resolution_m - sy
-        for i in range(spans[j, 0], spans[j, 1] + 1):
-            offsets[0, q] = origin_x_m + (i + 0.5) * resolution_m - sx
-            offsets[1, q] = dy
-            q += 1
+        # views indexed from 0: the compiler then knows no index is negative (numba wraps
+        # negative indices), which lets it vectorise the row
+        xs, ys = offsets[0, q:q + n], offsets[1, q:q + n]
+        for t in range(n):
+            xs[t] = x0 + t * resolution_m
+            ys[t] = dy
+        q += n
 
 
 Sweep = Callable[..., int]
@@ -251,13 +256,17 @@ def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: boo
                                                   max_confidence)
             q = 0
             for j in range(j0, j1 + 1):
-                for i in range(spans[j, 0], spans[j, 1] + 1):
-                    if decay_amplitude > 0.0:
-                        ddx, ddy = work[0, q] + sx - robot_x_m[k], work[1, q] + sy - robot_y_m[k]
-                        forget(state, j, i, decay_multiplier(
+                n = max(spans[j, 1] - spans[j, 0] + 1, 0)
+                # the row's cells as a view indexed from 0, as in fill_offsets
+                row, cell = state[:, j:j + 1, spans[j, 0]:spans[j, 0] + n], work[:, q:q + n]
+                if decay_amplitude > 0.0:
+                    for t in range(n):
+                        ddx, ddy = cell[0, t] + sx - robot_x_m[k], cell[1, t] + sy - robot_y_m[k]
+                        forget(row, 0, t, decay_multiplier(
                             ddx * ddx + ddy * ddy, decay_amplitude, decay_inv_two_sigma_sq))
-                    update(state, j, i, work[2, q], work[3, q])
-                    q += 1
+                for t in range(n):
+                    update(row, 0, t, cell[2, t], cell[3, t])
+                q += n
             cells += count
         return cells
 
