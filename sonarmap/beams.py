@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from numba.extending import register_jitable
 
 from sonarmap.config import BeamModelName
-from sonarmap.vecmath import exp_neg
+from sonarmap.vecmath import F32, Float32, exp_neg, exp_neg32
 
 RadialFunction = Callable[[float, float, float], float]
 
@@ -90,16 +90,88 @@ def safety_emptiness(delta_m: float, range_m: float, max_error_m: float, safe_ra
     return exp_neg(delta_m / safe_radius_m) if delta_m <= end - max_error_m else 0.0
 
 
+# The walker's single-precision forms of the same formulas (tests/test_beams.py checks
+# them against the ones above).  Which cells lie in the empty region (δ <= R - ε, or the
+# confined circle's min(R, M) - ε) the walker decides from the exact squared distance,
+# so these give E_r inside the region only; O_r takes δ - R, which the walker computes
+# without float32's cancellation (|δ - R| is tiny where O_r matters, δ itself is not).
+
+@register_jitable(inline='always')
+def angular32(theta_rad: Float32, beam_width_rad: Float32) -> Float32:
+    """An(θ) of :func:`angular` in float32."""
+    t = F32(2.0) * theta_rad / beam_width_rad
+    return max(F32(0.0), F32(1.0) - t * t)
+
+
+@register_jitable(inline='always')
+def quadratic_emptiness32(delta_m: Float32, range_m: Float32, max_error_m: Float32,
+                          safe_radius_m: Float32) -> Float32:
+    """E_r of :func:`quadratic_emptiness` inside its empty region, float32."""
+    t = delta_m / (range_m - max_error_m)
+    return F32(1.0) - t * t
+
+
+@register_jitable(inline='always')
+def exponential_emptiness32(delta_m: Float32, range_m: Float32, max_error_m: Float32, safe_radius_m: Float32
+                            ) -> Float32:
+    """E_r of :func:`exponential_emptiness` inside its empty region, float32."""
+    floor = exp_neg32(range_m - max_error_m)
+    return (exp_neg32(delta_m) - floor) / (F32(1.0) - floor)
+
+
+@register_jitable(inline='always')
+def simplified_emptiness32(delta_m: Float32, range_m: Float32, max_error_m: Float32, safe_radius_m: Float32
+                           ) -> Float32:
+    """E_rs of :func:`simplified_emptiness` inside its empty region, float32."""
+    return exp_neg32(delta_m)
+
+
+@register_jitable(inline='always')
+def safety_emptiness32(delta_m: Float32, range_m: Float32, max_error_m: Float32,
+                       safe_radius_m: Float32) -> Float32:
+    """e^{-δ/M} of :func:`safety_emptiness` inside its empty region, float32."""
+    return exp_neg32(delta_m / safe_radius_m)
+
+
+@register_jitable(inline='always')
+def empty_region_end_m(range_m: float, max_error_m: float, safe_radius_m: float, confine: bool
+                       ) -> float:
+    """Where the empty region ends: R - ε, or min(R, M) - ε for the confined safety circle."""
+    return (min(range_m, safe_radius_m) if confine else range_m) - max_error_m
+
+
+@register_jitable(inline='always')
+def quadratic_occupancy32(offset_m: Float32, range_m: Float32, max_error_m: Float32) -> Float32:
+    """O_r of :func:`quadratic_occupancy` from δ - R, float32."""
+    t = offset_m / max_error_m
+    return max(F32(0.0), F32(1.0) - t * t)
+
+
+@register_jitable(inline='always')
+def exponential_occupancy32(offset_m: Float32, range_m: Float32, max_error_m: Float32) -> Float32:
+    """O_r of :func:`exponential_occupancy` from δ - R, float32."""
+    t = offset_m / max_error_m
+    return max(F32(0.0), F32(1.0) - t * t) / (range_m + F32(1.0))
+
+
 @dataclass(frozen=True)
 class BeamModel:
-    """A spatial interpretation model: the radial emptiness E_r and occupancy O_r."""
+    """A spatial interpretation model: the radial emptiness E_r and occupancy O_r.
+
+    ``emptiness32`` and ``occupancy32`` are the walker's float32 forms of the same two.
+    """
 
     emptiness: RadialFunction
     occupancy: RadialFunction
+    emptiness32: Callable[[Float32, Float32, Float32, Float32], Float32]
+    occupancy32: Callable[[Float32, Float32, Float32], Float32]
 
 
 BEAM_MODELS: dict[BeamModelName, BeamModel] = {
-    BeamModelName.QUADRATIC: BeamModel(quadratic_emptiness, quadratic_occupancy),
-    BeamModelName.EXPONENTIAL: BeamModel(exponential_emptiness, exponential_occupancy),
-    BeamModelName.EXPONENTIAL_SIMPLIFIED: BeamModel(simplified_emptiness, exponential_occupancy),
+    BeamModelName.QUADRATIC: BeamModel(quadratic_emptiness, quadratic_occupancy,
+                                       quadratic_emptiness32, quadratic_occupancy32),
+    BeamModelName.EXPONENTIAL: BeamModel(exponential_emptiness, exponential_occupancy,
+                                         exponential_emptiness32, exponential_occupancy32),
+    BeamModelName.EXPONENTIAL_SIMPLIFIED: BeamModel(simplified_emptiness, exponential_occupancy,
+                                                    simplified_emptiness32, exponential_occupancy32),
 }

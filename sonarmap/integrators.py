@@ -29,7 +29,7 @@ import numpy.typing as npt
 from numba.extending import register_jitable
 
 from sonarmap.config import IntegratorName
-from sonarmap.vecmath import atanh2
+from sonarmap.vecmath import Float32, atanh2, atanh2_32
 
 State = npt.NDArray[np.float32]
 
@@ -43,6 +43,14 @@ def bayes_log_evidence(f_empty: float, f_occ: float, max_confidence: float) -> t
     to 0 or 1.  logit(0.5 + (c - 0.5)·x) = 2·atanh((2c - 1)·x).
     """
     return atanh2((2.0 * max_confidence - 1.0) * (f_occ - f_empty)), 0.0
+
+
+@register_jitable
+def bayes_log_evidence32(f_empty: Float32, f_occ: Float32, max_confidence: Float32
+                         ) -> tuple[Float32, Float32]:
+    """:func:`bayes_log_evidence` in float32, for the walker."""
+    return (atanh2_32((np.float32(2.0) * max_confidence - np.float32(1.0)) * (f_occ - f_empty)),
+            np.float32(0.0))
 
 
 @register_jitable
@@ -73,6 +81,13 @@ def bayes_occupancy(state: State) -> npt.NDArray[np.float64]:
 @register_jitable
 def addition_evidence(f_empty: float, f_occ: float, max_confidence: float) -> tuple[float, float]:
     """(r_E, r_O) = (c·f_E, c·f_O): the reading's emptiness and occupancy, below c < 1 (§2.1)."""
+    return max_confidence * f_empty, max_confidence * f_occ
+
+
+@register_jitable
+def addition_evidence32(f_empty: Float32, f_occ: Float32, max_confidence: Float32
+                        ) -> tuple[Float32, Float32]:
+    """:func:`addition_evidence` in float32, for the walker."""
     return max_confidence * f_empty, max_confidence * f_occ
 
 
@@ -110,6 +125,7 @@ class Integrator:
     layers: tuple[str, ...]
     initial: tuple[float, ...]
     evidence: Callable[[float, float, float], tuple[float, float]]
+    evidence32: Callable[[Float32, Float32, Float32], tuple[Float32, Float32]]
     update: Callable[..., None]
     decay: Callable[..., None]
     occupancy: Callable[[State], npt.NDArray[np.float64]]
@@ -124,10 +140,11 @@ class Integrator:
 
 INTEGRATORS: dict[IntegratorName, Integrator] = {
     IntegratorName.BAYES: Integrator(
-        ("log_odds",), (0.0,), bayes_log_evidence, bayes_update, bayes_decay, bayes_occupancy
+        ("log_odds",), (0.0,), bayes_log_evidence, bayes_log_evidence32, bayes_update,
+        bayes_decay, bayes_occupancy,
     ),
     IntegratorName.ADDITION: Integrator(
-        ("p_empty", "p_occupied"), (0.0, 0.0), addition_evidence, addition_update,
-        addition_decay, addition_occupancy,
+        ("p_empty", "p_occupied"), (0.0, 0.0), addition_evidence, addition_evidence32,
+        addition_update, addition_decay, addition_occupancy,
     ),
 }

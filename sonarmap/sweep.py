@@ -31,11 +31,13 @@ import numpy as np
 from numba.extending import register_jitable
 
 from sonarmap.batch import BeamBatch
-from sonarmap.beams import BEAM_MODELS, angular, safety_emptiness
+from sonarmap.beams import BEAM_MODELS, angular32, empty_region_end_m, safety_emptiness32
 from sonarmap.config import BeamModelName, IntegratorName
 from sonarmap.decay import decay_multiplier
 from sonarmap.integrators import INTEGRATORS
-from sonarmap.vecmath import bearing
+from sonarmap.vecmath import bearing32
+
+F32 = np.float32
 
 
 @register_jitable
@@ -136,20 +138,34 @@ def sector_spans(spans: Any, sx: float, sy: float, r_max: float, uy: float, lx: 
 
 
 @register_jitable
-def fill_offsets(offsets: Any, spans: Any, j0: int, j1: int, sx: float, sy: float,
-                 origin_x_m: float, origin_y_m: float, resolution_m: float) -> None:
-    """offsets[0 or 1, q]: x and y from the transducer to the q-th cell centre, row by row."""
+def fill_geometry(geometry: Any, spans: Any, j0: int, j1: int, sx: float, sy: float, ux: float,
+                  uy: float, range_m: float, empty_end_m: float, empty_weight: float,
+                  origin_x_m: float, origin_y_m: float, resolution_m: float) -> None:
+    """Per beam cell q, row by row, the float32 inputs of the evidence, from float64 geometry.
+
+    geometry[0..4, q]: δ², cross and dot of the axis with the offset v from the transducer
+    (|v| sin θ, |v| cos θ), δ² - R² (from which δ - R follows without cancellation), and
+    the empty-region weight (``empty_weight`` if δ <= ``empty_end_m``, else 0; decided on
+    the exact δ², so a cell on the region's edge is where float64 puts it).
+    """
+    end_sq = empty_end_m * empty_end_m if empty_end_m >= 0.0 else -1.0
+    weight = np.float32(empty_weight)
     q = 0
     for j in range(j0, j1 + 1):
         n = max(spans[j, 1] - spans[j, 0] + 1, 0)
         x0 = origin_x_m + (spans[j, 0] + 0.5) * resolution_m - sx
         dy = origin_y_m + (j + 0.5) * resolution_m - sy
-        # views indexed from 0: the compiler then knows no index is negative (numba wraps
+        # a view indexed from 0: the compiler then knows no index is negative (numba wraps
         # negative indices), which lets it vectorise the row
-        xs, ys = offsets[0, q:q + n], offsets[1, q:q + n]
+        cell = geometry[:, q:q + n]
         for t in range(n):
-            xs[t] = x0 + t * resolution_m
-            ys[t] = dy
+            dx = x0 + t * resolution_m
+            dist_sq = dx * dx + dy * dy
+            cell[0, t] = dist_sq
+            cell[1, t] = ux * dy - uy * dx
+            cell[2, t] = ux * dx + uy * dy
+            cell[3, t] = dist_sq - range_m * range_m
+            cell[4, t] = weight if dist_sq <= end_sq else np.float32(0.0)
         q += n
 
 
@@ -212,9 +228,9 @@ def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: boo
     the safety circle's (§4), e^{-δ/M} with its ``safe_radius_m`` M, instead of the
     model's; the choice is made when compiling, not per cell.
     """
-    emptiness = BEAM_MODELS[model].emptiness
-    occupancy = BEAM_MODELS[model].occupancy
-    evidence = INTEGRATORS[method].evidence
+    emptiness = safety_emptiness32 if safety_circle else BEAM_MODELS[model].emptiness32
+    occupancy = BEAM_MODELS[model].occupancy32
+    evidence = INTEGRATORS[method].evidence32
     update = INTEGRATORS[method].update
     forget = INTEGRATORS[method].decay
 
@@ -224,48 +240,49 @@ def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: boo
               decay_inv_two_sigma_sq, confine_to_safety_circle):
         height, width = state.shape[1], state.shape[2]
         half = 0.5 * beam_width_rad
+        width32, error32, confidence32 = F32(beam_width_rad), F32(max_error_m), F32(max_confidence)
         spans = np.zeros((height, 2), dtype=np.int64)
         longest = 0.0
         for k in range(range_m.size):
             longest = max(longest, reach_m(range_m[k], max_error_m, occ_weight[k]))
-        # per beam cell: dx, dy, evidence 0, evidence 1; allocated once, so the loop
-        # over a beam's cells stays free of allocation (and vectorises)
-        work = np.empty((4, min(max_sector_cells(longest, beam_width_rad, resolution_m),
-                                height * width)))
+        # per beam cell: the geometry of fill_geometry, then evidence 0 and 1; allocated
+        # once, so the loop over a beam's cells stays free of allocation (and vectorises)
+        work = np.empty((7, min(max_sector_cells(longest, beam_width_rad, resolution_m),
+                                height * width)), dtype=np.float32)
         cells = 0
         for k in range(range_m.size):
             sx, sy, yaw, r = sensor_x_m[k], sensor_y_m[k], sensor_yaw_rad[k], range_m[k]
-            we, wo, m = empty_weight[k], occ_weight[k], safe_radius_m[k]
             ux, uy = math.cos(yaw), math.sin(yaw)
             lx, ly = math.cos(yaw + half), math.sin(yaw + half)
             rx, ry = math.cos(yaw - half), math.sin(yaw - half)
-            j0, j1, count = sector_spans(spans, sx, sy, reach_m(r, max_error_m, wo), uy, lx, ly,
-                                         rx, ry, half, origin_x_m, origin_y_m, resolution_m,
-                                         width, height)
-            fill_offsets(work, spans, j0, j1, sx, sy, origin_x_m, origin_y_m, resolution_m)
-            for q in range(count):  # the vectorised loop: no state, no branches that stay
-                dx, dy = work[0, q], work[1, q]
-                delta = math.sqrt(dx * dx + dy * dy)
-                an = angular(bearing(ux * dy - uy * dx, ux * dx + uy * dy, delta), beam_width_rad)
-                if safety_circle:  # a compile-time constant: numba prunes the other branch
-                    f_empty = safety_emptiness(delta, r, max_error_m, m, confine_to_safety_circle)
-                else:
-                    f_empty = emptiness(delta, r, max_error_m)
-                work[2, q], work[3, q] = evidence(we * an * f_empty,
-                                                  wo * an * occupancy(delta, r, max_error_m),
-                                                  max_confidence)
+            j0, j1, count = sector_spans(spans, sx, sy, reach_m(r, max_error_m, occ_weight[k]), uy,
+                                         lx, ly, rx, ry, half, origin_x_m, origin_y_m,
+                                         resolution_m, width, height)
+            end = empty_region_end_m(r, max_error_m, safe_radius_m[k],
+                                     safety_circle and confine_to_safety_circle != 0.0)
+            fill_geometry(work, spans, j0, j1, sx, sy, ux, uy, r, end, empty_weight[k],
+                          origin_x_m, origin_y_m, resolution_m)
+            r32, m32, wo32 = F32(r), F32(safe_radius_m[k]), F32(occ_weight[k])
+            for q in range(count):  # the vectorised loop: float32, no state, no branches that stay
+                delta = math.sqrt(work[0, q])
+                an = angular32(bearing32(work[1, q], work[2, q], delta), width32)
+                f_empty = work[4, q] * an * emptiness(delta, r32, error32, m32)
+                f_occ = wo32 * an * occupancy(work[3, q] / (delta + r32), r32, error32)
+                work[5, q], work[6, q] = evidence(f_empty, f_occ, confidence32)
             q = 0
             for j in range(j0, j1 + 1):
                 n = max(spans[j, 1] - spans[j, 0] + 1, 0)
-                # the row's cells as a view indexed from 0, as in fill_offsets
-                row, cell = state[:, j:j + 1, spans[j, 0]:spans[j, 0] + n], work[:, q:q + n]
+                # the row's cells as a view indexed from 0, as in fill_geometry
+                row, cell = state[:, j:j + 1, spans[j, 0]:spans[j, 0] + n], work[5:, q:q + n]
                 if decay_amplitude > 0.0:
+                    x0 = origin_x_m + (spans[j, 0] + 0.5) * resolution_m - robot_x_m[k]
+                    ddy = origin_y_m + (j + 0.5) * resolution_m - robot_y_m[k]
                     for t in range(n):
-                        ddx, ddy = cell[0, t] + sx - robot_x_m[k], cell[1, t] + sy - robot_y_m[k]
+                        ddx = x0 + t * resolution_m
                         forget(row, 0, t, decay_multiplier(
                             ddx * ddx + ddy * ddy, decay_amplitude, decay_inv_two_sigma_sq))
                 for t in range(n):
-                    update(row, 0, t, cell[2, t], cell[3, t])
+                    update(row, 0, t, cell[0, t], cell[1, t])
                 q += n
             cells += count
         return cells

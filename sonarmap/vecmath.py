@@ -12,8 +12,12 @@ well, and give the same values there.
 from __future__ import annotations
 
 import math
+from typing import Any
 
-from numba.extending import register_jitable
+import numpy as np
+from llvmlite import ir
+from numba.core import types
+from numba.extending import intrinsic, overload, register_jitable
 
 EXP_NEG_MAX_ARG = 40.0
 """e^{-x} is taken as e^{-40} (4e-18) beyond this: far below any evidence that matters."""
@@ -72,3 +76,114 @@ def bearing(cross: float, dot: float, dist: float) -> float:
     for coefficient in _ATAN_SERIES:
         s = s * u + coefficient
     return 2.0 * t * s
+
+
+# Single precision: the walker evaluates a beam's evidence in float32, twice the lanes per
+# instruction and a divider several times faster than float64's.  The bit-level identities
+# (x = m·2^e) need a bitcast, an LLVM no-op numba has no public spelling for.
+F32 = np.float32
+Float32 = Any
+"""A float32 scalar: numba's in compiled code, numpy's in Python (typed loosely for mypy)."""
+_LOG2E = F32(1.0 / math.log(2.0))
+_LN2_HI = F32(0.693359375)  # 9 significant bits: n·_LN2_HI is exact for |n| < 2^15
+_LN2_LO = F32(math.log(2.0) - 0.693359375)
+_SQRT2 = F32(math.sqrt(2.0))
+_EXP_SERIES_32 = tuple(F32(1.0 / math.factorial(k)) for k in range(8, -1, -1))
+_ATAN_SERIES_32 = tuple(F32((-1.0) ** k / (2 * k + 1)) for k in range(8, -1, -1))
+_LOG_SERIES_32 = tuple(F32(1.0 / (2 * k + 1)) for k in range(5, -1, -1))
+
+
+def float32_from_bits(bits: Any) -> Float32:
+    """The float32 whose IEEE 754 bits are the low 32 of the integer ``bits``."""
+    return np.uint32(int(bits) & 0xFFFFFFFF).view(np.float32)
+
+
+def bits_of_float32(x: Float32) -> Any:
+    """The IEEE 754 bits of the float32 ``x``, as an int32."""
+    return np.float32(x).view(np.int32)
+
+
+@intrinsic
+def _bitcast_to_float32(typingctx: Any, bits: Any) -> Any:
+    # numba widens integer arithmetic to 64 bits: the low 32 are the float's
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        low = builder.trunc(args[0], ir.IntType(32)) if bits.bitwidth > 32 else args[0]
+        return builder.bitcast(low, ir.FloatType())
+    return types.float32(bits), codegen
+
+
+@intrinsic
+def _bitcast_to_int32(typingctx: Any, x: Any) -> Any:
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        return builder.bitcast(args[0], ir.IntType(32))
+    return types.int32(types.float32), codegen
+
+
+@overload(float32_from_bits)
+def _float32_from_bits_compiled(bits: Any) -> Any:
+    def compiled(bits: Any) -> Any:
+        return _bitcast_to_float32(bits)  # type: ignore[call-arg]
+    return compiled
+
+
+@overload(bits_of_float32)
+def _bits_of_float32_compiled(x: Any) -> Any:
+    def compiled(x: Any) -> Any:
+        return _bitcast_to_int32(x)  # type: ignore[call-arg]
+    return compiled
+
+
+@register_jitable
+def exp_neg32(x: Float32) -> Float32:
+    """e^{-x} in float32 for x >= 0, relative error < 2e-7.
+
+    e^{-x} = 2^{-n}·e^{-r} with n the nearest integer to x/ln 2 and |r| <= ln(2)/2
+    (Cody-Waite: ln 2 in two parts, so r is exact), the series of e^{-r} to r^8, and
+    2^{-n} built from its exponent bits.  x is capped at :data:`EXP_NEG_MAX_ARG`.
+    """
+    x = min(x, F32(EXP_NEG_MAX_ARG))
+    n = np.int32(x * _LOG2E + F32(0.5))
+    nf = F32(n)
+    y = nf * _LN2_LO - (x - nf * _LN2_HI)
+    p = F32(0.0)
+    for coefficient in _EXP_SERIES_32:
+        p = p * y + coefficient
+    return p * float32_from_bits((np.int32(127) - n) << np.int32(23))
+
+
+@register_jitable
+def bearing32(cross: Float32, dot: Float32, dist: Float32) -> Float32:
+    """θ = atan2(cross, dot) in float32 for |θ| <= 45°, absolute error < 3e-7.
+
+    As :func:`bearing`: t = tan(θ/2), |t| <= 0.415, atan's series to t^17.
+    """
+    t = cross / max(dist + dot, F32(1e-30))
+    u = t * t
+    s = F32(0.0)
+    for coefficient in _ATAN_SERIES_32:
+        s = s * u + coefficient
+    return F32(2.0) * t * s
+
+
+@register_jitable
+def atanh2_32(z: Float32) -> Float32:
+    """2·atanh(z) = ln((1+z)/(1-z)) in float32 for |z| <= 0.98, absolute error < 5e-7.
+
+    w = (1+z)/(1-z) = m·2^e with m in [√½, √2) read from w's bits, ln w = e·ln 2 + ln m
+    and ln m = 2·atanh(s), s = (m-1)/(m+1), |s| <= 0.172, by the series to s^11.
+    (Beyond the rounding of w itself: 2/(1-z²) <= 50 times z's own rounding.)
+    """
+    w = (F32(1.0) + z) / (F32(1.0) - z)
+    bits = bits_of_float32(w)
+    e = (bits >> np.int32(23)) - np.int32(127)
+    m = float32_from_bits((bits & np.int32(0x7FFFFF)) | np.int32(0x3F800000))
+    high = m > _SQRT2
+    m = m * F32(0.5) if high else m
+    e = e + np.int32(1) if high else e
+    s = (m - F32(1.0)) / (m + F32(1.0))
+    u = s * s
+    p = F32(0.0)
+    for coefficient in _LOG_SERIES_32:
+        p = p * u + coefficient
+    ef = F32(e)
+    return ef * _LN2_HI + (ef * _LN2_LO + F32(2.0) * s * p)

@@ -12,10 +12,13 @@ from hypothesis import strategies as st
 from sonarmap.beams import (
     BEAM_MODELS,
     angular,
+    angular32,
+    empty_region_end_m,
     exponential_emptiness,
     exponential_occupancy,
     quadratic_emptiness,
     quadratic_occupancy,
+    safety_emptiness32,
     simplified_emptiness,
 )
 from sonarmap.config import BeamModelName
@@ -92,3 +95,22 @@ def test_quadratic_model_does_not_bound_it() -> None:
     far = integral(lambda d: quadratic_emptiness(d, 6.0, 0.1), 0, 6.0)
     assert far > 5 * near
     assert far == pytest.approx(2 / 3 * 5.9, rel=1e-4)  # ∫(1 - (δ/a)²) dδ over [0, a] = 2a/3
+
+
+@pytest.mark.parametrize("model", list(BeamModelName))
+def test_float32_forms_agree_with_the_formulas(model: BeamModelName) -> None:
+    """The walker's float32 forms, inside the empty region and from δ - R, to 1e-6."""
+    beam = BEAM_MODELS[model]
+    f32 = np.float32
+    for r in (0.2, 0.5, 2.1, 6.9):
+        for d in np.linspace(0.0, r - 0.1, 37)[:-1]:  # [:-1]: rounding could leave the region
+            assert beam.emptiness32(f32(d), f32(r), f32(0.1), f32(1.0)) == pytest.approx(
+                beam.emptiness(float(f32(d)), float(f32(r)), float(f32(0.1))), abs=1e-6)
+        for d in np.linspace(r - 0.12, r + 0.12, 37):
+            assert beam.occupancy32(f32(d - r), f32(r), f32(0.1)) == pytest.approx(
+                beam.occupancy(d, r, 0.1), abs=1e-6)
+    assert angular32(f32(OMEGA / 4), f32(OMEGA)) == pytest.approx(angular(OMEGA / 4, OMEGA), abs=1e-6)
+    assert safety_emptiness32(f32(1.0), f32(2.0), f32(0.1), f32(0.5)) == pytest.approx(
+        math.exp(-2.0), rel=1e-6)
+    assert empty_region_end_m(2.0, 0.1, 1.0, True) == pytest.approx(0.9)
+    assert empty_region_end_m(2.0, 0.1, 1.0, False) == pytest.approx(1.9)

@@ -7,7 +7,7 @@ import math
 import numpy as np
 from numba import njit
 
-from sonarmap.vecmath import atanh2, bearing, exp_neg
+from sonarmap.vecmath import atanh2, atanh2_32, bearing, bearing32, exp_neg, exp_neg32
 
 X = np.linspace(0.0, 60.0, 6001)
 Z = np.linspace(-0.98, 0.98, 4001)
@@ -43,3 +43,26 @@ def test_bearing_within_1e_11_absolute_and_its_sign() -> None:
     assert np.max(np.abs(got - THETA)) < 1e-11
     assert np.max(np.abs(compiled(np.zeros(THETA.size), Z, THETA)[2] - THETA)) < 1e-11
     assert bearing(1.0, 1.0, math.sqrt(2.0)) > 0 > bearing(-1.0, 1.0, math.sqrt(2.0))
+
+
+@njit(cache=True)
+def compiled32(x, z, theta):  # type: ignore[no-untyped-def]
+    out = np.empty((3, x.size), dtype=np.float32)
+    for k in range(x.size):
+        out[0, k] = exp_neg32(x[k])
+        out[1, k] = atanh2_32(z[k])
+        out[2, k] = bearing32(np.float32(math.sin(theta[k])), np.float32(math.cos(theta[k])),
+                              np.float32(1.0))
+    return out
+
+
+def test_float32_forms_within_their_bounds_compiled_and_in_python() -> None:
+    x, z = X.astype(np.float32), Z.astype(np.float32)
+    got = compiled32(x, np.resize(z, x.size), np.resize(THETA, x.size))
+    exact = np.exp(-np.minimum(x.astype(np.float64), 40.0))
+    assert np.max(np.abs(got[0] - exact) / exact) < 2e-7
+    # against the exact function of the float32 argument
+    assert np.max(np.abs(got[1, :Z.size] - 2.0 * np.arctanh(z.astype(np.float64)))) < 5e-7
+    assert np.max(np.abs(got[2, :THETA.size] - THETA)) < 3e-7
+    assert [exp_neg32(v) for v in x[::97]] == list(got[0, ::97])
+    assert [atanh2_32(v) for v in z[::97]] == list(got[1, :Z.size:97])
