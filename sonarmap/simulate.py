@@ -108,7 +108,8 @@ class Simulation:
     seed: int
 
 
-def simulate(world: World, sensors: SensorConfig, seed: int | None = None) -> Simulation:
+def simulate(world: World, sensors: SensorConfig, seed: int | None = None, *,
+             mounts: tuple[FloatArray, FloatArray, FloatArray] | None = None) -> Simulation:
     """Fire ``sensors``' ring along ``world``'s trajectory; see the module docstring.
 
     Parameters
@@ -119,6 +120,10 @@ def simulate(world: World, sensors: SensorConfig, seed: int | None = None) -> Si
         The ring: count, mounts, ω, min and max range, firing scheme.
     seed
         Seeds the noise; ``None`` uses ``world.seed``.
+    mounts
+        Each transducer's x, y (m) and yaw (rad) in the robot frame, ``sensors.count``
+        of each, instead of the ring's evenly spaced ones (a real robot's layout,
+        e.g. a Pioneer's); the log then carries them in its mount columns.
     """
     seed = world.seed if seed is None else seed
     per_round = math.ceil(sensors.count / 2) if sensors.firing is Firing.INTERLACED else sensors.count
@@ -131,7 +136,10 @@ def simulate(world: World, sensors: SensorConfig, seed: int | None = None) -> Si
     rng = np.random.default_rng(seed)
     true, driven_m = _schedule(world.trajectory, sensors.firing)
     round_of, sensor = _firing(len(true), sensors)
-    echo_m = _first_echoes(world, true, round_of, sensor, sensors)
+    if mounts is not None and any(np.shape(m) != (sensors.count,) for m in mounts):
+        raise ValueError(f"mounts need {sensors.count} values each (sensors.count)")
+    placed = ring_mounts(sensors) if mounts is None else mounts
+    echo_m = _first_echoes(world, true, round_of, sensor, sensors, placed)
     logged = _odometry(true, driven_m, world, rng)
     log = SonarLog(
         source=world.source,
@@ -141,6 +149,9 @@ def simulate(world: World, sensors: SensorConfig, seed: int | None = None) -> Si
         robot_theta_rad=np.round(logged.theta_rad, THETA_DECIMALS)[round_of],
         sensor=sensor,
         range_m=_measure(echo_m, world, sensors, rng),
+        mount_x_m=None if mounts is None else np.asarray(mounts[0], dtype=np.float64)[sensor],
+        mount_y_m=None if mounts is None else np.asarray(mounts[1], dtype=np.float64)[sensor],
+        mount_yaw_rad=None if mounts is None else np.asarray(mounts[2], dtype=np.float64)[sensor],
     )
     return Simulation(log, true, seed)
 
@@ -263,10 +274,11 @@ def _edges(world: World) -> tuple[_Edge, ...]:
 
 
 def _first_echoes(world: World, true: Poses, round_of: IntArray, sensor: IntArray,
-                  sensors: SensorConfig) -> FloatArray:
+                  sensors: SensorConfig,
+                  mounts: tuple[FloatArray, FloatArray, FloatArray]) -> FloatArray:
     """True range of each reading's first echo over its lobe, from walls or edges; +inf for none."""
     segments = _Segments.of(world)
-    mount_x, mount_y, mount_yaw = ring_mounts(sensors)
+    mount_x, mount_y, mount_yaw = (np.asarray(m, dtype=np.float64) for m in mounts)
     theta = true.theta_rad[round_of]
     cos_t, sin_t = np.cos(theta), np.sin(theta)
     sx = true.x_m[round_of] + cos_t * mount_x[sensor] - sin_t * mount_y[sensor]
