@@ -8,9 +8,11 @@ from sonarmap import __version__
 from sonarmap.cli.config_cmd import config_group
 from sonarmap.cli.convert_cmd import convert_command
 from sonarmap.cli.doors_cmd import detect_doors_group
+from sonarmap.cli.fake_device_cmd import fake_device_command
 from sonarmap.cli.fuse_cmd import fuse_command
 from sonarmap.cli.info_cmd import info_command
 from sonarmap.cli.paper_cmd import paper_command
+from sonarmap.cli.record_cmd import record_command
 from sonarmap.cli.score_cmd import score_command
 from sonarmap.cli.simulate_cmd import simulate_command
 
@@ -35,3 +37,5 @@ main.add_command(score_command)
 main.add_command(config_group)
 main.add_command(simulate_command)
 main.add_command(convert_command)
+main.add_command(record_command)
+main.add_command(fake_device_command)

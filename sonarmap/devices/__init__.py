@@ -1,0 +1,1 @@
+"""Devices without hardware: simulated robots that ``sonarmap record`` can record from."""

@@ -1,0 +1,16 @@
+"""The errors of ``sonarmap record``."""
+
+from __future__ import annotations
+
+from sonarmap.errors import InputError
+
+
+class DeviceError(InputError):
+    """Raised when a serial device or URL cannot be opened."""
+
+
+class DeviceLost(DeviceError):
+    """Raised when an open device stops working: unplugged, closed by the far end, an I/O error."""
+
+
+__all__ = ["DeviceError", "DeviceLost"]
