@@ -10,19 +10,23 @@ skipped and the doorway readings.
 
 from __future__ import annotations
 
+import dataclasses
 from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
+from sonarmap.chunks import InContext
 from sonarmap.config import Config, NoEcho, SensorConfig
 from sonarmap.heuristics.doorway import doorway_candidates
 from sonarmap.heuristics.safety_circle import safe_radii
-from sonarmap.readings import RangeKind, SonarLog, classify_ranges
+from sonarmap.readings import RangeKind, SonarLog, classify_ranges, concat_logs
 from sonarmap.ring import ring_mounts
-from sonarmap.scans import group_scans
+from sonarmap.scans import ScanGrouper
+from sonarmap.sweep import sector_bounds
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -72,54 +76,163 @@ class DoorwayReadings:
 
 
 @dataclass(frozen=True)
-class Beams:
-    """Kernel input for a set of logs, with the accounting of every reading read."""
+class BeamChunk:
+    """The kernel input of one chunk of a log, with what outputs need of each entry."""
 
     batch: BeamBatch
-    read: int
-    skipped: Counter[str]
-    cleared: int
-    scans: int
-    path_m: tuple[FloatArray, ...]  # per log, an (n, 2) array of the robot's distinct positions
+    time_s: FloatArray  # the reading's log time
+    sensor: npt.NDArray[np.int64]  # its transducer
+    beam_width_rad: FloatArray  # its ω (the kernel takes ω per call: one call per run of equal ω)
     doorways: DoorwayReadings
-    # Per batch entry, for outputs only (the kernel never sees them): the reading's log time
-    # and transducer index.
-    time_s: FloatArray
-    sensor: npt.NDArray[np.int64]
-    # Per batch entry: the transducer's beam width ω (the kernel takes it per call, and is
-    # called once per run of equal ω).
-    beam_width_rad: FloatArray
 
 
-def beams_from_logs(logs: Sequence[SonarLog], config: Config) -> Beams:
-    """World-frame beams for the kernel, in log order; see the module docstring."""
-    sensors = config.sensors
-    parts: list[BeamBatch] = []
-    doorways: list[DoorwayReadings] = []
-    times: list[FloatArray] = []
-    widths: list[FloatArray] = []
-    sensor: list[npt.NDArray[np.int64]] = []
-    skipped: Counter[str] = Counter()
-    read = cleared = scans = 0
+@dataclass(frozen=True)
+class Ring:
+    """The transducers of one log in the ring's counter-clockwise order (§5 needs neighbours)."""
+
+    ids: npt.NDArray[np.int64]  # sorted transducer indices
+    rank: npt.NDArray[np.int64]  # each one's place in the ring
+
+    @property
+    def count(self) -> int:
+        return int(self.ids.size)
+
+    def positions(self, sensor: npt.NDArray[np.int64]) -> npt.NDArray[np.int64]:
+        """Each reading's transducer's place in the ring."""
+        return self.rank[np.searchsorted(self.ids, sensor)]
+
+
+@dataclass(frozen=True)
+class LogFacts:
+    """What a first pass over one log finds: its accounting, ring, extent and path."""
+
+    read: int  # readings read, skipped ones included
+    skipped: Counter[str]  # by reason, malformed rows and REP 117 kinds alike
+    cleared: int  # no-echo readings that clear their beam
+    scans: int
+    ring: Ring
+    bounds_m: tuple[float, float, float, float] | None  # of every beam; None: no beams
+    path_m: FloatArray  # the robot's successive distinct positions, (n, 2)
+    accounting: SonarLog  # problems, warnings, mount sources, ignored messages
+
+
+class LogSurvey:
+    """The first pass over one log, chunk by chunk: see :class:`LogFacts`."""
+
+    def __init__(self, config: Config) -> None:
+        self.config = config
+        self.parts: list[SonarLog] = []
+        self.read = self.cleared = 0
+        self.skipped: Counter[str] = Counter()
+        self.yaw_of: dict[int, float] = {}  # each transducer's mount yaw, first seen
+        self.bounds: list[tuple[float, float, float, float]] = []
+        self.path: list[FloatArray] = []
+        self.last_position = np.full(2, np.nan)
+        self.scans = ScanGrouper(config.sensors.firing)
+        self.scan_count = 0
+        self.last_scan = -1
+
+    def add(self, chunk: SonarLog) -> None:
+        """Take the next chunk of the log."""
+        self.parts.append(chunk.accounting())
+        self.read += len(chunk) + chunk.skipped.total()
+        self.skipped.update(chunk.skipped)
+        if len(chunk) == 0:
+            return
+        if chunk.scan is None:
+            self.scans.assign(chunk.sensor)
+            self.scan_count = self.scans.count
+        else:
+            changes = np.count_nonzero(np.diff(np.r_[self.last_scan, chunk.scan]))
+            self.scan_count += int(changes)
+            self.last_scan = int(chunk.scan[-1])
+        _, _, _, yaw = _mounts(chunk, self.config.sensors)
+        ids, first = np.unique(chunk.sensor, return_index=True)
+        for sensor, where in zip(ids.tolist(), first.tolist(), strict=True):
+            self.yaw_of.setdefault(sensor, float(yaw[where]))
+        kernel, _, kinds, use = _kernel_readings(chunk, self.config)
+        self.skipped.update(_skips(kinds, self.config.sensors.no_echo is NoEcho.CLEAR))
+        self.cleared += int(np.count_nonzero(kinds[use] != RangeKind.ECHO))
+        if len(kernel.batch):
+            self.bounds.append(sector_bounds(kernel.batch, kernel.beam_width_rad,
+                                             self.config.sensors.max_error_m))
+        path = robot_path(chunk)
+        if self.path and np.array_equal(self.last_position, path[0]):
+            path = path[1:]  # the robot had not moved since the previous chunk
+        self.path.append(path)
+        self.last_position = path[-1] if len(path) else self.last_position
+
+    def finish(self) -> LogFacts:
+        ids = np.array(sorted(self.yaw_of), dtype=np.int64)
+        yaw = np.mod(np.array([self.yaw_of[i] for i in ids.tolist()]), 2.0 * np.pi)
+        rank = np.empty(ids.size, dtype=np.int64)
+        rank[np.argsort(yaw, kind="stable")] = np.arange(ids.size)
+        bounds = None
+        if self.bounds:
+            x0, x1, y0, y1 = zip(*self.bounds, strict=True)
+            bounds = (min(x0), max(x1), min(y0), max(y1))
+        path = np.concatenate(self.path) if self.path else np.empty((0, 2))
+        return LogFacts(self.read, self.skipped, self.cleared, self.scan_count, Ring(ids, rank),
+                        bounds, path, concat_logs(self.parts))
+
+
+def beams_in_context(part: InContext, ring: Ring, config: Config) -> BeamChunk:
+    """The kernel input of the chunk ``part`` (its context feeds the §4 and §5 heuristics)."""
+    log, sensors, safety_circle = part.log, config.sensors, config.safety_circle
+    kernel, (sensor_x, sensor_y, sensor_yaw), kinds, use = _kernel_readings(log, config)
+    min_range, max_range, beam_width = reading_limits(log, sensors)
+    if safety_circle.enabled:
+        safe = safe_radii(log.time_s, log.sensor, sensor_x, sensor_y, sensor_yaw, log.range_m,
+                          min_range, max_range, beam_width, safety_circle.window_s)
+    else:
+        safe = np.full(len(log), np.inf)
+    candidates = doorway_candidates(log.time_s, ring.positions(log.sensor), ring.count, sensor_x,
+                                    sensor_y, sensor_yaw, log.range_m, max_range,
+                                    safety_circle.window_s, config.doorway.min_depth_m)
+    door = candidates.detected(config.doorway)
+    door[:part.start] = door[part.stop:] = False  # the context's own doorways are its chunks'
+    if config.doorway.exemption:  # §5: no safety circle where the scan is a doorway
+        safe = np.where(door & (kinds == RangeKind.ECHO), np.maximum(safe, log.range_m), safe)
+    doorways = DoorwayReadings(log.time_s[door], log.sensor[door], candidates.point_x_m[door],
+                               candidates.point_y_m[door], candidates.alpha_deg[door],
+                               candidates.beta_deg[door], candidates.d_m[door],
+                               candidates.wall_yaw_rad[door])
+    used = np.flatnonzero(use)
+    inside = slice(int(np.searchsorted(used, part.start)), int(np.searchsorted(used, part.stop)))
+    batch = dataclasses.replace(kernel.batch, safe_radius_m=safe[use])[inside]
+    return BeamChunk(batch, kernel.time_s[inside], kernel.sensor[inside],
+                     kernel.beam_width_rad[inside], doorways)
+
+
+def beams_from_logs(logs: Sequence[SonarLog], config: Config) -> tuple[list[LogFacts], BeamChunk]:
+    """The facts and the whole kernel input of logs already read (each log one chunk)."""
+    facts, chunks = [], []
     for log in logs:
-        skipped.update(log.skipped)
-        read += len(log) + sum(log.skipped.values())
-        scan = log.scan if log.scan is not None else group_scans(log.sensor, sensors.firing)
-        scans += int(np.unique(scan).size)
-        batch, log_skips, log_cleared, log_doorways, use, width = _log_beams(log, config)
-        parts.append(batch)
-        widths.append(width)
-        times.append(log.time_s[use])
-        sensor.append(log.sensor[use])
-        doorways.append(log_doorways)
-        skipped.update(log_skips)
-        cleared += log_cleared
-    batch = BeamBatch(*(np.concatenate([getattr(p, f) for p in parts])
-                        for f in BeamBatch.__dataclass_fields__))
-    doors = DoorwayReadings(*(np.concatenate([getattr(p, f) for p in doorways])
-                              for f in DoorwayReadings.__dataclass_fields__))
-    return Beams(batch, read, skipped, cleared, scans, tuple(robot_path(log) for log in logs), doors,
-                 np.concatenate(times), np.concatenate(sensor), np.concatenate(widths))
+        survey = LogSurvey(config)
+        survey.add(log)
+        facts.append(survey.finish())
+        if len(log):
+            chunks.append(beams_in_context(InContext(log, 0, len(log)), facts[-1].ring, config))
+    return facts, join_chunks(chunks)
+
+
+def join_chunks(chunks: Sequence[BeamChunk]) -> BeamChunk:
+    """One chunk of several, in order."""
+
+    def joined(record: Any, parts: Sequence[Any]) -> Any:
+        return record(*(np.concatenate([getattr(p, f) for p in parts])
+                        for f in record.__dataclass_fields__))
+
+    if not chunks:
+        empty = np.empty(0)
+        return BeamChunk(BeamBatch(*[empty] * len(BeamBatch.__dataclass_fields__)), empty,
+                         np.empty(0, dtype=np.int64), empty,
+                         DoorwayReadings(empty, np.empty(0, dtype=np.int64), *[empty] * 6))
+    return BeamChunk(joined(BeamBatch, [c.batch for c in chunks]),
+                     np.concatenate([c.time_s for c in chunks]),
+                     np.concatenate([c.sensor for c in chunks]),
+                     np.concatenate([c.beam_width_rad for c in chunks]),
+                     joined(DoorwayReadings, [c.doorways for c in chunks]))
 
 
 def reading_limits(log: SonarLog, sensors: SensorConfig
@@ -131,39 +244,18 @@ def reading_limits(log: SonarLog, sensors: SensorConfig
             sensors.beam_width_rad if log.beam_width_rad is None else log.beam_width_rad)
 
 
-def _log_beams(log: SonarLog, config: Config
-               ) -> tuple[BeamBatch, Counter[str], int, DoorwayReadings, npt.NDArray[np.bool_],
-                          FloatArray]:
-    """The log's kernel input, its skips, no-echo count, doorways, which rows were used and
-    the beam width ω of each entry of the kernel input."""
-    sensors, safety_circle = config.sensors, config.safety_circle
+def _kernel_readings(log: SonarLog, config: Config
+                     ) -> tuple[BeamChunk, tuple[FloatArray, FloatArray, FloatArray],
+                                npt.NDArray[np.int8], npt.NDArray[np.bool_]]:
+    """The readings the kernel takes (without safety radii or doorways), every reading's
+    transducer pose in the world, the REP 117 kinds and which readings the kernel takes."""
+    sensors = config.sensors
     min_range, max_range, beam_width = reading_limits(log, sensors)
     kinds = classify_ranges(log.range_m, min_range, max_range)
-    clear = sensors.no_echo is NoEcho.CLEAR
-    use = (kinds == RangeKind.ECHO) | ((kinds == RangeKind.NO_ECHO) & clear)
-    skipped: Counter[str] = Counter()
-    for kind in RangeKind:
-        if kind is RangeKind.ECHO or (kind is RangeKind.NO_ECHO and clear):
-            continue
-        count = int(np.count_nonzero(kinds == kind))
-        if count:
-            skipped[kind.name.lower()] = count
-    sensor_x, sensor_y, sensor_yaw, position, ring_count = transducer_poses(log, sensors)
-    if safety_circle.enabled:
-        safe = safe_radii(log.time_s, log.sensor, sensor_x, sensor_y, sensor_yaw, log.range_m,
-                          min_range, max_range, beam_width, safety_circle.window_s)
-    else:
-        safe = np.full(len(log), np.inf)
-    candidates = doorway_candidates(log.time_s, position, ring_count, sensor_x, sensor_y,
-                                    sensor_yaw, log.range_m, max_range,
-                                    safety_circle.window_s, config.doorway.min_depth_m)
-    door = candidates.detected(config.doorway)
-    if config.doorway.exemption:  # §5: no safety circle where the scan is a doorway
-        safe = np.where(door & (kinds == RangeKind.ECHO), np.maximum(safe, log.range_m), safe)
-    doorways = DoorwayReadings(log.time_s[door], log.sensor[door], candidates.point_x_m[door],
-                               candidates.point_y_m[door], candidates.alpha_deg[door],
-                               candidates.beta_deg[door], candidates.d_m[door],
-                               candidates.wall_yaw_rad[door])
+    use = (kinds == RangeKind.ECHO) | ((kinds == RangeKind.NO_ECHO)
+                                       & (sensors.no_echo is NoEcho.CLEAR))
+    poses = _world_poses(log, sensors)
+    sensor_x, sensor_y, sensor_yaw = poses
     echo = kinds[use] == RangeKind.ECHO
     batch = BeamBatch(
         sensor_x_m=sensor_x[use],
@@ -174,24 +266,50 @@ def _log_beams(log: SonarLog, config: Config
         occ_weight=np.where(echo, 1.0, 0.0),
         robot_x_m=log.robot_x_m[use],
         robot_y_m=log.robot_y_m[use],
-        safe_radius_m=safe[use],
+        safe_radius_m=np.full(int(np.count_nonzero(use)), np.inf),
     )
     width = np.broadcast_to(np.asarray(beam_width, dtype=np.float64), use.shape)[use]
-    return batch, skipped, int(np.count_nonzero(~echo)), doorways, use, width
+    empty = np.empty(0)
+    no_doors = DoorwayReadings(empty, np.empty(0, dtype=np.int64), *[empty] * 6)
+    return (BeamChunk(batch, log.time_s[use], log.sensor[use], width, no_doors), poses, kinds, use)
+
+
+def _skips(kinds: npt.NDArray[np.int8], clear: bool) -> Counter[str]:
+    """Readings the kernel does not take, by REP 117 kind."""
+    skipped: Counter[str] = Counter()
+    for kind in RangeKind:
+        if kind is RangeKind.ECHO or (kind is RangeKind.NO_ECHO and clear):
+            continue
+        count = int(np.count_nonzero(kinds == kind))
+        if count:
+            skipped[kind.name.lower()] = count
+    return skipped
 
 
 def transducer_poses(log: SonarLog, sensors: SensorConfig
                      ) -> tuple[FloatArray, FloatArray, FloatArray, npt.NDArray[np.int64], int]:
     """World x, y, yaw of each reading's transducer, its place in the ring's order, the ring size."""
+    position, ring_count = _ring_positions(log.sensor, _mounts(log, sensors)[3])
+    return (*_world_poses(log, sensors), position, ring_count)
+
+
+def _mounts(log: SonarLog, sensors: SensorConfig
+            ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Each reading's transducer mount x, y, yaw in the robot frame, and the yaw again."""
     if log.mount_x_m is None or log.mount_y_m is None or log.mount_yaw_rad is None:
         ring_x, ring_y, ring_yaw = ring_mounts(sensors)
         mx, my, myaw = ring_x[log.sensor], ring_y[log.sensor], ring_yaw[log.sensor]
     else:
         mx, my, myaw = log.mount_x_m, log.mount_y_m, log.mount_yaw_rad
-    position, ring_count = _ring_positions(log.sensor, myaw)
+    return mx, my, myaw, myaw
+
+
+def _world_poses(log: SonarLog, sensors: SensorConfig) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """World x, y, yaw of each reading's transducer (REP 103)."""
+    mx, my, myaw, _ = _mounts(log, sensors)
     cos_t, sin_t = np.cos(log.robot_theta_rad), np.sin(log.robot_theta_rad)
     return (log.robot_x_m + cos_t * mx - sin_t * my, log.robot_y_m + sin_t * mx + cos_t * my,
-            log.robot_theta_rad + myaw, position, ring_count)
+            log.robot_theta_rad + myaw)
 
 
 def _ring_positions(sensor: npt.NDArray[np.int64], mount_yaw_rad: FloatArray

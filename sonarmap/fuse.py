@@ -7,9 +7,10 @@
 
 from __future__ import annotations
 
+import functools
 import time
 from collections import Counter
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -18,21 +19,31 @@ import numpy as np
 import numpy.typing as npt
 
 from sonarmap import __version__
-from sonarmap.batch import BeamBatch, Beams, DoorwayReadings, beams_from_logs
+from sonarmap.batch import (
+    BeamBatch,
+    BeamChunk,
+    DoorwayReadings,
+    LogFacts,
+    LogSurvey,
+    beams_in_context,
+    join_chunks,
+)
+from sonarmap.chunks import in_context
 from sonarmap.config import Config, config_to_dict
 from sonarmap.decay import decay_parameters
 from sonarmap.decision import Label, label_cells
 from sonarmap.errors import InputError
 from sonarmap.grid import GridGeometry, grid_for
 from sonarmap.integrators import INTEGRATORS, State
-from sonarmap.io import log_options, read_log
+from sonarmap.io import iter_log, log_options
 from sonarmap.readings import SonarLog
-from sonarmap.sweep import build_sweep, sector_bounds
+from sonarmap.sweep import build_sweep
 
 Progress = Callable[[int, int], None]
 """Called as ``progress(readings_done, readings_total)`` while the kernel runs."""
 
-CHUNK_READINGS = 20_000
+KERNEL_CALL = 20_000
+"""Readings a kernel call takes at most (the progress bar moves between calls)."""
 
 
 @dataclass(frozen=True)
@@ -58,6 +69,10 @@ class FuseResult:
     """Each entry of ``beams``: its transducer's beam width ω, rad."""
 
 
+LogSource = Callable[[], Iterable[SonarLog]]
+"""Gives a log's readings in consecutive chunks, afresh each time it is called."""
+
+
 def fuse(
     logs: Sequence[str | Path],
     config: Config,
@@ -67,45 +82,72 @@ def fuse(
 ) -> FuseResult:
     """Fuse every reading of ``logs``, in order, into one certainty grid.
 
+    Each log is read twice, in chunks (:data:`sonarmap.io.CHUNK_READINGS`), so
+    memory does not grow with the log's length on the reading side: once to
+    find the grid's extent, the ring and the accounting, once to fuse.
+
     Raises
     ------
     InputError, LogFormatError
         A log is missing, empty or malformed (unless ``skip_bad``), or the grid
         would exceed ``grid.max_cells``.
     """
-    if not logs:
-        raise InputError("no logs to fuse")
     options = log_options(config, skip_bad=skip_bad)
-    return fuse_logs([read_log(path, options) for path in logs], config, progress=progress)
+    return fuse_sources([functools.partial(iter_log, path, options) for path in logs], config,
+                        progress=progress)
 
 
 def fuse_logs(sonar_logs: Sequence[SonarLog], config: Config, *,
               progress: Progress | None = None) -> FuseResult:
     """Fuse the readings of logs already read (see :func:`fuse`), in order."""
-    if not sonar_logs:
+    return fuse_sources([functools.partial(iter, [log]) for log in sonar_logs], config,
+                        progress=progress)
+
+
+def fuse_sources(sources: Sequence[LogSource], config: Config, *,
+                 progress: Progress | None = None) -> FuseResult:
+    """Fuse the logs that ``sources`` give, in order: the pipeline of :func:`fuse`."""
+    if not sources:
         raise InputError("no logs to fuse")
-    beams = beams_from_logs(sonar_logs, config)
-    grid = grid_for(config.grid, _bounds(beams, config))
+    facts = [_survey(source, config) for source in sources]
+    grid = grid_for(config.grid, _bounds(facts))
     integrator = INTEGRATORS[config.integrator.method]
     state = integrator.create(grid.height, grid.width)
-    cells, kernel_s, compile_s = _integrate(state, grid, beams, config, progress)
+    kernel = _Kernel(state, grid, config, progress, total=sum(f.read for f in facts))
+    chunks = []
+    for source, log_facts in zip(sources, facts, strict=True):
+        done = 0
+        for part in in_context(source(), config.safety_circle.window_s):
+            chunk = beams_in_context(part, log_facts.ring, config)
+            done += part.stop - part.start
+            kernel.integrate(chunk, done)
+            chunks.append(chunk)
+        kernel.log_done(log_facts.read)
+    beams = join_chunks(chunks)
     occupancy = integrator.occupancy(state)
     labels = label_cells(occupancy, config.decision)
-    summary = _summary(sonar_logs, beams, grid, labels, config, cells, kernel_s, compile_s)
-    return FuseResult(config, grid, state, integrator.layers, occupancy, labels, beams.path_m,
-                      summary, beams.doorways, beams.batch, beams.time_s, beams.sensor,
-                      beams.beam_width_rad)
+    summary = _summary(facts, beams, grid, labels, config, kernel)
+    return FuseResult(config, grid, state, integrator.layers, occupancy, labels,
+                      tuple(f.path_m for f in facts), summary, beams.doorways, beams.batch,
+                      beams.time_s, beams.sensor, beams.beam_width_rad)
 
 
-def _bounds(beams: Beams, config: Config) -> tuple[float, float, float, float]:
+def _survey(source: LogSource, config: Config) -> LogFacts:
+    survey = LogSurvey(config)
+    for chunk in source():
+        survey.add(chunk)
+    return survey.finish()
+
+
+def _bounds(facts: Sequence[LogFacts]) -> tuple[float, float, float, float]:
     """Extent of every beam and of the robot's path, for a fitted grid."""
-    path = np.concatenate(beams.path_m)
-    x0, x1 = float(path[:, 0].min()), float(path[:, 0].max())
-    y0, y1 = float(path[:, 1].min()), float(path[:, 1].max())
-    if len(beams.batch) == 0:
-        return x0, x1, y0, y1
-    bx0, bx1, by0, by1 = sector_bounds(beams.batch, beams.beam_width_rad, config.sensors.max_error_m)
-    return min(x0, bx0), max(x1, bx1), min(y0, by0), max(y1, by1)
+    path = np.concatenate([f.path_m for f in facts])
+    boxes = [f.bounds_m for f in facts if f.bounds_m is not None]
+    if len(path):
+        boxes.append((float(path[:, 0].min()), float(path[:, 0].max()),
+                      float(path[:, 1].min()), float(path[:, 1].max())))
+    x0, x1, y0, y1 = zip(*boxes, strict=True)
+    return min(x0), max(x1), min(y0), max(y1)
 
 
 def kernel_constants(config: Config, beam_width_rad: float | None = None) -> tuple[float, ...]:
@@ -120,41 +162,51 @@ def kernel_constants(config: Config, beam_width_rad: float | None = None) -> tup
             float(config.safety_circle.confine))
 
 
-def _integrate(state: State, grid: GridGeometry, beams: Beams, config: Config,
-               progress: Progress | None) -> tuple[int, float, float]:
-    """Run the kernel over the batch in order, in chunks; (cell updates, kernel s, compile/load s).
+class _Kernel:
+    """Runs the compiled cone walker over chunks of beams, in order, keeping time and counts.
 
-    The kernel takes one beam width per call, so a chunk also ends where ω changes
+    The kernel takes one beam width per call, so a call also ends where ω changes
     (readings keep their order: the result is that of one pass).
     """
-    sweep = build_sweep(config.beam.model, config.integrator.method, config.safety_circle.enabled)
-    place = (grid.origin_x_m, grid.origin_y_m, grid.resolution_m)
-    batch, widths = beams.batch, beams.beam_width_rad
 
-    def run(part: BeamBatch, beam_width_rad: float | None) -> int:
+    def __init__(self, state: State, grid: GridGeometry, config: Config,
+                 progress: Progress | None, total: int) -> None:
+        self.state, self.config, self.progress, self.total = state, config, progress, total
+        self.place = (grid.origin_x_m, grid.origin_y_m, grid.resolution_m)
+        self.sweep = build_sweep(config.beam.model, config.integrator.method,
+                                 config.safety_circle.enabled)
+        self.cells = 0
+        self.kernel_s = 0.0
+        self.logs_done = 0  # readings of the logs already fused
+        started = time.perf_counter()
+        empty = np.empty(0)
+        self._run(BeamBatch(*[empty] * len(BeamBatch.__dataclass_fields__)), None)  # compile/load
+        self.compile_s = time.perf_counter() - started
+
+    def _run(self, part: BeamBatch, beam_width_rad: float | None) -> int:
         arrays = (getattr(part, name) for name in BeamBatch.__dataclass_fields__)
-        return int(sweep(state, *place, *arrays, *kernel_constants(config, beam_width_rad)))
+        return int(self.sweep(self.state, *self.place, *arrays,
+                              *kernel_constants(self.config, beam_width_rad)))
 
-    started = time.perf_counter()
-    run(batch[:0], None)  # compiles, or loads from numba's cache, before timing the kernel
-    compile_s = time.perf_counter() - started
-    cells = 0
-    kernel_s = 0.0
-    total = len(batch)
-    starts = np.union1d(np.flatnonzero(np.diff(widths)) + 1, np.arange(0, total, CHUNK_READINGS))
-    for start, stop in zip(starts, [*starts[1:], total][:starts.size], strict=True):
-        began = time.perf_counter()
-        cells += run(batch[start:stop], float(widths[start]))
-        kernel_s += time.perf_counter() - began
-        if progress is not None:
-            progress(int(stop), total)
-    return cells, kernel_s, compile_s
+    def integrate(self, chunk: BeamChunk, done: int) -> None:
+        """Fuse ``chunk``; ``done`` readings of the current log are then behind us."""
+        batch, widths, total = chunk.batch, chunk.beam_width_rad, len(chunk.batch)
+        starts = np.union1d(np.flatnonzero(np.diff(widths)) + 1, np.arange(0, total, KERNEL_CALL))
+        for start, stop in zip(starts, [*starts[1:], total][:starts.size], strict=True):
+            began = time.perf_counter()
+            self.cells += self._run(batch[start:stop], float(widths[start]))
+            self.kernel_s += time.perf_counter() - began
+        if self.progress is not None:
+            self.progress(min(self.logs_done + done, self.total), self.total)
+
+    def log_done(self, read: int) -> None:
+        self.logs_done += read
 
 
-def _summary(logs: Sequence[SonarLog], beams: Beams, grid: GridGeometry,
-             labels: npt.NDArray[np.int8], config: Config, cells: int, kernel_s: float,
-             compile_s: float) -> dict[str, Any]:
-    problems = [p for log in logs for p in log.problems]
+def _summary(facts: Sequence[LogFacts], beams: BeamChunk, grid: GridGeometry,
+             labels: npt.NDArray[np.int8], config: Config, kernel: _Kernel) -> dict[str, Any]:
+    logs = [f.accounting for f in facts]
+    skipped = sum((f.skipped for f in facts), Counter())
     return {
         "sonarmap_version": __version__,
         "logs": [log.source for log in logs],
@@ -164,12 +216,12 @@ def _summary(logs: Sequence[SonarLog], beams: Beams, grid: GridGeometry,
         "mount_sources": [{"log": log.source, "sensor": sensor, "source": source}
                           for log in logs for sensor, source in log.mount_sources],
         "readings": {
-            "read": beams.read,
+            "read": sum(f.read for f in facts),
             "used": len(beams.batch),
-            "skipped": dict(sorted(beams.skipped.items())),
-            "no_echo_cleared": beams.cleared,
+            "skipped": dict(sorted(skipped.items())),
+            "no_echo_cleared": sum(f.cleared for f in facts),
         },
-        "scans": beams.scans,
+        "scans": sum(f.scans for f in facts),
         "doorway_readings": len(beams.doorways),
         "grid": {
             "width": grid.width,
@@ -178,9 +230,9 @@ def _summary(logs: Sequence[SonarLog], beams: Beams, grid: GridGeometry,
             "origin_m": [grid.origin_x_m, grid.origin_y_m],
         },
         "labels": {label.name.lower(): int(np.count_nonzero(labels == label)) for label in Label},
-        "cells_updated": cells,
-        "kernel_seconds": round(kernel_s, 6),
-        "compile_seconds": round(compile_s, 6),
-        "problems": problems,
+        "cells_updated": kernel.cells,
+        "kernel_seconds": round(kernel.kernel_s, 6),
+        "compile_seconds": round(kernel.compile_s, 6),
+        "problems": [p for log in logs for p in log.problems],
         "config": config_to_dict(config),
     }

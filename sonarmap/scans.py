@@ -17,18 +17,34 @@ from sonarmap.config import Firing
 
 def group_scans(sensor: npt.NDArray[np.int64], firing: Firing) -> npt.NDArray[np.int64]:
     """A scan number for each reading, counting from 0 in log order."""
-    scan = np.empty(sensor.size, dtype=np.int64)
-    current = 0
-    fired: set[int] = set()
-    parity = -1
-    for k, transducer in enumerate(sensor.tolist()):
-        round_over = transducer in fired or (
-            firing is Firing.INTERLACED and parity >= 0 and transducer % 2 != parity
-        )
-        if round_over:
-            current += 1
-            fired.clear()
-        fired.add(transducer)
-        parity = transducer % 2
-        scan[k] = current
-    return scan
+    return ScanGrouper(firing).assign(sensor)
+
+
+class ScanGrouper:
+    """Numbers the scans of one log read in consecutive parts: a round may span two parts."""
+
+    def __init__(self, firing: Firing) -> None:
+        self.firing = firing
+        self.current = -1  # no reading yet
+        self.fired: set[int] = set()
+        self.parity = -1
+
+    @property
+    def count(self) -> int:
+        """Scans seen so far."""
+        return self.current + 1
+
+    def assign(self, sensor: npt.NDArray[np.int64]) -> npt.NDArray[np.int64]:
+        """The scan number of each reading of the next part."""
+        scan = np.empty(sensor.size, dtype=np.int64)
+        for k, transducer in enumerate(sensor.tolist()):
+            round_over = self.current < 0 or transducer in self.fired or (
+                self.firing is Firing.INTERLACED and transducer % 2 != self.parity
+            )
+            if round_over:
+                self.current += 1
+                self.fired.clear()
+            self.fired.add(transducer)
+            self.parity = transducer % 2
+            scan[k] = self.current
+        return scan

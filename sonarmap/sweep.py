@@ -24,19 +24,21 @@ import os
 import tempfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numba
 import numpy as np
 import numpy.typing as npt
 from numba.extending import register_jitable
 
-from sonarmap.batch import BeamBatch
 from sonarmap.beams import BEAM_MODELS, angular32, empty_region_end_m, safety_emptiness32
 from sonarmap.config import BeamModelName, IntegratorName
 from sonarmap.decay import decay_multiplier
 from sonarmap.integrators import INTEGRATORS
 from sonarmap.vecmath import bearing32
+
+if TYPE_CHECKING:
+    from sonarmap.batch import BeamBatch
 
 F32 = np.float32
 

@@ -42,8 +42,8 @@ def test_the_default_ring_is_the_papers() -> None:
 
 def test_transducers_are_placed_in_the_world_by_the_robot_pose() -> None:
     # robot at (1, 2) facing +y: transducer 0 (forward) sits 0.2 m ahead, looking +y
-    beams = beams_from_logs([sonar_log([0, 5], [1.5, 2.0], x=1.0, y=2.0, theta=math.pi / 2)],
-                            CONFIG)
+    _, beams = beams_from_logs([sonar_log([0, 5], [1.5, 2.0], x=1.0, y=2.0, theta=math.pi / 2)],
+                               CONFIG)
     batch = beams.batch
     assert batch.sensor_x_m == pytest.approx([1.0, 0.8])
     assert batch.sensor_y_m == pytest.approx([2.2, 2.0])
@@ -56,28 +56,28 @@ def test_transducers_are_placed_in_the_world_by_the_robot_pose() -> None:
 def test_logged_mounts_override_the_ring() -> None:
     log = sonar_log([3], [1.0], theta=math.pi, mount_x_m=np.array([0.5]),
                     mount_y_m=np.array([0.0]), mount_yaw_rad=np.array([0.25]))
-    batch = beams_from_logs([log], CONFIG).batch
+    batch = beams_from_logs([log], CONFIG)[1].batch
     assert (batch.sensor_x_m[0], batch.sensor_y_m[0]) == pytest.approx((-0.5, 0.0))
     assert batch.sensor_yaw_rad[0] == pytest.approx(math.pi + 0.25)
 
 
 def test_unusable_readings_are_counted_by_reason() -> None:
     ranges = [1.0, math.inf, 7.5, -math.inf, math.nan, 0.05]
-    beams = beams_from_logs([sonar_log([0, 1, 2, 3, 4, 5], ranges)], CONFIG)
-    assert beams.read == 6 and len(beams.batch) == 1
-    assert beams.skipped == {"no_echo": 2, "too_close": 1, "erroneous": 1, "below_min_range": 1}
-    assert beams.cleared == 0
+    [facts], beams = beams_from_logs([sonar_log([0, 1, 2, 3, 4, 5], ranges)], CONFIG)
+    assert facts.read == 6 and len(beams.batch) == 1
+    assert facts.skipped == {"no_echo": 2, "too_close": 1, "erroneous": 1, "below_min_range": 1}
+    assert facts.cleared == 0
 
 
 def test_no_echo_can_clear_the_beam_with_reduced_weight() -> None:
     config = load_config(None, ["sensors.no_echo=clear", "sensors.no_echo_weight=0.3"])
     assert config.sensors.no_echo is NoEcho.CLEAR
-    beams = beams_from_logs([sonar_log([0, 1], [1.0, math.inf])], config)
+    [facts], beams = beams_from_logs([sonar_log([0, 1], [1.0, math.inf])], config)
     batch = beams.batch
     assert batch.range_m.tolist() == [1.0, 7.0]
     assert batch.empty_weight.tolist() == [1.0, 0.3]
     assert batch.occ_weight.tolist() == [1.0, 0.0]
-    assert beams.cleared == 1 and beams.skipped == {}
+    assert facts.cleared == 1 and facts.skipped == {}
 
 
 def test_interlaced_firing_groups_rounds_of_even_then_odd_transducers() -> None:
@@ -87,9 +87,9 @@ def test_interlaced_firing_groups_rounds_of_even_then_odd_transducers() -> None:
 
 
 def test_scans_are_counted_from_the_log_or_the_firing_scheme() -> None:
-    assert beams_from_logs([sonar_log([0, 2, 1, 3], [1.0] * 4)], CONFIG).scans == 2
+    assert beams_from_logs([sonar_log([0, 2, 1, 3], [1.0] * 4)], CONFIG)[0][0].scans == 2
     logged = sonar_log([0, 2, 1, 3], [1.0] * 4, scan=np.array([4, 4, 4, 9]))
-    assert beams_from_logs([logged], CONFIG).scans == 2
+    assert beams_from_logs([logged], CONFIG)[0][0].scans == 2
 
 
 def test_the_path_keeps_distinct_positions_only() -> None:

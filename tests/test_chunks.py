@@ -1,0 +1,74 @@
+"""Fusing a log chunk by chunk is fusing it whole: the heuristics' context crosses chunk edges."""
+
+from __future__ import annotations
+
+import functools
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sonarmap.chunks import in_context
+from sonarmap.config import load_config
+from sonarmap.fuse import fuse, fuse_logs, fuse_sources
+from sonarmap.io import LogOptions, iter_log, read_log
+from sonarmap.readings import SonarLog
+
+ROOT = Path(__file__).resolve().parents[1]
+LAB = ROOT / "samples" / "laboratory.csv"
+
+
+def pieces(log: SonarLog, size: int) -> list[SonarLog]:
+    return [log.readings(slice(k, k + size)) for k in range(0, len(log), size)]
+
+
+def test_each_chunk_comes_with_every_reading_within_the_window() -> None:
+    log = read_log(LAB, LogOptions(sensor_count=20))
+    window = 0.7
+    seen = []
+    for part in in_context(pieces(log, 23), window):
+        chunk = part.log.time_s[part.start:part.stop]
+        seen.append(chunk)
+        lo, hi = np.searchsorted(log.time_s, [chunk[0] - window, chunk[-1] + window],
+                                 side="left")[0], np.searchsorted(log.time_s, chunk[-1] + window,
+                                                                  side="right")
+        np.testing.assert_array_equal(part.log.time_s, log.time_s[lo:hi])
+    np.testing.assert_array_equal(np.concatenate(seen), log.time_s)
+
+
+def test_a_burst_longer_than_a_chunk_is_held_back_until_its_window_is_complete() -> None:
+    log = read_log(LAB, LogOptions(sensor_count=20))
+    same_time = log.readings(slice(0, 60))
+    burst = SonarLog(same_time.source, np.zeros(60), same_time.robot_x_m, same_time.robot_y_m,
+                     same_time.robot_theta_rad, same_time.sensor, same_time.range_m)
+    parts = list(in_context(pieces(burst, 7), 1.0))
+    assert [p.stop - p.start for p in parts] == [7] * 8 + [4]
+    assert all(len(p.log) == 60 for p in parts)  # every reading is within every other's window
+
+
+@pytest.mark.parametrize("settings, size", [
+    ([], 1), ([], 97), (["safety_circle.window_s=3.0"], 13),
+    (["beam.model=quadratic", "integrator.method=addition", "decay.kind=constant"], 97),
+])
+def test_fusing_in_chunks_equals_fusing_whole(settings: list[str], size: int) -> None:
+    config = load_config(None, settings)
+    log = read_log(LAB, LogOptions(sensor_count=20))
+    whole = fuse_logs([log], config)
+    chunked = fuse_sources([functools.partial(pieces, log, size)], config)
+    np.testing.assert_array_equal(chunked.state, whole.state)
+    for name in ("time_s", "point_x_m", "alpha_deg", "d_m"):
+        np.testing.assert_array_equal(getattr(chunked.doorways, name), getattr(whole.doorways, name))
+    assert len(whole.doorways) > 0
+    drop = {"kernel_seconds", "compile_seconds"}
+    assert ({k: v for k, v in chunked.summary.items() if k not in drop}
+            == {k: v for k, v in whole.summary.items() if k not in drop})
+
+
+def test_fuse_reads_files_in_chunks(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The file path through the readers' chunks gives the map of the log read whole."""
+    config = load_config()
+    whole = fuse_logs([read_log(LAB, LogOptions(sensor_count=20))], config)
+    monkeypatch.setattr("sonarmap.fuse.iter_log", functools.partial(iter_log, chunk_readings=64))
+    chunked = fuse([LAB], config)
+    np.testing.assert_array_equal(chunked.state, whole.state)
+    np.testing.assert_array_equal(chunked.path_m[0], whole.path_m[0])
