@@ -43,6 +43,7 @@ import numpy as np
 
 from sonarmap.config import SensorConfig
 from sonarmap.io.csv_log import MOUNT_COLUMNS, REQUIRED_COLUMNS, SCAN_COLUMN
+from sonarmap.io.csv_writer import field_text
 from sonarmap.readings import SonarLog
 from sonarmap.record.protocols import arcos_wire as wire
 from sonarmap.record.protocols.arcos import range_from_units
@@ -268,7 +269,7 @@ class FakeDevice:
         lines = []
         for reading in self._take_round():
             fields = reading.fields()
-            lines.append(",".join(_text(name, fields[name]) for name in self._columns) + "\n")
+            lines.append(",".join(field_text(name, fields[name]) for name in self._columns) + "\n")
             self._served(reading)
         return "".join(lines).encode()
 
@@ -335,15 +336,6 @@ def _columns(log: SonarLog) -> tuple[str, ...]:
     if log.scan is not None:
         columns += (SCAN_COLUMN,)
     return columns
-
-
-def _text(name: str, value: float | int) -> str:
-    if name in ("sensor", SCAN_COLUMN):
-        return str(int(value))
-    value = float(value)
-    if name == "range" and value == math.inf:
-        return ""
-    return "nan" if math.isnan(value) else repr(value)
 
 
 def _socket_client(conn: socket.socket) -> _Client:

@@ -11,7 +11,6 @@ round-tripping numbers, +inf as an empty range).
 
 from __future__ import annotations
 
-import math
 import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -20,6 +19,7 @@ from typing import IO
 
 from sonarmap.errors import OutputError
 from sonarmap.io.csv_log import MOUNT_COLUMNS, REQUIRED_COLUMNS, SCAN_COLUMN
+from sonarmap.io.csv_writer import field_text
 
 _ORDER = (*REQUIRED_COLUMNS, *MOUNT_COLUMNS, SCAN_COLUMN)
 
@@ -66,7 +66,7 @@ class CsvStreamWriter:
             handle.write(",".join(self.columns) + "\n")
         elif set(reading) != set(self.columns):
             raise ValueError(f"fields {sorted(reading)} differ from the log's {list(self.columns)}")
-        handle.write(",".join(_text(name, reading[name]) for name in self.columns) + "\n")
+        handle.write(",".join(field_text(name, reading[name]) for name in self.columns) + "\n")
         self.rows += 1
 
     def flush(self) -> None:
@@ -89,15 +89,6 @@ class CsvStreamWriter:
             self.flush()
         finally:
             handle.close()
-
-
-def _text(name: str, value: float | int) -> str:
-    if name in ("sensor", SCAN_COLUMN):
-        return str(int(value))
-    value = float(value)
-    if name == "range" and value == math.inf:
-        return ""
-    return "nan" if math.isnan(value) else repr(value)
 
 
 __all__ = ["CsvStreamWriter"]

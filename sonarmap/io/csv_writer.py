@@ -146,4 +146,13 @@ def _range_text(value: float) -> str:
     return "nan" if math.isnan(value) else repr(value)
 
 
-__all__ = ["CsvLogWriter", "write_csv_log"]
+def field_text(name: str, value: float | int) -> str:
+    """One field of the CSV contract as this writer writes it (see the module docstring)."""
+    if name in ("sensor", SCAN_COLUMN):
+        return str(int(value))
+    if name == "range":
+        return _range_text(float(value))
+    return repr(float(value))
+
+
+__all__ = ["CsvLogWriter", "field_text", "write_csv_log"]
