@@ -4,7 +4,8 @@ numba compiles ``math.exp``, ``math.atan2`` and ``math.atanh`` to calls into the
 C library, one cell at a time; these versions use only +, ×, ÷ and √, which the
 compiler turns into SIMD instructions, so the cone walker evaluates a whole beam
 several cells per instruction.  Each reduces its argument by an exact identity,
-then sums a short Taylor series; the error bounds below are checked in
+then sums a short series (Taylor's, or a minimax polynomial for the float32 forms); the
+error bounds below are checked in
 ``tests/test_vecmath.py`` against the ``math`` module.  They are plain Python as
 well, and give the same values there.
 """
@@ -88,9 +89,14 @@ _LOG2E = F32(1.0 / math.log(2.0))
 _LN2_HI = F32(0.693359375)  # 9 significant bits: n·_LN2_HI is exact for |n| < 2^15
 _LN2_LO = F32(math.log(2.0) - 0.693359375)
 _SQRT2 = F32(math.sqrt(2.0))
-_EXP_SERIES_32 = tuple(F32(1.0 / math.factorial(k)) for k in range(8, -1, -1))
-_ATAN_SERIES_32 = tuple(F32((-1.0) ** k / (2 * k + 1)) for k in range(8, -1, -1))
-_LOG_SERIES_32 = tuple(F32(1.0 / (2 * k + 1)) for k in range(5, -1, -1))
+# Minimax polynomials of Cephes' expf and atanf (S. L. Moshier) on the same reduced
+# domains, |r| <= ln(2)/2 and |t| <= tan(π/8): float32 accuracy in 6 and 4 terms where the
+# Taylor series needs 9 (the walker's evidence loop is bound by its arithmetic).
+_EXP_POLY_32 = tuple(F32(c) for c in (1.9875691500e-4, 1.3981999507e-3, 8.3334519073e-3,
+                                      4.1665795894e-2, 1.6666665459e-1, 5.0000001201e-1))
+_ATAN_POLY_32 = tuple(F32(c) for c in (8.05374449538e-2, -1.38776856032e-1, 1.99777106478e-1,
+                                       -3.33329491539e-1))
+_LOG_SERIES_32 = tuple(F32(1.0 / (2 * k + 1)) for k in range(4, -1, -1))
 
 
 def float32_from_bits(bits: Any) -> Float32:
@@ -138,49 +144,55 @@ def exp_neg32(x: Float32) -> Float32:
     """e^{-x} in float32 for x >= 0, relative error < 2e-7.
 
     e^{-x} = 2^{-n}·e^{-r} with n the nearest integer to x/ln 2 and |r| <= ln(2)/2
-    (Cody-Waite: ln 2 in two parts, so r is exact), the series of e^{-r} to r^8, and
-    2^{-n} built from its exponent bits.  x is capped at :data:`EXP_NEG_MAX_ARG`.
+    (Cody-Waite: ln 2 in two parts, so r is exact), e^{y} = 1 + y + y²·P(y) on y = -r
+    with Cephes' degree-5 minimax P, and 2^{-n} built from its exponent bits.  x is
+    capped at :data:`EXP_NEG_MAX_ARG`.
     """
     x = min(x, F32(EXP_NEG_MAX_ARG))
     n = np.int32(x * _LOG2E + F32(0.5))
     nf = F32(n)
     y = nf * _LN2_LO - (x - nf * _LN2_HI)
     p = F32(0.0)
-    for coefficient in _EXP_SERIES_32:
+    for coefficient in _EXP_POLY_32:
         p = p * y + coefficient
-    return p * float32_from_bits((np.int32(127) - n) << np.int32(23))
+    return (p * (y * y) + y + F32(1.0)) * float32_from_bits((np.int32(127) - n) << np.int32(23))
 
 
 @register_jitable
 def bearing32(cross: Float32, dot: Float32, dist: Float32) -> Float32:
     """θ = atan2(cross, dot) in float32 for |θ| <= 45°, absolute error < 3e-7.
 
-    As :func:`bearing`: t = tan(θ/2), |t| <= 0.415, atan's series to t^17.
+    As :func:`bearing`: t = tan(θ/2), |t| <= 0.415 = tan(π/8), and
+    atan t = t + t³·P(t²) with Cephes' degree-3 minimax P.
     """
     t = cross / max(dist + dot, F32(1e-30))
     u = t * t
-    s = F32(0.0)
-    for coefficient in _ATAN_SERIES_32:
-        s = s * u + coefficient
-    return F32(2.0) * t * s
+    p = F32(0.0)
+    for coefficient in _ATAN_POLY_32:
+        p = p * u + coefficient
+    return F32(2.0) * (t + t * u * p)
 
 
 @register_jitable
 def atanh2_32(z: Float32) -> Float32:
     """2·atanh(z) = ln((1+z)/(1-z)) in float32 for |z| <= 0.98, absolute error < 5e-7.
 
-    w = (1+z)/(1-z) = m·2^e with m in [√½, √2) read from w's bits, ln w = e·ln 2 + ln m
-    and ln m = 2·atanh(s), s = (m-1)/(m+1), |s| <= 0.172, by the series to s^11.
-    (Beyond the rounding of w itself: 2/(1-z²) <= 50 times z's own rounding.)
+    With 1+z = a·2^i and 1-z = b·2^k, a and b in [1, 2) read from the bits,
+    ln((1+z)/(1-z)) = (i-k)·ln 2 + ln(a/b); doubling a or b brings a/b into [√½, √2]
+    (one more or one less ln 2), and ln(a/b) = 2·atanh(s), s = (a-b)/(a+b), |s| <= 0.172,
+    by the series to s^9: one division, where forming (1+z)/(1-z) first takes two.
+    (Beyond the rounding of 1±z itself: 2/(1-z²) <= 50 times z's own rounding.)
     """
-    w = (F32(1.0) + z) / (F32(1.0) - z)
-    bits = bits_of_float32(w)
-    e = (bits >> np.int32(23)) - np.int32(127)
-    m = float32_from_bits((bits & np.int32(0x7FFFFF)) | np.int32(0x3F800000))
-    high = m > _SQRT2
-    m = m * F32(0.5) if high else m
-    e = e + np.int32(1) if high else e
-    s = (m - F32(1.0)) / (m + F32(1.0))
+    bits_a = bits_of_float32(F32(1.0) + z)
+    bits_b = bits_of_float32(F32(1.0) - z)
+    a = float32_from_bits((bits_a & np.int32(0x7FFFFF)) | np.int32(0x3F800000))
+    b = float32_from_bits((bits_b & np.int32(0x7FFFFF)) | np.int32(0x3F800000))
+    e = (bits_a >> np.int32(23)) - (bits_b >> np.int32(23))
+    high, low = a > _SQRT2 * b, b > _SQRT2 * a
+    b = b * F32(2.0) if high else b
+    a = a * F32(2.0) if low else a
+    e = e + np.int32(1) if high else (e - np.int32(1) if low else e)
+    s = (a - b) / (a + b)
     u = s * s
     p = F32(0.0)
     for coefficient in _LOG_SERIES_32:

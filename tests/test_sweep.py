@@ -93,8 +93,9 @@ def test_kernel_matches_the_reference_on_random_readings(model, method, decay, s
     relative); the evidence's float32 series are within 5e-7 (tests/test_vecmath.py) and
     its geometry comes from float64 (δ - R without cancellation), and a cell here takes at
     most a few dozen updates, so 1e-5 bounds the accumulated rounding.  (Measured over
-    these cases with 25 and 60 readings: at most 1.5e-6 for Bayes, 3e-7 for addition;
-    6e-7 and 1.1e-7 with the former float64 evidence.)"""
+    these cases with 25 and 60 readings: at most 1.2e-6 for Bayes, 2.7e-7 for addition, with
+    the minimax polynomials and one-division 2·atanh of vecmath; 1.5e-6 and 3e-7 with the
+    former Taylor series, 6e-7 and 1.1e-7 with the former float64 evidence.)"""
     rng = np.random.default_rng(zlib.crc32(f"{model}-{method}-{decay}-{safety}".encode()))
     res, shape = 0.1, (30, 30)
     readings = random_readings(rng, 25, extent_m=3.0, safety=safety != "model")
