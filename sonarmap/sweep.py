@@ -88,12 +88,14 @@ def centre_span(lo_m: float, hi_m: float, origin_m: float, resolution_m: float, 
 
 
 @register_jitable
-def sector_y_range(sy: float, r_max: float, uy: float, ly: float, ry: float, half_width_rad: float
+def sector_y_range(sy: float, r_max: float, uy: float, ly: float, ry: float, cos_half: float
                    ) -> tuple[float, float]:
-    """Lowest and highest y of the sector: its apex, edge ends and, if inside, the arc's poles."""
+    """Lowest and highest y of the sector: its apex, edge ends and, if inside, the arc's poles.
+
+    ``cos_half`` is cos(ω/2).
+    """
     y_lo = min(sy, sy + r_max * ly, sy + r_max * ry)
     y_hi = max(sy, sy + r_max * ly, sy + r_max * ry)
-    cos_half = math.cos(half_width_rad)
     if uy >= cos_half:
         y_hi = sy + r_max
     if -uy >= cos_half:
@@ -117,16 +119,17 @@ def max_sector_cells(r_max_m: float, beam_width_rad: float, resolution_m: float)
 
 @register_jitable
 def sector_spans(spans: Any, sx: float, sy: float, r_max: float, uy: float, lx: float,
-                 ly: float, rx: float, ry: float, half_width_rad: float, origin_x_m: float,
+                 ly: float, rx: float, ry: float, cos_half: float, origin_x_m: float,
                  origin_y_m: float, resolution_m: float, width: int, height: int
                  ) -> tuple[int, int, int]:
     """Scan-line arc filling (§6): per grid row j, the columns spans[j] = (first, last).
 
-    Returns (j0, j1, cells): the rows crossing the sector and the number of cells.
+    ``cos_half`` is cos(ω/2).  Returns (j0, j1, cells): the rows crossing the sector and
+    the number of cells.
     """
     if r_max <= 0.0:  # a no-echo reading shorter than ε: no empty region, no cells
         return 0, -1, 0
-    y_lo, y_hi = sector_y_range(sy, r_max, uy, ly, ry, half_width_rad)
+    y_lo, y_hi = sector_y_range(sy, r_max, uy, ly, ry, cos_half)
     j0, j1 = centre_span(y_lo, y_hi, origin_y_m, resolution_m, height)
     cells = 0
     for j in range(j0, j1 + 1):
@@ -222,8 +225,9 @@ def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: boo
     confine_to_safety_circle)`` integrates every
     reading in order into ``state`` (see :mod:`sonarmap.integrators`) and returns
     the number of cell updates.  Per reading it finds the beam's cells
-    (:func:`sector_spans`), evaluates the evidence of all of them in one flat
-    loop the compiler vectorises, then updates the cells; decay (see
+    (:func:`sector_spans`), evaluates the beam model's f_E, f_O of all of them
+    in one flat loop the compiler vectorises and the integrator's evidence in a second,
+    then updates the cells row by row (vectorised too); decay (see
     :mod:`sonarmap.decay`) is applied to each cell just before its update when
     ``decay_amplitude > 0``.  With ``safety_circle`` every reading's emptiness is
     the safety circle's (§4), e^{-δ/M} with its ``safe_radius_m`` M, instead of the
@@ -240,7 +244,9 @@ def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: boo
               safe_radius_m, beam_width_rad, max_error_m, max_confidence, decay_amplitude,
               decay_inv_two_sigma_sq, confine_to_safety_circle):
         height, width = state.shape[1], state.shape[2]
-        half = 0.5 * beam_width_rad
+        # the edges' directions from the axis' by the angle-sum identities: one sincos per
+        # reading instead of three
+        cos_half, sin_half = math.cos(0.5 * beam_width_rad), math.sin(0.5 * beam_width_rad)
         width32, error32, confidence32 = F32(beam_width_rad), F32(max_error_m), F32(max_confidence)
         spans = np.zeros((height, 2), dtype=np.int64)
         longest = 0.0
@@ -254,36 +260,42 @@ def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: boo
         for k in range(range_m.size):
             sx, sy, yaw, r = sensor_x_m[k], sensor_y_m[k], sensor_yaw_rad[k], range_m[k]
             ux, uy = math.cos(yaw), math.sin(yaw)
-            lx, ly = math.cos(yaw + half), math.sin(yaw + half)
-            rx, ry = math.cos(yaw - half), math.sin(yaw - half)
+            lx, ly = ux * cos_half - uy * sin_half, uy * cos_half + ux * sin_half
+            rx, ry = ux * cos_half + uy * sin_half, uy * cos_half - ux * sin_half
             j0, j1, count = sector_spans(spans, sx, sy, reach_m(r, max_error_m, occ_weight[k]), uy,
-                                         lx, ly, rx, ry, half, origin_x_m, origin_y_m,
+                                         lx, ly, rx, ry, cos_half, origin_x_m, origin_y_m,
                                          resolution_m, width, height)
             end = empty_region_end_m(r, max_error_m, safe_radius_m[k],
                                      safety_circle and confine_to_safety_circle != 0.0)
             fill_geometry(work, spans, j0, j1, sx, sy, ux, uy, r, end, empty_weight[k],
                           origin_x_m, origin_y_m, resolution_m)
             r32, m32, wo32 = F32(r), F32(safe_radius_m[k]), F32(occ_weight[k])
-            for q in range(count):  # the vectorised loop: float32, no state, no branches that stay
+            for q in range(count):  # the vectorised loops: float32, no state, no branches that stay
                 delta = math.sqrt(work[0, q])
                 an = angular32(bearing32(work[1, q], work[2, q], delta), width32)
-                f_empty = work[4, q] * an * emptiness(delta, r32, error32, m32)
-                f_occ = wo32 * an * occupancy(work[3, q] / (delta + r32), r32, error32)
-                work[5, q], work[6, q] = evidence(f_empty, f_occ, confidence32)
+                work[5, q] = work[4, q] * an * emptiness(delta, r32, error32, m32)
+                work[6, q] = wo32 * an * occupancy(work[3, q] / (delta + r32), r32, error32)
+            # a loop of its own: one chain of dependent divisions and polynomials per cell is
+            # too long for the processor to overlap enough cells
+            for q in range(count):
+                work[5, q], work[6, q] = evidence(work[5, q], work[6, q], confidence32)
             q = 0
             for j in range(j0, j1 + 1):
                 n = max(spans[j, 1] - spans[j, 0] + 1, 0)
-                # the row's cells as a view indexed from 0, as in fill_geometry
-                row, cell = state[:, j:j + 1, spans[j, 0]:spans[j, 0] + n], work[5:, q:q + n]
+                # the full C-contiguous state at an unsigned column (numba wraps negative signed
+                # indices, and a strided view hides that the row is contiguous): the compiler
+                # then sees consecutive cells and vectorises the update
+                first = np.uint64(spans[j, 0])
+                e0, e1 = work[5, q:q + n], work[6, q:q + n]
                 if decay_amplitude > 0.0:
                     x0 = origin_x_m + (spans[j, 0] + 0.5) * resolution_m - robot_x_m[k]
                     ddy = origin_y_m + (j + 0.5) * resolution_m - robot_y_m[k]
                     for t in range(n):
                         ddx = x0 + t * resolution_m
-                        forget(row, 0, t, decay_multiplier(
+                        forget(state, j, first + np.uint64(t), decay_multiplier(
                             ddx * ddx + ddy * ddy, decay_amplitude, decay_inv_two_sigma_sq))
                 for t in range(n):
-                    update(row, 0, t, cell[0, t], cell[1, t])
+                    update(state, j, first + np.uint64(t), e0[t], e1[t])
                 q += n
             cells += count
         return cells
