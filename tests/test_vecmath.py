@@ -14,7 +14,7 @@ Z = np.linspace(-0.98, 0.98, 4001)
 THETA = np.linspace(-math.pi / 4, math.pi / 4, 4001)
 
 
-@njit(cache=True)
+@njit  # no cache: numba would not see edits of the vecmath functions it inlines
 def compiled(x, z, theta):  # type: ignore[no-untyped-def]
     out = np.empty((3, x.size))
     for k in range(x.size):
@@ -45,7 +45,7 @@ def test_bearing_within_1e_11_absolute_and_its_sign() -> None:
     assert bearing(1.0, 1.0, math.sqrt(2.0)) > 0 > bearing(-1.0, 1.0, math.sqrt(2.0))
 
 
-@njit(cache=True)
+@njit  # no cache: numba would not see edits of the vecmath functions it inlines
 def compiled32(x, z, theta):  # type: ignore[no-untyped-def]
     out = np.empty((3, x.size), dtype=np.float32)
     for k in range(x.size):

@@ -157,6 +157,15 @@ class NativeMcapWriter:
         for row in zip(*columns.values(), strict=True):
             self.write_reading(dict(zip(columns, row, strict=True)))
 
+    def add_metadata(self, name: str, data: dict[str, str]) -> None:
+        """Append an MCAP metadata record ``name`` (e.g. a recording's start, a gap in it).
+
+        Readers list them with ``mcap.reader.make_reader(stream).iter_metadata()``
+        (a file cut short, without a summary: ``NonSeekingReader(stream).iter_metadata()``).
+        """
+        assert self._writer is not None, "use NativeMcapWriter as a context manager"
+        self._writer.add_metadata(name, dict(data))
+
     def flush(self) -> None:
         """Close the chunk in progress and make everything written so far durable (fsync)."""
         assert self._writer is not None and self._handle is not None
