@@ -200,3 +200,32 @@ def test_negative_log_times_are_shifted_to_zero(tmp_path: Path) -> None:
     write_map_mcap(tmp_path / "map.mcap", result)
     assert [t for t, _ in messages(tmp_path / "map.mcap", "/beams")] == [0, 10**9]
     assert [t for t, _ in messages(tmp_path / "map.mcap", "/map")] == [0, 10**9]
+
+
+@pytest.mark.parametrize("block", [7, 256])
+def test_beam_json_is_byte_for_byte_the_json_of_the_beam_dicts(
+        result: FuseResult, block: int, monkeypatch: pytest.MonkeyPatch) -> None:
+    from sonarmap.io import map_mcap
+
+    monkeypatch.setattr(map_mcap, "_UPDATES_A_BLOCK", block)
+    times = map_mcap._Times.of(result)
+    fast = list(map_mcap.beam_updates_json(result, times))
+    assert fast == [(stamp_ns, map_mcap._json(update))
+                    for stamp_ns, update in map_mcap.beam_updates(result, times)]
+
+
+def test_beams_the_template_cannot_hold_take_the_dicts(result: FuseResult) -> None:
+    import dataclasses
+
+    from sonarmap.io.map_mcap import _json, _Times, beam_updates, beam_updates_json
+
+    far = dataclasses.replace(result, beams=dataclasses.replace(
+        result.beams, sensor_x_m=result.beams.sensor_x_m + 2e9))  # beyond json_text.MAX_DECIMAL
+    times = _Times.of(far)
+    assert list(beam_updates_json(far, times)) == [
+        (stamp_ns, _json(update)) for stamp_ns, update in beam_updates(far, times)]
+    broken = dataclasses.replace(result, beams=dataclasses.replace(
+        result.beams, range_m=np.where(np.arange(len(result.beams)) == 5, np.inf,
+                                       result.beams.range_m)))
+    with pytest.raises(ValueError, match="not JSON compliant"):
+        list(beam_updates_json(broken, _Times.of(broken)))

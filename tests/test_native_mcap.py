@@ -192,3 +192,47 @@ def test_a_streaming_writer_closes_a_complete_file_after_an_error(tmp_path: Path
         raise KeyboardInterrupt
     report = McapReadReport()
     assert len(list(iter_mcap_messages(path, report))) == 1 and report.complete
+
+
+def test_unusual_but_valid_messages_read_as_the_plain_ones(tmp_path: Path) -> None:
+    plain = [{**GOOD, "time": 0.5 * i, "range": 1.0 + i, "sensor": i % 20} for i in range(8)]
+    unusual = [dict(m) for m in plain]
+    unusual[2]["x"] = 0  # an integer where the writer writes a float
+    unusual[3]["range"] = "inf"
+    unusual[4] = {k: unusual[4][k] for k in reversed(list(unusual[4]))}  # other key order
+    unusual[5]["time"] = unusual[4]["time"]  # a repeated time
+    unusual[6]["range"] = 1e308
+    unusual[7]["theta"] = -0.0
+    log = collect(write_messages(tmp_path / "u.mcap", *unusual))
+    assert log.range_m[3] == math.inf and log.robot_x_m[2] == 0.0 and log.range_m[6] == 1e308
+    np.testing.assert_array_equal(log.time_s, [m["time"] for m in unusual])
+    assert math.copysign(1.0, log.robot_theta_rad[7]) == -1.0
+
+
+@pytest.mark.parametrize("bad, match", [
+    ({**GOOD, "time": math.inf}, "must be a finite number"),
+    ({**GOOD, "sensor": -1}, "must be a non-negative integer"),
+    ({**GOOD, "sensor": True}, "must be a non-negative integer"),
+    ({**GOOD, "range": 1e400}, "must be a finite number"),
+    ({**GOOD, "scan": 3}, "differ from the first reading's"),
+])
+def test_a_bad_message_after_good_ones_is_caught_and_named(tmp_path: Path, bad: dict[str, object],
+                                                           match: str) -> None:
+    good = [{**GOOD, "time": 0.1 * i} for i in range(5)]
+    path = write_messages(tmp_path / "bad.mcap", *good, {**bad, "time": bad["time"] + 1.0}, GOOD)
+    with pytest.raises(LogFormatError, match=match) as raised:
+        collect(path)
+    assert f"{TOPIC} message 6" in str(raised.value)
+    log = collect(path, LogOptions(sensor_count=20, skip_bad=True))
+    assert len(log) == 5
+    assert log.skipped["malformed_message"] == 2  # the bad one, and the last: time goes backwards
+
+
+def test_skip_bad_checks_time_against_the_last_reading_taken(tmp_path: Path) -> None:
+    times = [0.0, 1.0, 5.0, 2.0, 3.0, 6.0]  # 5.0 has a bad range: skipped, so 2.0 is fine
+    messages = [{**GOOD, "time": t} for t in times]
+    messages[2]["range"] = -1.0
+    log = collect(write_messages(tmp_path / "s.mcap", *messages),
+                  LogOptions(sensor_count=20, skip_bad=True))
+    np.testing.assert_array_equal(log.time_s, [0.0, 1.0, 2.0, 3.0, 6.0])
+    assert log.skipped["malformed_message"] == 1

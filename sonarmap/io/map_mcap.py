@@ -49,9 +49,11 @@ References used (read, not copied, except the schemas, which are data):
 from __future__ import annotations
 
 import base64
+import functools
 import heapq
 import json
 import math
+import re
 from collections.abc import Iterator
 from dataclasses import dataclass
 from importlib import resources
@@ -65,6 +67,7 @@ from mcap.writer import CompressionType, Writer
 from mcap_ros2._dynamic import serialize_dynamic
 
 from sonarmap import __version__
+from sonarmap.io import json_text
 
 if TYPE_CHECKING:
     from sonarmap.fuse import FuseResult
@@ -167,11 +170,12 @@ def write_map_mcap(path: Path, result: FuseResult) -> None:
 
         latched(times.start_ns)
         # In time order, so that chunks cover disjoint spans and a player reads them in turn.
-        timed = heapq.merge(((t, channels["beams"], u) for t, u in beam_updates(result, times)),
-                            ((t, channels["doorways"], u) for t, u in doorway_updates(result, times)),
+        timed = heapq.merge(((t, channels["beams"], data) for t, data in beam_updates_json(result, times)),
+                            ((t, channels["doorways"], _json(update))
+                             for t, update in doorway_updates(result, times)),
                             key=lambda item: item[0])
-        for stamp_ns, channel, update in timed:
-            _add_json(writer, channel, stamp_ns, update)
+        for stamp_ns, channel, data in timed:
+            writer.add_message(channel, stamp_ns, data, stamp_ns)
         if times.end_ns != times.start_ns:
             latched(times.end_ns)
         writer.finish()  # type: ignore[no-untyped-call]
@@ -220,8 +224,15 @@ def _schema(name: str) -> bytes:
 
 
 def _add_json(writer: Writer, channel: int, stamp_ns: int, message: dict[str, Any]) -> None:
-    data = json.dumps(message, separators=(",", ":"), allow_nan=False).encode()
-    writer.add_message(channel, stamp_ns, data, stamp_ns)
+    writer.add_message(channel, stamp_ns, _json(message), stamp_ns)
+
+
+def _json(message: dict[str, Any]) -> bytes:
+    return _JSON_ENCODER.encode(message).encode()
+
+
+# json.dumps(message, separators=(",", ":"), allow_nan=False), without a new encoder per call
+_JSON_ENCODER = json.JSONEncoder(separators=(",", ":"), allow_nan=False)
 
 
 def _stamp(stamp_ns: int) -> dict[str, int]:
@@ -346,13 +357,100 @@ def beam_updates(result: FuseResult, times: _Times) -> Iterator[tuple[int, dict[
     ends = np.r_[starts[1:], time_s.size]
     for start, end in zip(starts.tolist(), ends.tolist(), strict=True):
         stamp_ns = times.ns(float(time_s[start]))
-        entities = [
-            _entity(f"beam/{int(result.sensor[k])}", stamp_ns,
-                    lines=[_line(_LINE_LOOP, _points(x[k], y[k]),
-                                 ECHO_RGBA if echo[k] else NO_ECHO_RGBA, 1.5)])
-            for k in order[start:end].tolist()
-        ]
+        entities = [_beam_entity(int(result.sensor[k]), stamp_ns, _points(x[k], y[k]), bool(echo[k]))
+                    for k in order[start:end].tolist()]
         yield stamp_ns, {"deletions": [], "entities": entities}
+
+
+def _beam_entity(sensor: int, stamp_ns: int, points: list[dict[str, Any]],
+                 echo: bool) -> dict[str, Any]:
+    return _entity(f"beam/{sensor}", stamp_ns,
+                   lines=[_line(_LINE_LOOP, points, ECHO_RGBA if echo else NO_ECHO_RGBA, 1.5)])
+
+
+def beam_updates_json(result: FuseResult, times: _Times) -> Iterator[tuple[int, bytes]]:
+    """:func:`beam_updates` as the JSON map.mcap holds, byte for byte, built with numpy.
+
+    ``json.dumps`` of the nested dicts costs ~165 µs an update of ten beams; here
+    every beam of a block fills the template of its entity's JSON
+    (:func:`_beam_template`) column by column (:mod:`sonarmap.io.json_text`).
+    Values that template cannot hold (non-finite or huge coordinates, which the
+    dicts turn into ``json``'s ``ValueError`` or an exponent) take the dicts.
+    """
+    if len(result.beams) == 0:
+        return
+    x, y = beam_outlines(result)
+    x, y = np.round(x, COORD_DECIMALS), np.round(y, COORD_DECIMALS)
+    order = np.argsort(result.time_s, kind="stable")  # several logs may overlap in time
+    time_s = result.time_s[order]
+    starts = np.flatnonzero(np.r_[True, time_s[1:] != time_s[:-1]])
+    stamps_ns = [times.ns(t) for t in time_s[starts].tolist()]
+    sensor = result.sensor[order]
+    if not (json_text.fits(x, json_text.MAX_DECIMAL) and json_text.fits(y, json_text.MAX_DECIMAL)
+            and max(stamps_ns) // 1_000_000_000 < json_text.MAX_INTEGER
+            and sensor.min() >= 0 and sensor.max() < json_text.MAX_INTEGER):
+        yield from ((stamp_ns, _json(update)) for stamp_ns, update in beam_updates(result, times))
+        return
+    stamp_of_beam = np.repeat(np.array(stamps_ns, dtype=np.int64), np.diff(np.r_[starts, order.size]))
+    columns = {"sec": stamp_of_beam // 1_000_000_000, "nsec": stamp_of_beam % 1_000_000_000,
+               "sensor": sensor, "echo": (result.beams.occ_weight[order] > 0).astype(np.intp)}
+    for i in range(1 + ARC_POINTS):
+        columns[f"x{i}"], columns[f"y{i}"] = x[order, i], y[order, i]
+    head, tail = _UPDATE_JSON
+    bounds = np.r_[starts, order.size].tolist()
+    for first in range(0, len(starts), _UPDATES_A_BLOCK):
+        block = bounds[first:first + _UPDATES_A_BLOCK + 1]
+        text, ends = _beam_rows({name: column[block[0]:block[-1]] for name, column in columns.items()})
+        ends = np.r_[0, ends].tolist()
+        for k, stamp_ns in enumerate(stamps_ns[first:first + len(block) - 1]):
+            begin, end = ends[block[k] - block[0]], ends[block[k + 1] - block[0]]
+            yield stamp_ns, head + text[begin:end - 1] + tail  # less the last entity's ","
+
+
+_UPDATES_A_BLOCK = 256  # ~2,500 beams: ~2 MB of text rows at a time
+
+
+def _beam_rows(columns: dict[str, npt.NDArray[Any]]) -> tuple[bytes, npt.NDArray[np.int64]]:
+    """Each beam's entity JSON and a "," after it, one after another, and where each ends."""
+    constants, holes = _beam_template()
+    fields = {name: json_text.integer_field(columns[name]) for name in ("sec", "nsec", "sensor")}
+    fields["color"] = json_text.choice_field(_BEAM_COLORS, columns["echo"])
+    coordinates = [hole for hole in holes if hole not in fields]
+    texts = json_text.decimal_field(np.stack([columns[name] for name in coordinates], axis=1),
+                                    COORD_DECIMALS)  # one call for all: numpy's overhead is per call
+    fields.update((name, texts[:, k]) for k, name in enumerate(coordinates))
+    rows = json_text.Rows(columns["sec"].size, _ROW_BYTES)
+    rows.add(json_text.constant_field(constants[0]))
+    for hole, constant in zip(holes, constants[1:], strict=True):
+        rows.add(fields[hole])
+        rows.add(json_text.constant_field(constant))
+    return rows.texts()
+
+
+_ROW_BYTES = 1024  # a beam entity's JSON is ~700 bytes; Rows grows if it needs more
+
+
+@functools.cache
+def _beam_template() -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """The JSON of :func:`_beam_entity` and a ",", split around its variable parts.
+
+    Returns the constant texts and, between each two, the name of what goes there:
+    ``sec``, ``nsec``, ``sensor``, ``x<i>``, ``y<i>`` (outline point i) or ``color``.
+    """
+    points = [{"x": f"@x{i}@", "y": f"@y{i}@", "z": 0.0} for i in range(1 + ARC_POINTS)]
+    entity = _beam_entity(0, 0, points, True)
+    entity["id"] = "beam/@sensor@"
+    entity["timestamp"] = {"sec": "@sec@", "nsec": "@nsec@"}
+    entity["lines"][0]["color"] = "@color@"
+    parts = re.split(r'"@(\w+)@"|@(\w+)@', _JSON_ENCODER.encode(entity) + ",")
+    constants = tuple(parts[0::3])
+    holes = tuple(quoted or bare for quoted, bare in zip(parts[1::3], parts[2::3], strict=True))
+    return constants, holes
+
+
+_BEAM_COLORS = (_JSON_ENCODER.encode(_color(NO_ECHO_RGBA)), _JSON_ENCODER.encode(_color(ECHO_RGBA)))
+_UPDATE_JSON = tuple(_JSON_ENCODER.encode({"deletions": [], "entities": ["@@"]}).encode()
+                     .split(b'"@@"'))
 
 
 def doorway_updates(result: FuseResult, times: _Times) -> Iterator[tuple[int, dict[str, Any]]]:

@@ -54,8 +54,12 @@ def iter_mcap_log(path: Path, options: LogOptions, chunk_readings: int) -> Itera
     report = McapReadReport()
     collectors = {kind: make(path, options) for kind, make in MCAP_COLLECTORS.items()}
     ignored: Counter[str] = Counter()
+    takers = tuple(collector.accept for collector in collectors.values())
     for message in iter_mcap_messages(path, report, skip_bad=options.skip_bad):
-        if not any(collector.accept(message) for collector in collectors.values()):
+        for accept in takers:  # a loop, not any(generator): this runs once a message
+            if accept(message):
+                break
+        else:
             ignored[message.schema.name if message.schema else "(no schema)"] += 1
     found = {kind: log for kind, collector in collectors.items()
              if (log := collector.finish()) is not None}

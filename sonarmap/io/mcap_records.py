@@ -24,6 +24,7 @@ are ``mcap.records``'; the walk over them is ours.
 from __future__ import annotations
 
 import io
+import operator
 import os
 import struct
 import zlib
@@ -44,6 +45,7 @@ from sonarmap.errors import InputError
 MAGIC = b"\x89MCAP0\r\n"
 _RECORD_PREFIX = struct.Struct("<BQ")  # opcode, length
 _FOOTER = struct.Struct("<BQQQI")  # opcode, length 20, summary start, summary offset start, CRC
+_MESSAGE_HEADER = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
 MAX_CHUNK_BYTES = 1 << 31  # a declared uncompressed size beyond this is damage, not data
 MAX_PROBLEMS_KEPT = 20
 
@@ -59,6 +61,26 @@ class McapMessage:
     publish_time_ns: int
     data: bytes
     offset: int
+
+
+_new_object = object.__new__
+_set_attribute = object.__setattr__
+_log_time = operator.attrgetter("log_time_ns")
+
+
+def _make_message(channel: Channel, schema: Schema | None, log_time_ns: int, publish_time_ns: int,
+                  data: bytes, offset: int) -> McapMessage:
+    """``McapMessage(...)`` at half the cost, for the per-message loop of a chunk.
+
+    A frozen dataclass's ``__init__`` sets each field through ``object.__setattr__``
+    (about 1 µs for six); setting the instance dictionary at once makes the same
+    object (equal, same hash, same repr).
+    """
+    message = _new_object(McapMessage)
+    _set_attribute(message, "__dict__", {
+        "channel": channel, "schema": schema, "log_time_ns": log_time_ns,
+        "publish_time_ns": publish_time_ns, "data": data, "offset": offset})
+    return message
 
 
 @dataclass
@@ -188,8 +210,7 @@ class _RecordWalker:
     def _message(self, record: Message, offset: int) -> McapMessage:
         channel = self.channels.get(record.channel_id)
         if channel is None:
-            raise _Damaged(f"a message on channel {record.channel_id}, which no Channel record "
-                           f"declared before it")
+            raise _undeclared_channel(record.channel_id)
         self.report.messages += 1
         return McapMessage(channel, self.schemas.get(channel.schema_id), record.log_time,
                            record.publish_time, record.data, offset)
@@ -200,7 +221,7 @@ class _RecordWalker:
         except _Damaged as err:
             self._damaged(f"byte {offset}: damaged chunk: {err}", "chunks")
             return
-        messages.sort(key=lambda m: m.log_time_ns)  # stable: ties keep file order
+        messages.sort(key=_log_time)  # stable: ties keep file order
         yield from messages
 
     def _damaged(self, problem: str, what: str) -> None:
@@ -221,19 +242,58 @@ class _RecordWalker:
         if chunk.uncompressed_crc and zlib.crc32(data) != chunk.uncompressed_crc:
             raise _Damaged(f"CRC mismatch (the chunk says {chunk.uncompressed_crc:#010x}, its "
                            f"data have {zlib.crc32(data):#010x})")
-        messages = []
         before = self.report.messages
         try:
-            for _, opcode, record_body in _records(io.BytesIO(data), 0, len(data)):
-                message = self._record(opcode, record_body, offset)
-                if message is not None:
-                    messages.append(message)
+            messages = self._chunk_records(data, offset)
         except _Overrun as cut:
             self.report.messages = before
             raise _Damaged(f"a record at byte {cut.offset} of its data overruns them") from None
         except _Damaged:
             self.report.messages = before
             raise
+        return messages
+
+
+    def _chunk_records(self, data: bytes, offset: int) -> list[McapMessage]:
+        """The messages of a chunk's decompressed ``data``; ``offset`` is the chunk's.
+
+        The same walk as :func:`_records` over the buffer itself: a chunk holds
+        thousands of small messages, and a stream and a parser object per record
+        cost more than the message.  Every declared length is checked against the
+        data before use; a Message record too short for its header, and every
+        other record, is parsed by :meth:`_record` (its errors, its wording).
+        """
+        messages: list[McapMessage] = []
+        append = messages.append
+        unpack_prefix = _RECORD_PREFIX.unpack_from
+        unpack_header = _MESSAGE_HEADER.unpack_from
+        prefix_size, header_size = _RECORD_PREFIX.size, _MESSAGE_HEADER.size
+        channels, schemas = self.channels, self.schemas
+        end = len(data)
+        at = 0
+        taken = 0
+        while at < end:
+            if at + prefix_size > end:
+                raise _Overrun(at)
+            opcode, length = unpack_prefix(data, at)
+            body_at = at + prefix_size
+            next_at = body_at + length
+            if next_at > end:
+                raise _Overrun(at)
+            if opcode == Opcode.MESSAGE and length >= header_size:
+                channel_id, _, log_time_ns, publish_time_ns = unpack_header(data, body_at)
+                channel = channels.get(channel_id)
+                if channel is None:
+                    raise _undeclared_channel(channel_id)
+                append(_make_message(channel, schemas.get(channel.schema_id), log_time_ns,
+                                     publish_time_ns, data[body_at + header_size:next_at], offset))
+                taken += 1
+            else:
+                message = self._record(opcode, data[body_at:next_at], offset)
+                if message is not None:
+                    append(message)
+            at = next_at
+        self.report.messages += taken
         return messages
 
 
@@ -269,6 +329,10 @@ class _Overrun(Exception):
 
 class _Damaged(Exception):
     """A record's contents are inconsistent; the message says how."""
+
+
+def _undeclared_channel(channel_id: int) -> _Damaged:
+    return _Damaged(f"a message on channel {channel_id}, which no Channel record declared before it")
 
 
 def _decompress(chunk: Chunk) -> bytes:

@@ -27,16 +27,19 @@ from __future__ import annotations
 
 import json
 import math
+import operator
 import os
 import tempfile
 from array import array
 from collections import Counter
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
 from typing import IO, Any
 
 import numpy as np
+from mcap.records import Channel, Schema
 from mcap.writer import CompressionType, Writer
 
 from sonarmap import __version__
@@ -74,6 +77,8 @@ READING_SCHEMA: dict[str, Any] = {
     "additionalProperties": False,
 }
 _FIELDS = (*REQUIRED_COLUMNS, *MOUNT_COLUMNS, SCAN_COLUMN)
+_INTEGER_FIELDS = frozenset(("sensor", SCAN_COLUMN))
+_ENCODER = json.JSONEncoder(separators=(",", ":"))  # json.dumps(..., separators=...) makes one a call
 
 
 class NativeMcapWriter:
@@ -135,7 +140,7 @@ class NativeMcapWriter:
         message = {name: _json_value(name, reading[name]) for name in _FIELDS if name in reading}
         time_ns = min(max(0, round(float(reading["time"]) * 1e9)), 2**64 - 1)
         self._writer.add_message(self._channel, log_time=time_ns, publish_time=time_ns,
-                                 data=json.dumps(message, separators=(",", ":")).encode())
+                                 data=_ENCODER.encode(message).encode())
         self.readings += 1
 
     def write(self, log: SonarLog) -> None:
@@ -220,24 +225,40 @@ class NativeCollector:
     has (unless the mounts are given).  A bad message raises
     :class:`LogFormatError` naming the topic, the message's number and log time,
     the field and the value, or with ``options.skip_bad`` is counted and skipped.
+
+    Speed: a message like the first good one (the same fields, each of the type
+    the writer writes, every value plainly valid) is taken by :meth:`_take_plain`,
+    a few comparisons on the whole message.  Anything else goes through the
+    field-by-field checks of :meth:`_parse` and :meth:`_add`, which decide and word
+    every error; the plain path only ever takes messages they would take, so
+    both paths give the same readings, errors and skips.
     """
 
     def __init__(self, path: Path, options: LogOptions) -> None:
         self.path = path
         self.options = options
-        self.rows: dict[str, array[float]] | None = None  # 8 bytes a value, unlike a list
+        self.columns: tuple[str, ...] | None = None  # the first good reading's fields, _FIELDS order
+        self.values = array("d")  # the readings' values, row after row; 8 bytes a value
         self.last_time = -math.inf
         self.last_scan = -math.inf
         self.count = 0
         self.skipped: Counter[str] = Counter()
         self.problems: list[str] = []
+        self._channel: Channel | None = None  # the channel and schema of the last reading taken
+        self._schema: Schema | None = None
+        self._plain: _PlainReading | None = None
 
     def accept(self, message: McapMessage) -> bool:
         """Take ``message`` if it is a native reading; False for any other message."""
-        schema = message.schema
-        if schema is None or schema.name != SCHEMA_NAME or message.channel.message_encoding != "json":
-            return False
+        if message.channel is not self._channel or message.schema is not self._schema:
+            schema = message.schema
+            if (schema is None or schema.name != SCHEMA_NAME
+                    or message.channel.message_encoding != "json"):
+                return False
+            self._channel, self._schema = message.channel, schema
         self.count += 1
+        if self._plain is not None and self._take_plain(self._plain, message.data):
+            return True
         try:
             self._add(self._parse(message))
         except LogFormatError as err:
@@ -246,6 +267,37 @@ class NativeCollector:
             self.skipped["malformed_message"] += 1
             if len(self.problems) < MAX_PROBLEMS_KEPT:
                 self.problems.append(str(err))
+        return True
+
+    def _take_plain(self, plain: _PlainReading, data: bytes) -> bool:
+        """Take ``data`` if it is plainly a good reading; False leaves it to the full checks.
+
+        ``raw_decode`` of the UTF-8 text is what ``json.loads`` does for such bytes,
+        without its encoding detection; the sum of the values is finite only when
+        every value is (a sum that overflows goes to the full checks, which take it).
+        """
+        try:
+            text = data.decode()
+            fields, end = _DECODER.raw_decode(text)
+            if end != len(text) or type(fields) is not dict or fields.keys() != plain.names:
+                return False
+            values = plain.get(fields)
+            if tuple(map(type, values)) != plain.types:
+                return False
+            time_s, sensor, range_m = values[0], values[_SENSOR_AT], values[_RANGE_AT]
+            total = sum(values)
+        except (UnicodeDecodeError, ValueError, OverflowError):  # JSONDecodeError is a ValueError
+            return False
+        if not (total - total == 0.0 and time_s >= self.last_time and 0 <= sensor < plain.sensors
+                and range_m >= 0.0):
+            return False
+        if plain.scan_at is not None:
+            scan = values[plain.scan_at]
+            if not scan >= self.last_scan or scan < 0:
+                return False
+            self.last_scan = scan
+        self.last_time = time_s
+        self.values.extend(values)
         return True
 
     def _error(self, message: McapMessage, problem: str, name: str | None = None,
@@ -300,48 +352,80 @@ class NativeCollector:
         if fields.get(SCAN_COLUMN, self.last_scan) < self.last_scan:
             raise LogFormatError(str(self.path), 0, f"{TOPIC} message {self.count}: scan numbers "
                                  f"must not decrease", SCAN_COLUMN, repr(fields[SCAN_COLUMN]))
-        if self.rows is None:
-            self.rows = {name: array("d") for name in _FIELDS if name in fields}
-        if set(fields) != set(self.rows):
+        if self.columns is None:
+            self.columns = tuple(name for name in _FIELDS if name in fields)
+            self._plain = _PlainReading.of(self.columns, self.options)
+        if set(fields) != set(self.columns):
             raise LogFormatError(str(self.path), 0, f"{TOPIC} message {self.count}: fields "
                                  f"{sorted(fields)} differ from the first reading's "
-                                 f"{sorted(self.rows)}")
+                                 f"{sorted(self.columns)}")
         self.last_time = fields["time"]
         self.last_scan = fields.get(SCAN_COLUMN, self.last_scan)
-        for name, value in fields.items():
-            self.rows[name].append(value)
+        self.values.extend([fields[name] for name in self.columns])
 
     def finish(self) -> SonarLog | None:
         """The readings gathered, or None when there were no native messages."""
         if self.count == 0:
             return None
-        rows = self.rows
-        if rows is None:
+        columns = self.columns
+        if columns is None:
             raise InputError(f"{self.path}: no usable readings: all {self.skipped.total()} "
                              f"messages are malformed; the first: {self.problems[0]}")
+        table = np.frombuffer(self.values, dtype=np.float64).reshape(-1, len(columns))
 
         def column(name: str) -> FloatArray:
-            return np.asarray(rows[name], dtype=np.float64)
+            return np.ascontiguousarray(table[:, columns.index(name)])
 
         def optional(name: str) -> FloatArray | None:
-            return column(name) if name in rows else None
+            return column(name) if name in columns else None
 
         return SonarLog(
             source=str(self.path), time_s=column("time"), robot_x_m=column("x"),
             robot_y_m=column("y"), robot_theta_rad=column("theta"),
-            sensor=np.asarray(rows["sensor"], dtype=np.int64), range_m=column("range"),
+            sensor=column("sensor").astype(np.int64), range_m=column("range"),
             mount_x_m=optional("sensor_x"), mount_y_m=optional("sensor_y"),
             mount_yaw_rad=optional("sensor_yaw"),
-            scan=np.asarray(rows[SCAN_COLUMN], dtype=np.int64) if SCAN_COLUMN in rows else None,
+            scan=column(SCAN_COLUMN).astype(np.int64) if SCAN_COLUMN in columns else None,
             skipped=self.skipped, problems=tuple(self.problems),
         )
 
 
+_DECODER = json.JSONDecoder()  # json.loads' own decoder: the same objects for the same text
+_SENSOR_AT = _FIELDS.index("sensor")  # the required fields come first, in _FIELDS order
+_RANGE_AT = _FIELDS.index("range")
+
+
+@dataclass(frozen=True)
+class _PlainReading:
+    """What a plainly good reading looks like, given the first good reading's ``columns``.
+
+    ``names`` its fields; ``get`` their values in ``columns`` order; ``types`` the
+    types :class:`NativeMcapWriter` writes (integers for ``sensor`` and ``scan``,
+    floats otherwise: an integer ``x`` or a string range is valid but takes the
+    full checks); ``sensors`` the bound on ``sensor`` (none when mounts are given).
+    """
+
+    names: frozenset[str]
+    get: Callable[[dict[str, Any]], tuple[Any, ...]]
+    types: tuple[type, ...]
+    sensors: float
+    scan_at: int | None
+
+    @classmethod
+    def of(cls, columns: tuple[str, ...], options: LogOptions) -> _PlainReading:
+        return cls(
+            names=frozenset(columns), get=operator.itemgetter(*columns),
+            types=tuple(int if name in ("sensor", SCAN_COLUMN) else float for name in columns),
+            sensors=math.inf if MOUNT_COLUMNS[0] in columns else options.sensor_count,
+            scan_at=columns.index(SCAN_COLUMN) if SCAN_COLUMN in columns else None,
+        )
+
+
 def _json_value(name: str, value: float | int) -> float | int | str:
-    if name in ("sensor", SCAN_COLUMN):
+    if name in _INTEGER_FIELDS:
         return int(value)
     value = float(value)
-    if math.isfinite(value):
+    if value - value == 0.0:  # finite; math.isfinite costs a call
         return value
     if name != "range":
         raise ValueError(f"{name} must be finite, got {value!r}")

@@ -10,16 +10,26 @@ across reading counts, so the slow baseline runs on fewer readings.
 
 Targets (reported, never enforced): at least 100 M cell updates/s on one core
 for the default model, and at least 20 times the numpy baseline.
+
+Then the I/O rows: reading the same readings from a CSV log and from a native
+MCAP recording (readings/s, and as ratios to the CSV reader and to a bare
+``json.loads`` of the recording's messages, the floor of any JSON reader), and
+writing map.mcap (beams/s, and as a ratio to ``json.dumps`` of the scene's dicts,
+the encoding it replaced).  Ratios to a baseline timed in the same process hold
+still on a busy machine, where absolute rates do not.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import math
+import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 import numba
 import numpy as np
@@ -31,6 +41,12 @@ from sonarmap.fuse import kernel_constants
 from sonarmap.grid import GridGeometry, grid_for
 from sonarmap.heuristics.safety_circle import safe_radii
 from sonarmap.integrators import INTEGRATORS
+from sonarmap.io import LogOptions, read_log
+from sonarmap.io.csv_writer import write_csv_log
+from sonarmap.io.map_mcap import _json, _Times, beam_updates, write_map_mcap
+from sonarmap.io.mcap_records import McapReadReport, iter_mcap_messages
+from sonarmap.io.native_mcap import write_native_mcap
+from sonarmap.readings import SonarLog
 from sonarmap.ring import ring_mounts
 from sonarmap.sweep import Sweep, build_sweep, sector_bounds
 
@@ -48,10 +64,12 @@ class Plan:
     readings: int
     kernel_min_s: float
     numpy_readings: dict[float, int]
+    io_readings: int
 
 
-FULL = Plan(400_000, 0.5, {0.1: 500, 0.05: 200, 0.02: 100})
-QUICK = Plan(5_000, 0.01, {0.1: 20, 0.05: 10, 0.02: 5})
+FULL = Plan(400_000, 0.5, {0.1: 500, 0.05: 200, 0.02: 100}, 100_000)
+QUICK = Plan(5_000, 0.01, {0.1: 20, 0.05: 10, 0.02: 5}, 2_000)
+TARGET_NATIVE_READINGS_PER_S = 150e3
 
 
 def room_workload(readings: int, sensors: SensorConfig, seed: int = 0) -> BeamBatch:
@@ -187,6 +205,74 @@ def _mark(met: bool) -> str:
     return "met" if met else "MISSED"
 
 
+def room_log(readings: int, sensors: SensorConfig, seed: int = 0) -> SonarLog:
+    """``readings`` of the ring at random poses in the room as a log, 0.1 s a scan of the ring."""
+    rng = np.random.default_rng(seed)
+    index = np.arange(readings)
+    poses = math.ceil(readings / sensors.count)
+    x, y = rng.uniform(WALL_CLEARANCE_M, ROOM_M - WALL_CLEARANCE_M, (2, poses))
+    theta = rng.uniform(-math.pi, math.pi, poses)
+    pose = index // sensors.count
+    range_m = np.round(rng.uniform(sensors.min_range_m, sensors.max_range_m, readings), 3)
+    return SonarLog("bench", pose * 0.1, x[pose], y[pose], theta[pose], index % sensors.count,
+                    range_m)
+
+
+@dataclass(frozen=True)
+class IoRow:
+    """One I/O line: what was timed, over how many items, and its baseline."""
+
+    what: str
+    unit: str
+    items: int
+    seconds: float
+    baseline: str
+    baseline_seconds: float
+
+    @property
+    def ratio(self) -> float:
+        return self.baseline_seconds / self.seconds
+
+
+def measure_io(plan: Plan, config: Config) -> list[IoRow]:
+    """Read a CSV log and a native MCAP of the same readings; fuse it and write its map.mcap."""
+    from sonarmap.fuse import fuse
+
+    options = LogOptions(sensor_count=config.sensors.count)
+    log = room_log(plan.io_readings, config.sensors)
+    with tempfile.TemporaryDirectory() as temp:
+        csv_path = write_csv_log(f"{temp}/room.csv", log)
+        mcap_path = write_native_mcap(f"{temp}/room.mcap", log)
+        messages = [m.data for m in iter_mcap_messages(mcap_path, McapReadReport())]
+        csv_s, _ = best_seconds(lambda: len(read_log(csv_path, options)))
+        mcap_s, _ = best_seconds(lambda: len(read_log(mcap_path, options)))
+        loads_s, _ = best_seconds(lambda: len([json.loads(data) for data in messages]))
+        result = fuse([mcap_path], config)
+        times = _Times.of(result)
+        write_s, _ = best_seconds(lambda: write_map_mcap(Path(temp) / "map.mcap", result) or 0)
+        dumps_s, _ = best_seconds(lambda: sum(len(_json(update))
+                                              for _, update in beam_updates(result, times)))
+    n = len(log)
+    return [IoRow("read_log CSV", "readings", n, csv_s, "CSV", csv_s),
+            IoRow("read_log native MCAP", "readings", n, mcap_s, "CSV", csv_s),
+            IoRow("json.loads of its messages", "readings", n, loads_s, "CSV", csv_s),
+            IoRow("read_log native MCAP", "readings", n, mcap_s, "json.loads", loads_s),
+            IoRow("write map.mcap (all topics)", "beams", len(result.beams), write_s,
+                  "json.dumps beam dicts", dumps_s)]
+
+
+def report_io(rows: list[IoRow]) -> None:
+    """Print the I/O table and the native reader's target."""
+    print(f"\n{'I/O':<29} {'items':>8} {'items/s':>10}  {'baseline':<22} {'ratio':>6}")
+    for row in rows:
+        print(f"{row.what:<29} {row.items:>8,} {row.items / row.seconds:>10,.0f}  "
+              f"{row.baseline:<22} {row.ratio:>6.2f}")
+    native = next(row for row in rows if row.what == "read_log native MCAP")
+    rate = native.items / native.seconds
+    print(f"target: read_log of a native MCAP >= {TARGET_NATIVE_READINGS_PER_S:,.0f} readings/s: "
+          f"{rate:,.0f} ({_mark(rate >= TARGET_NATIVE_READINGS_PER_S)})")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description="Kernel throughput against a numpy baseline.")
     parser.add_argument("--quick", action="store_true", help="a smoke run with tiny counts")
@@ -202,6 +288,7 @@ def main() -> None:
             for safety in (False, True)
             for model in BeamModelName for method in IntegratorName]
     report(rows, (config.beam.model, config.integrator.method, config.safety_circle.enabled))
+    report_io(measure_io(plan, config))
 
 
 if __name__ == "__main__":
