@@ -8,7 +8,6 @@
 from __future__ import annotations
 
 import functools
-import time
 from collections import Counter
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
@@ -30,20 +29,17 @@ from sonarmap.batch import (
 )
 from sonarmap.chunks import in_context
 from sonarmap.config import Config, config_to_dict
-from sonarmap.decay import decay_parameters
 from sonarmap.decision import Label, label_cells
 from sonarmap.errors import InputError
 from sonarmap.grid import GridGeometry, grid_for
+from sonarmap.integrate import Integration
 from sonarmap.integrators import INTEGRATORS, State
 from sonarmap.io import iter_log, log_options
 from sonarmap.readings import SonarLog
-from sonarmap.sweep import build_sweep
 
 Progress = Callable[[int, int], None]
 """Called as ``progress(readings_done, readings_total)`` while the kernel runs."""
 
-KERNEL_CALL = 20_000
-"""Readings a kernel call takes at most (the progress bar moves between calls)."""
 
 
 @dataclass(frozen=True)
@@ -79,6 +75,7 @@ def fuse(
     *,
     skip_bad: bool = False,
     progress: Progress | None = None,
+    jobs: int = 1,
 ) -> FuseResult:
     """Fuse every reading of ``logs``, in order, into one certainty grid.
 
@@ -94,35 +91,43 @@ def fuse(
     """
     options = log_options(config, skip_bad=skip_bad)
     return fuse_sources([functools.partial(iter_log, path, options) for path in logs], config,
-                        progress=progress)
+                        progress=progress, jobs=jobs)
 
 
 def fuse_logs(sonar_logs: Sequence[SonarLog], config: Config, *,
-              progress: Progress | None = None) -> FuseResult:
+              progress: Progress | None = None, jobs: int = 1) -> FuseResult:
     """Fuse the readings of logs already read (see :func:`fuse`), in order."""
     return fuse_sources([functools.partial(iter, [log]) for log in sonar_logs], config,
-                        progress=progress)
+                        progress=progress, jobs=jobs)
 
 
 def fuse_sources(sources: Sequence[LogSource], config: Config, *,
-                 progress: Progress | None = None) -> FuseResult:
-    """Fuse the logs that ``sources`` give, in order: the pipeline of :func:`fuse`."""
+                 progress: Progress | None = None, jobs: int = 1) -> FuseResult:
+    """Fuse the logs that ``sources`` give, in order: the pipeline of :func:`fuse`.
+
+    ``jobs`` threads share the kernel's work; the map is the same bit for bit
+    whatever their number (see :mod:`sonarmap.integrate`).
+    """
     if not sources:
         raise InputError("no logs to fuse")
     facts = [_survey(source, config) for source in sources]
     grid = grid_for(config.grid, _bounds(facts))
     integrator = INTEGRATORS[config.integrator.method]
     state = integrator.create(grid.height, grid.width)
-    kernel = _Kernel(state, grid, config, progress, total=sum(f.read for f in facts))
+    total, done = sum(f.read for f in facts), 0
+    kernel = Integration(state, grid, config, jobs)
     chunks = []
-    for source, log_facts in zip(sources, facts, strict=True):
-        done = 0
-        for part in in_context(source(), config.safety_circle.window_s):
-            chunk = beams_in_context(part, log_facts.ring, config)
-            done += part.stop - part.start
-            kernel.integrate(chunk, done)
-            chunks.append(chunk)
-        kernel.log_done(log_facts.read)
+    try:
+        for source, log_facts in zip(sources, facts, strict=True):
+            for part in in_context(source(), config.safety_circle.window_s):
+                chunk = beams_in_context(part, log_facts.ring, config)
+                kernel.integrate(chunk)
+                chunks.append(chunk)
+                done += part.stop - part.start
+                if progress is not None:
+                    progress(min(done, total), total)
+    finally:
+        kernel.close()
     beams = join_chunks(chunks)
     occupancy = integrator.occupancy(state)
     labels = label_cells(occupancy, config.decision)
@@ -150,61 +155,8 @@ def _bounds(facts: Sequence[LogFacts]) -> tuple[float, float, float, float]:
     return min(x0), max(x1), min(y0), max(y1)
 
 
-def kernel_constants(config: Config, beam_width_rad: float | None = None) -> tuple[float, ...]:
-    """The kernel's trailing scalar arguments (see :func:`sonarmap.sweep.build_sweep`).
-
-    The beam width ω is the configured one unless given (a log may state its own).
-    """
-    amplitude, inv_two_sigma_sq = decay_parameters(config.decay)
-    width = config.sensors.beam_width_rad if beam_width_rad is None else beam_width_rad
-    return (width, config.sensors.max_error_m,
-            config.integrator.max_confidence, amplitude, inv_two_sigma_sq,
-            float(config.safety_circle.confine))
-
-
-class _Kernel:
-    """Runs the compiled cone walker over chunks of beams, in order, keeping time and counts.
-
-    The kernel takes one beam width per call, so a call also ends where ω changes
-    (readings keep their order: the result is that of one pass).
-    """
-
-    def __init__(self, state: State, grid: GridGeometry, config: Config,
-                 progress: Progress | None, total: int) -> None:
-        self.state, self.config, self.progress, self.total = state, config, progress, total
-        self.place = (grid.origin_x_m, grid.origin_y_m, grid.resolution_m)
-        self.sweep = build_sweep(config.beam.model, config.integrator.method,
-                                 config.safety_circle.enabled)
-        self.cells = 0
-        self.kernel_s = 0.0
-        self.logs_done = 0  # readings of the logs already fused
-        started = time.perf_counter()
-        empty = np.empty(0)
-        self._run(BeamBatch(*[empty] * len(BeamBatch.__dataclass_fields__)), None)  # compile/load
-        self.compile_s = time.perf_counter() - started
-
-    def _run(self, part: BeamBatch, beam_width_rad: float | None) -> int:
-        arrays = (getattr(part, name) for name in BeamBatch.__dataclass_fields__)
-        return int(self.sweep(self.state, *self.place, *arrays,
-                              *kernel_constants(self.config, beam_width_rad)))
-
-    def integrate(self, chunk: BeamChunk, done: int) -> None:
-        """Fuse ``chunk``; ``done`` readings of the current log are then behind us."""
-        batch, widths, total = chunk.batch, chunk.beam_width_rad, len(chunk.batch)
-        starts = np.union1d(np.flatnonzero(np.diff(widths)) + 1, np.arange(0, total, KERNEL_CALL))
-        for start, stop in zip(starts, [*starts[1:], total][:starts.size], strict=True):
-            began = time.perf_counter()
-            self.cells += self._run(batch[start:stop], float(widths[start]))
-            self.kernel_s += time.perf_counter() - began
-        if self.progress is not None:
-            self.progress(min(self.logs_done + done, self.total), self.total)
-
-    def log_done(self, read: int) -> None:
-        self.logs_done += read
-
-
 def _summary(facts: Sequence[LogFacts], beams: BeamChunk, grid: GridGeometry,
-             labels: npt.NDArray[np.int8], config: Config, kernel: _Kernel) -> dict[str, Any]:
+             labels: npt.NDArray[np.int8], config: Config, kernel: Integration) -> dict[str, Any]:
     logs = [f.accounting for f in facts]
     skipped = sum((f.skipped for f in facts), Counter())
     return {

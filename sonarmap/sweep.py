@@ -122,17 +122,19 @@ def max_sector_cells(r_max_m: float, beam_width_rad: float, resolution_m: float)
 @register_jitable
 def sector_spans(spans: Any, sx: float, sy: float, r_max: float, uy: float, lx: float,
                  ly: float, rx: float, ry: float, cos_half: float, origin_x_m: float,
-                 origin_y_m: float, resolution_m: float, width: int, height: int
-                 ) -> tuple[int, int, int]:
+                 origin_y_m: float, resolution_m: float, width: int, height: int,
+                 row_lo: int, row_hi: int) -> tuple[int, int, int]:
     """Scan-line arc filling (§6): per grid row j, the columns spans[j] = (first, last).
 
-    ``cos_half`` is cos(ω/2).  Returns (j0, j1, cells): the rows crossing the sector and
-    the number of cells.
+    ``cos_half`` is cos(ω/2); only rows row_lo <= j < row_hi are filled (a band of the
+    grid, see :func:`build_sweep`).  Returns (j0, j1, cells): the rows crossing the
+    sector and the number of cells.
     """
     if r_max <= 0.0:  # a no-echo reading shorter than ε: no empty region, no cells
         return 0, -1, 0
     y_lo, y_hi = sector_y_range(sy, r_max, uy, ly, ry, cos_half)
     j0, j1 = centre_span(y_lo, y_hi, origin_y_m, resolution_m, height)
+    j0, j1 = max(j0, row_lo), min(j1, row_hi - 1)
     cells = 0
     for j in range(j0, j1 + 1):
         lo, hi = sector_interval(origin_y_m + (j + 0.5) * resolution_m - sy, r_max,
@@ -224,9 +226,12 @@ def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: boo
     The kernel ``sweep(state, origin_x_m, origin_y_m, resolution_m, <the nine
     BeamBatch arrays in field order>, beam_width_rad, max_error_m,
     max_confidence, decay_amplitude, decay_inv_two_sigma_sq,
-    confine_to_safety_circle)`` integrates every
-    reading in order into ``state`` (see :mod:`sonarmap.integrators`) and returns
-    the number of cell updates.  Per reading it finds the beam's cells
+    confine_to_safety_circle, row_lo, row_hi)`` integrates every
+    reading in order into the rows row_lo <= j < row_hi of ``state`` (see
+    :mod:`sonarmap.integrators`) and returns the number of cell updates.  Cells
+    are computed from the whole grid's geometry whatever the band, so kernels
+    given disjoint bands of one grid, in any order or at once, update every cell
+    exactly as one kernel given all rows does.  Per reading it finds the beam's cells
     (:func:`sector_spans`), evaluates the beam model's f_E, f_O of all of them
     in one flat loop the compiler vectorises and the integrator's evidence in a second,
     then updates the cells row by row (vectorised too); decay (see
@@ -244,7 +249,7 @@ def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: boo
     def sweep(state, origin_x_m, origin_y_m, resolution_m, sensor_x_m, sensor_y_m,  # type: ignore[no-untyped-def]
               sensor_yaw_rad, range_m, empty_weight, occ_weight, robot_x_m, robot_y_m,
               safe_radius_m, beam_width_rad, max_error_m, max_confidence, decay_amplitude,
-              decay_inv_two_sigma_sq, confine_to_safety_circle):
+              decay_inv_two_sigma_sq, confine_to_safety_circle, row_lo, row_hi):
         height, width = state.shape[1], state.shape[2]
         # the edges' directions from the axis' by the angle-sum identities: one sincos per
         # reading instead of three
@@ -266,7 +271,7 @@ def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: boo
             rx, ry = ux * cos_half + uy * sin_half, uy * cos_half - ux * sin_half
             j0, j1, count = sector_spans(spans, sx, sy, reach_m(r, max_error_m, occ_weight[k]), uy,
                                          lx, ly, rx, ry, cos_half, origin_x_m, origin_y_m,
-                                         resolution_m, width, height)
+                                         resolution_m, width, height, row_lo, row_hi)
             end = empty_region_end_m(r, max_error_m, safe_radius_m[k],
                                      safety_circle and confine_to_safety_circle != 0.0)
             fill_geometry(work, spans, j0, j1, sx, sy, ux, uy, r, end, empty_weight[k],

@@ -11,6 +11,7 @@ import pytest
 from sonarmap.chunks import in_context
 from sonarmap.config import load_config
 from sonarmap.fuse import fuse, fuse_logs, fuse_sources
+from sonarmap.integrate import row_bands
 from sonarmap.io import LogOptions, iter_log, read_log
 from sonarmap.readings import SonarLog
 
@@ -72,3 +73,26 @@ def test_fuse_reads_files_in_chunks(monkeypatch: pytest.MonkeyPatch) -> None:
     chunked = fuse([LAB], config)
     np.testing.assert_array_equal(chunked.state, whole.state)
     np.testing.assert_array_equal(chunked.path_m[0], whole.path_m[0])
+
+
+@pytest.mark.parametrize("settings", [
+    [], ["decay.kind=distance"],
+    ["beam.model=quadratic", "integrator.method=addition", "decay.kind=constant"],
+])
+@pytest.mark.parametrize("jobs", [2, 3])
+def test_several_jobs_make_the_map_of_one_bit_for_bit(settings: list[str], jobs: int) -> None:
+    config = load_config(None, settings)
+    log = read_log(LAB, LogOptions(sensor_count=20))
+    one = fuse_logs([log], config)
+    many = fuse_logs([log], config, jobs=jobs)
+    np.testing.assert_array_equal(many.state, one.state)
+    assert many.summary["cells_updated"] == one.summary["cells_updated"]
+
+
+def test_row_bands_cover_the_grid_once_and_balance_the_work() -> None:
+    config = load_config()
+    result = fuse_logs([read_log(LAB, LogOptions(sensor_count=20))], config)
+    bands = row_bands(result.beams, result.grid, config.sensors.max_error_m, 4)
+    assert bands[0][0] == 0 and bands[-1][1] == result.grid.height
+    assert all(a[1] == b[0] for a, b in zip(bands, bands[1:], strict=False))
+    assert len(bands) == 4

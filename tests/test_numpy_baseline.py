@@ -23,7 +23,7 @@ from sonarmap.config import (  # noqa: E402
     load_config,
 )
 from sonarmap.decay import decay_parameters  # noqa: E402
-from sonarmap.fuse import kernel_constants  # noqa: E402
+from sonarmap.integrate import kernel_constants  # noqa: E402
 from sonarmap.integrators import INTEGRATORS, State  # noqa: E402
 from sonarmap.sweep import Sweep, build_sweep  # noqa: E402
 
@@ -81,7 +81,7 @@ def test_baseline_makes_the_kernels_grid(model: BeamModelName, method: Integrato
                                          decay: str, safety: bool) -> None:
     batch = random_batch(np.random.default_rng(7), 30, safety)
     place = (0.0, 0.0, RES)
-    constants = (OMEGA, EPS, C, *decay_parameters(DECAYS[decay]), 1.0)
+    constants = (OMEGA, EPS, C, *decay_parameters(DECAYS[decay]), 1.0, 0, SHAPE[0])
     want, want_cells = run(build_sweep(model, method, safety), method, batch, SHAPE, place,
                            constants)
     got, got_cells = run(numpy_sweep(model, method), method, batch, SHAPE, place, constants)

@@ -68,12 +68,13 @@ def batch_of(readings: list[dict]) -> BeamBatch:
 
 
 def run_kernel(model, method, readings, shape, res, decay=(0.0, 0.0), confine=False,
-               safety=False) -> tuple[np.ndarray, int]:
+               safety=False, rows=None) -> tuple[np.ndarray, int]:
     state = INTEGRATORS[method].create(*shape)
     batch = batch_of(readings)
     arrays = [getattr(batch, name) for name in BeamBatch.__dataclass_fields__]
+    row_lo, row_hi = (0, shape[0]) if rows is None else rows
     cells = build_sweep(model, method, safety)(state, 0.0, 0.0, res, *arrays, OMEGA, EPS, C, *decay,
-                                       float(confine))
+                                       float(confine), row_lo, row_hi)
     return state, cells
 
 
@@ -120,7 +121,7 @@ def test_kernel_touches_only_cells_inside_the_beam() -> None:
     batch = batch_of([reading])
     arrays = [getattr(batch, name) for name in BeamBatch.__dataclass_fields__]
     cells = build_sweep(BeamModelName.QUADRATIC, IntegratorName.ADDITION)(
-        state, 0.0, 0.0, res, *arrays, OMEGA, EPS, C, 0.5, 0.0, 0.0)
+        state, 0.0, 0.0, res, *arrays, OMEGA, EPS, C, 0.5, 0.0, 0.0, 0, shape[0])
     touched = np.argwhere(np.any(state != 0.5, axis=0))
     inside = np.zeros(shape, dtype=bool)
     for j in range(shape[0]):

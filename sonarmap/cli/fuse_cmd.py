@@ -14,6 +14,7 @@ from sonarmap.cli.errors import reports_errors
 from sonarmap.cli.options import config_options
 from sonarmap.config import load_config
 from sonarmap.fuse import FuseResult, Progress, fuse
+from sonarmap.integrate import default_jobs
 from sonarmap.io.export import OUTPUT_FILES, StagedOutput
 
 
@@ -26,12 +27,14 @@ from sonarmap.io.export import OUTPUT_FILES, StagedOutput
 @config_options
 @click.option("--skip-bad", is_flag=True,
               help="Skip malformed rows, counting them in summary.json, instead of stopping.")
+@click.option("--jobs", "-j", type=click.IntRange(min=1), default=default_jobs, show_default="all cores",
+              help="Threads sharing the kernel's work; the map is the same whatever their number.")
 @click.option("--overwrite", is_flag=True, help="Replace the outputs of an earlier run in --out.")
 @click.option("--quiet", "-q", is_flag=True, help="No progress bar and no report on stderr.")
 @reports_errors
 def fuse_command(logs: Sequence[Path], out_dir: str, config_path: Path | None,
                  thresholds_path: Path | None, overrides: Sequence[str], skip_bad: bool,
-                 overwrite: bool, quiet: bool) -> None:
+                 jobs: int, overwrite: bool, quiet: bool) -> None:
     """Fuse sonar LOGS into one certainty grid and write the maps to --out.
 
     \b
@@ -66,7 +69,7 @@ def fuse_command(logs: Sequence[Path], out_dir: str, config_path: Path | None,
     config = load_config(config_path, overrides, thresholds_path)
     with StagedOutput(out_dir, overwrite=overwrite) as staged:
         with _progress_bar(enabled=not quiet) as progress:
-            result = fuse(logs, config, skip_bad=skip_bad, progress=progress)
+            result = fuse(logs, config, skip_bad=skip_bad, progress=progress, jobs=jobs)
         staged.write(result)
     if not quiet:
         _report(result, out_dir)

@@ -37,9 +37,9 @@ from numpy_baseline import numpy_sweep
 
 from sonarmap.batch import BeamBatch
 from sonarmap.config import BeamModelName, Config, IntegratorName, SensorConfig, load_config
-from sonarmap.fuse import kernel_constants
 from sonarmap.grid import GridGeometry, grid_for
 from sonarmap.heuristics.safety_circle import safe_radii
+from sonarmap.integrate import kernel_constants
 from sonarmap.integrators import INTEGRATORS
 from sonarmap.io import LogOptions, read_log
 from sonarmap.io.csv_writer import write_csv_log

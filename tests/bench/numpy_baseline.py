@@ -134,7 +134,8 @@ def numpy_sweep(model: BeamModelName, method: IntegratorName) -> Sweep:
               robot_x_m: FloatArray, robot_y_m: FloatArray, safe_radius_m: FloatArray,
               beam_width_rad: float,
               max_error_m: float, max_confidence: float, decay_amplitude: float,
-              decay_inv_two_sigma_sq: float, confine_to_safety_circle: float) -> int:
+              decay_inv_two_sigma_sq: float, confine_to_safety_circle: float,
+              row_lo: int, row_hi: int) -> int:
         height, width = state.shape[1], state.shape[2]
         half = 0.5 * beam_width_rad
         cells = 0
@@ -144,6 +145,7 @@ def numpy_sweep(model: BeamModelName, method: IntegratorName) -> Sweep:
             x_lo, x_hi, y_lo, y_hi = sector_box(sx, sy, yaw, r_max, half)
             cols = cell_indices(x_lo, x_hi, origin_x_m, resolution_m, width)
             rows = cell_indices(y_lo, y_hi, origin_y_m, resolution_m, height)
+            rows = rows[(rows >= row_lo) & (rows < row_hi)]
             dx = (origin_x_m + (cols + 0.5) * resolution_m - sx)[np.newaxis, :]
             dy = (origin_y_m + (rows + 0.5) * resolution_m - sy)[:, np.newaxis]
             delta = np.sqrt(dx * dx + dy * dy)
