@@ -12,8 +12,9 @@ from mcap.writer import CompressionType, Writer
 
 from sonarmap.cli import main
 from sonarmap.errors import InputError
-from sonarmap.io import LogOptions, read_log
+from sonarmap.io import LogOptions, iter_log, read_log
 from sonarmap.io.native_mcap import READING_SCHEMA, SCHEMA_NAME, TOPIC
+from sonarmap.readings import concat_logs
 
 ROOT = Path(__file__).resolve().parents[1]
 OPTIONS = LogOptions(sensor_count=20)
@@ -109,3 +110,12 @@ def test_detect_doors_reads_mcap_samples(tmp_path: Path) -> None:
     result = run("detect-doors", str(ROOT / "samples" / "laboratory.mcap"), "--out", str(tmp_path / "d"))
     assert result.exit_code == 0, result.output
     assert (tmp_path / "d" / "doors.csv").read_text().count("\n") > 1
+
+
+def test_a_native_recording_is_read_in_chunks_as_it_comes(tmp_path: Path) -> None:
+    path = native_with_extras(tmp_path / "r.mcap", readings=60)
+    chunks = list(iter_log(path, OPTIONS, chunk_readings=25))
+    assert [len(c) for c in chunks] == [25, 25, 10]
+    assert chunks[-1].ignored_messages == {"acme.Battery": 6} and not chunks[0].ignored_messages
+    whole = read_log(path, OPTIONS)
+    np.testing.assert_array_equal(concat_logs(chunks).time_s, whole.time_s)

@@ -31,8 +31,19 @@ class Collector(Protocol):
         """Take ``message`` if it is of this kind; False leaves it to the others."""
         ...
 
+    @property
+    def pending(self) -> int:
+        """Readings gathered that :meth:`take` would give now (0 for a collector that makes
+        its readings only at the end)."""
+        ...
+
+    def take(self) -> SonarLog:
+        """The readings gathered since the last take, in order (when ``pending``)."""
+        ...
+
     def finish(self) -> SonarLog | None:
-        """The readings gathered, or None when the file had none of this kind."""
+        """The readings gathered since the last take, or None when the file had none of
+        this kind."""
         ...
 
 
@@ -49,15 +60,19 @@ MCAP_COLLECTORS: dict[str, CollectorFactory] = {
 def iter_mcap_log(path: Path, options: LogOptions, chunk_readings: int) -> Iterator[SonarLog]:
     """Read the readings of the MCAP file ``path``; see the module docstring.
 
-    ``chunk_readings`` is not used yet: the collectors make the log at the end.
+    A collector's readings are given out in chunks of ``chunk_readings`` as they come
+    (a collector that needs the whole file first gives them all at the end); the
+    last chunk carries the file's accounting.
     """
     report = McapReadReport()
     collectors = {kind: make(path, options) for kind, make in MCAP_COLLECTORS.items()}
     ignored: Counter[str] = Counter()
-    takers = tuple(collector.accept for collector in collectors.values())
+    takers = tuple(collectors.values())
     for message in iter_mcap_messages(path, report, skip_bad=options.skip_bad):
-        for accept in takers:  # a loop, not any(generator): this runs once a message
-            if accept(message):
+        for collector in takers:  # a loop, not any(generator): this runs once a message
+            if collector.accept(message):
+                if collector.pending >= chunk_readings:
+                    yield collector.take()
                 break
         else:
             ignored[message.schema.name if message.schema else "(no schema)"] += 1

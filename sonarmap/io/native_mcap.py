@@ -244,6 +244,7 @@ class NativeCollector:
         self.count = 0
         self.skipped: Counter[str] = Counter()
         self.problems: list[str] = []
+        self.kept = 0  # problems kept over the whole recording
         self._channel: Channel | None = None  # the channel and schema of the last reading taken
         self._schema: Schema | None = None
         self._plain: _PlainReading | None = None
@@ -265,8 +266,9 @@ class NativeCollector:
             if not self.options.skip_bad:
                 raise
             self.skipped["malformed_message"] += 1
-            if len(self.problems) < MAX_PROBLEMS_KEPT:
+            if self.kept < MAX_PROBLEMS_KEPT:
                 self.problems.append(str(err))
+                self.kept += 1
         return True
 
     def _take_plain(self, plain: _PlainReading, data: bytes) -> bool:
@@ -363,14 +365,30 @@ class NativeCollector:
         self.last_scan = fields.get(SCAN_COLUMN, self.last_scan)
         self.values.extend([fields[name] for name in self.columns])
 
+    @property
+    def pending(self) -> int:
+        """Readings gathered and not yet taken."""
+        return len(self.values) // len(self.columns) if self.columns else 0
+
+    def take(self) -> SonarLog:
+        """The readings and skips gathered since the last take (there must be readings)."""
+        log = self._log()
+        self.values = array("d")
+        self.skipped, self.problems = Counter(), []
+        return log
+
     def finish(self) -> SonarLog | None:
-        """The readings gathered, or None when there were no native messages."""
+        """The readings gathered since the last take, or None when there were no native messages."""
         if self.count == 0:
             return None
-        columns = self.columns
-        if columns is None:
+        if self.columns is None:
             raise InputError(f"{self.path}: no usable readings: all {self.skipped.total()} "
                              f"messages are malformed; the first: {self.problems[0]}")
+        return self._log()
+
+    def _log(self) -> SonarLog:
+        columns = self.columns
+        assert columns is not None
         table = np.frombuffer(self.values, dtype=np.float64).reshape(-1, len(columns))
 
         def column(name: str) -> FloatArray:

@@ -238,6 +238,13 @@ class Ros2Collector:
                 self.frames.add_dynamic(parent, child, self._stamp_ns(message, transform.header),
                                         planar)
 
+    # Readings need the whole pose timeline and the tf tree, known only at the end of
+    # the file: none is given out before finish().
+    pending = 0
+
+    def take(self) -> SonarLog:
+        raise AssertionError("a ROS 2 recording's readings come at finish()")
+
     def finish(self) -> SonarLog | None:
         """The log gathered, or None when the file has no Range messages."""
         if not self.range_m:
