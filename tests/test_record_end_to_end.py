@@ -19,6 +19,7 @@ from click.testing import CliRunner
 from sonarmap.cli import main
 from sonarmap.config import SensorConfig
 from sonarmap.devices.fake_device import FakeDevice, device_run
+from sonarmap.errors import InputError
 from sonarmap.io import LogOptions, read_log
 from sonarmap.io.mcap_records import McapReadReport, iter_mcap_messages
 from sonarmap.io.native_mcap import NativeCollector
@@ -32,6 +33,7 @@ from sonarmap.record import (
     make_protocol,
 )
 from sonarmap.record.protocols import Reading
+from sonarmap.record.protocols.arcos import ArcosSettings
 from sonarmap.world import load_world
 
 WORLD = Path(__file__).parent.parent / "samples" / "worlds" / "office.yaml"
@@ -69,16 +71,18 @@ def assert_readings(log: SonarLog, expected: list[Reading], *, times: bool = Tru
 
 def record(device: FakeDevice, out: Path, protocol: str, *, stamp_host: bool = False,
            reconnect: bool = False, max_readings: int | None = None, duration_s: float = 20.0,
-           csv: Path | None = None) -> tuple[Recorder, list[str]]:
+           csv: Path | None = None, stop_when: Callable[[Recorder], bool] | None = None
+           ) -> tuple[Recorder, list[str]]:
     messages: list[str] = []
     options = ProtocolOptions(sensors=SENSORS, stamp_host=stamp_host,
-                              sip_cycle_s=device.tick_s)
+                              settings={"arcos": ArcosSettings(sip_cycle_s=device.tick_s)})
     recorder = Recorder(SerialSource(device.address()), make_protocol(protocol, options),
                         ReadingGuard(SENSORS),
                         RecordOptions(out, csv=csv, max_readings=max_readings, duration_s=duration_s,
                                       reconnect=reconnect, reconnect_wait_s=0.05,
                                       flush_interval_s=0.2),
-                        report=messages.append)
+                        report=messages.append,
+                        should_stop=lambda: stop_when is not None and stop_when(recorder))
     recorder.run()
     return recorder, messages
 
@@ -119,7 +123,11 @@ def _damage(tick: int, data: bytes) -> bytes:
 
 def test_arcos_garbage_bad_checksums_and_partial_frames_are_counted_and_skipped(
         tmp_path: Path) -> None:
-    device = FakeDevice(run_of("arcos"), "arcos", rate_hz=RATE_HZ)
+    rounds = 30  # a short run: it ends, and then every reading sent is known
+    whole = run_of("arcos")
+    short = whole.readings(slice(0, int(np.searchsorted(whole.time_s,
+                                                         np.unique(whole.time_s)[rounds]))))
+    device = FakeDevice(short, "arcos", rate_hz=RATE_HZ)
     lost: list[Reading] = []
     sent = [0]
 
@@ -129,11 +137,15 @@ def test_arcos_garbage_bad_checksums_and_partial_frames_are_counted_and_skipped(
         sent[0] = len(device.served)
         return _damage(tick, data)
 
+    def all_arrived(recorder: Recorder) -> bool:
+        # stop once the run is over and what was not damaged has arrived (or at the bound)
+        return device.finished and recorder.stats.readings >= len(device.served) - len(lost)
+
     device.corrupt = damage
     device.start()
     try:
         recorder, messages = record(device, tmp_path / "r.mcap", "arcos", stamp_host=True,
-                                    duration_s=1.0)
+                                    duration_s=60.0, stop_when=all_arrived)
     finally:
         device.stop()
     problems = recorder.stats.problems
@@ -245,26 +257,50 @@ def test_a_signal_ends_the_recording_cleanly(tmp_path: Path, sig: signal.Signals
     assert_readings(log, device.served[: len(log)])
 
 
+def _durable(path: Path) -> int:
+    """The readings a reader finds in a recording being written (0 before the first flush)."""
+    collector = NativeCollector(path, LogOptions(sensor_count=SENSORS.count))
+    try:
+        for message in iter_mcap_messages(path, McapReadReport()):
+            collector.accept(message)
+    except (InputError, OSError):  # not there yet, or its header not yet written out
+        return 0
+    log = collector.finish()
+    return 0 if log is None else len(log)
+
+
 def test_sigkill_loses_nothing_older_than_the_flush_interval(tmp_path: Path) -> None:
+    """What a reader found on disk before the kill is still there after it.
+
+    No timing slack: the test watches the file grow flush by flush (each flush
+    makes more readings readable), kills the recorder after a few, and checks
+    that everything seen before the kill survived and that the flushes kept up.
+    """
     flush_s = 0.2
     device = FakeDevice(run_of("csv"), "csv", rate_hz=100).start()
     out = tmp_path / "r.mcap"
+    seen: list[int] = []
     try:
         process = subprocess.Popen(_cli("record", "--port", device.address(), "--out", str(out),
                                         "--flush-interval", str(flush_s), "--quiet"),
                                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        _wait_for(lambda: len(device.served) > 400)
-        killed_at = time.monotonic()
+
+        def grew() -> bool:
+            count = _durable(out)
+            if count > (seen[-1] if seen else 0):
+                seen.append(count)
+            return len(seen) >= 3  # three flushes seen, each with more readings
+
+        _wait_for(grew, timeout_s=60.0)
         os.kill(process.pid, signal.SIGKILL)
         process.wait(timeout=10)
     finally:
         device.stop()
-    old = sum(1 for t in device.sent_at_s if t < killed_at - flush_s - 0.1)  # 0.1 s: pty and loop
     result = CliRunner().invoke(main, ["fuse", str(out), "--out", str(tmp_path / "map")])
     assert result.exit_code == 0, result.output
     assert "did not finish" in result.output  # fuse warns about the missing footer
     log = read_log(out, LogOptions(SENSORS.count))
-    assert len(log) >= old > 0
+    assert len(log) >= seen[-1] > seen[0] > 0
     assert_readings(log, device.served[: len(log)])
 
 

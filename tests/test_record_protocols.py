@@ -10,7 +10,12 @@ from sonarmap.config import SensorConfig
 from sonarmap.errors import InputError
 from sonarmap.record.protocols import ProtocolOptions, Reading, make_protocol
 from sonarmap.record.protocols import arcos_wire as wire
-from sonarmap.record.protocols.arcos import HANDSHAKE_TIMEOUT_S, ArcosProtocol
+from sonarmap.record.protocols.arcos import (
+    HANDSHAKE_TIMEOUT_S,
+    ArcosProtocol,
+    ArcosSettings,
+    Mounts,
+)
 from sonarmap.record.protocols.csv_lines import MAX_LINE_BYTES, CsvLineProtocol
 from sonarmap.record.validate import CLOCK_CONFIRM, ReadingGuard
 
@@ -94,18 +99,19 @@ def test_arcos_sips_become_readings_in_metres_and_radians_with_the_robots_poses(
     second = protocol.feed(wire.packet(wire.StandardSip(
         wire.SIP_MOVING, 4, 100, -2048, ((15, 10),)).encode()), 1.1)
     a, b = first.readings
-    assert a.x_m == 32760 * conv.dist_conv / 1000 and a.y_m == 100 * conv.dist_conv / 1000
+    assert a.x_m == 0.0 and a.y_m == 0.0  # the first SIP is the origin (p2os)
     assert a.theta_rad == pytest.approx(1024 * conv.angle_conv)
     assert (a.sensor, a.range_m, a.mount) == (3, 2.0, (0.21, 0.025, math.radians(10)))
     assert b.range_m == math.inf  # beyond max range: no echo
     [c] = second.readings
-    assert c.x_m == pytest.approx((32760 + 12) * conv.dist_conv / 1000)  # wrapped, not jumped back
+    assert c.x_m == 12 * conv.dist_conv / 1000  # wrapped, not jumped back
     assert c.mount == (-0.115, 0.13, math.radians(90))
     assert (a.time_s, c.time_s) == (0.0, 0.1)  # --stamp device: SIP number x cycle
 
 
 def test_arcos_ring_mapping_and_unknown_sonars() -> None:
-    protocol = ArcosProtocol(ProtocolOptions(mounts="ring", stamp_host=True))
+    protocol = ArcosProtocol(ProtocolOptions(stamp_host=True,
+                                             settings={"arcos": ArcosSettings(mounts=Mounts.RING)}))
     _sync(protocol)
     out = protocol.feed(wire.packet(wire.StandardSip(wire.SIP_MOVING, 0, 0, 0,
                                                      ((3, 500),)).encode()), 7.5)
@@ -158,22 +164,25 @@ def _reading(time_s: float, **changes: object) -> Reading:
 
 def test_the_guard_skips_bad_values_and_changed_columns() -> None:
     guard = ReadingGuard(SensorConfig(count=4))
-    assert guard.check(_reading(0.0))[0] is not None
+    assert guard.check(_reading(0.0)).readings
     for bad in (_reading(1, x_m=math.nan), _reading(1, range_m=-1.0), _reading(1, sensor=4),
                 _reading(1, mount=(0.0, 0.0, 0.0)), _reading(1, x_m=2e6)):
-        kept, problem, _ = guard.check(bad)
-        assert kept is None and problem is not None
-    assert guard.check(_reading(1, mount=(0.0, 0.0, 0.0)))[1].kind == "columns_changed"  # type: ignore[union-attr]
-    assert guard.check(_reading(1, range_m=-math.inf))[0] is not None
+        checked = guard.check(bad)
+        assert not checked.readings and checked.problems
+    assert guard.check(_reading(1, mount=(0.0, 0.0, 0.0))).problems[0].kind == "columns_changed"
+    assert guard.check(_reading(1, range_m=-math.inf)).readings
 
 
 def test_the_guard_skips_clock_jumps_and_follows_a_restarted_clock() -> None:
     guard = ReadingGuard(SensorConfig())
-    assert guard.check(_reading(100.0))[0] is not None
+    assert guard.check(_reading(100.0)).readings
     results = [guard.check(_reading(t)) for t in (1.0, 2.0, 3.0, 4.0)]
-    assert [r[1].kind for r in results[:CLOCK_CONFIRM - 1]] == ["clock_jump"] * (CLOCK_CONFIRM - 1)  # type: ignore[union-attr]
-    kept, _, note = results[CLOCK_CONFIRM - 1]
-    assert kept is not None and kept.time_s == 100.0 and note is not None
-    assert results[CLOCK_CONFIRM][0].time_s == 101.0  # type: ignore[union-attr]
-    assert guard.check(_reading(1e6))[1].kind == "clock_jump"  # type: ignore[union-attr]
-    assert guard.check(_reading(5.0))[0] is not None  # the glitch did not move the clock
+    assert [r.readings for r in results[:CLOCK_CONFIRM - 1]] == [[]] * (CLOCK_CONFIRM - 1)
+    released = results[CLOCK_CONFIRM - 1]
+    assert [r.time_s for r in released.readings] == [100.0, 101.0, 102.0]  # none lost
+    assert released.notes and released.events == ["clock_restart"]
+    assert [r.time_s for r in results[CLOCK_CONFIRM].readings] == [103.0]
+    assert not guard.check(_reading(1e6)).readings  # held, then refuted by the next reading
+    after = guard.check(_reading(5.0))
+    assert [r.time_s for r in after.readings] == [104.0]  # the glitch did not move the clock
+    assert [p.kind for p in after.problems] == ["clock_jump"]

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import contextlib
 import datetime
+import os
 import signal
 import sys
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from types import FrameType
 
@@ -27,10 +28,25 @@ from sonarmap.record import (
     list_serial_ports,
     make_protocol,
 )
+from sonarmap.record.protocols import protocol_class
+from sonarmap.record.protocols.arcos import NAME as ARCOS
+from sonarmap.record.protocols.arcos import ArcosSettings, Mounts
 from sonarmap.record.protocols.arcos_wire import ROBOTS
 
-DEFAULT_BAUD = {"csv": 115200, "arcos": 9600}
-DEFAULT_STAMP = {"csv": "device", "arcos": "host"}
+
+class _ProtocolChoice(click.Choice[str]):
+    """The names in PROTOCOLS when the command runs, so a protocol registered later is one too."""
+
+    def __init__(self) -> None:
+        super().__init__(())
+
+    @property
+    def choices(self) -> tuple[str, ...]:
+        return tuple(PROTOCOLS)
+
+    @choices.setter
+    def choices(self, _: object) -> None:
+        pass
 
 
 @click.command("record")
@@ -39,7 +55,7 @@ DEFAULT_STAMP = {"csv": "device", "arcos": "host"}
                    "rfc2217://host:port).  Without it, list the serial ports found.")
 @click.option("--baud", type=click.IntRange(min=1), metavar="N",
               help="Baud rate (default: 115200 for csv, 9600 for arcos).")
-@click.option("--protocol", type=click.Choice(list(PROTOCOLS)), default="csv", show_default=True,
+@click.option("--protocol", type=_ProtocolChoice(), default="csv", show_default=True,
               help="What the device speaks.")
 @click.option("--out", "-o", "out_text", metavar="REC.mcap", type=click.Path(readable=False),
               help="The recording (native MCAP); its directory must exist.")
@@ -57,11 +73,11 @@ DEFAULT_STAMP = {"csv": "device", "arcos": "host"}
 @click.option("--robot", type=click.Choice(list(ROBOTS)),
               help="arcos: the robot model whose units and sonar poses apply (default: the one "
                    "the robot reports).")
-@click.option("--mounts", type=click.Choice(["robot", "ring"]), default="robot", show_default=True,
-              help="arcos: record the model's sonar poses as mounts, or map sonar k to transducer "
-                   "k of the configured ring.")
-@click.option("--sip-cycle-ms", type=click.IntRange(min=1), default=100, show_default=True,
-              help="arcos: the robot's SIP cycle, for --stamp device.")
+@click.option("--mounts", type=click.Choice([m.value for m in Mounts]),
+              help="arcos: record the model's sonar poses as mounts (robot, the default), or map "
+                   "sonar k to transducer k of the configured ring (ring).")
+@click.option("--sip-cycle-ms", type=click.IntRange(min=1),
+              help="arcos: the robot's SIP cycle, for --stamp device (default: 100).")
 @click.option("--flush-interval", type=click.FloatRange(min=0.01), default=1.0, show_default=True,
               metavar="S", help="Make the files durable at least every S seconds.")
 @click.option("--reconnect", is_flag=True,
@@ -72,8 +88,9 @@ DEFAULT_STAMP = {"csv": "device", "arcos": "host"}
 @reports_errors
 def record_command(port: str | None, baud: int | None, protocol: str, out_text: str | None,
                    csv_text: str | None, raw_text: str | None, duration: float | None,
-                   max_readings: int | None, stamp: str | None, robot: str | None, mounts: str,
-                   sip_cycle_ms: int, flush_interval: float, reconnect: bool,
+                   max_readings: int | None, stamp: str | None, robot: str | None,
+                   mounts: str | None, sip_cycle_ms: int | None, flush_interval: float,
+                   reconnect: bool,
                    config_path: Path | None, thresholds_path: Path | None,
                    overrides: Sequence[str], overwrite: bool, quiet: bool) -> None:
     """Record sonar readings from a serial device into a log `sonarmap fuse` reads.
@@ -95,7 +112,8 @@ def record_command(port: str | None, baud: int | None, protocol: str, out_text: 
     everything up to the last flush.  Garbage bytes, partial lines or packets,
     bad checksums, out-of-range values and clock jumps are counted, reported on
     stderr with what was wrong, and skipped.  Ctrl-C or SIGTERM ends the
-    recording cleanly.  Live status on stderr: elapsed time, readings, scans,
+    recording cleanly (a second Ctrl-C exits at once, the files holding what
+    was flushed).  Live status on stderr: elapsed time, readings, scans,
     rate, bad frames, last pose.  No hardware?  `sonarmap fake-device WORLD`
     plays a simulated robot on a pseudo-terminal or TCP port.
 
@@ -111,19 +129,29 @@ def record_command(port: str | None, baud: int | None, protocol: str, out_text: 
         raise click.UsageError("--out REC.mcap is required with --port")
     if duration is not None and max_readings is not None:
         raise click.UsageError("give --duration or --readings, not both")
+    arcos_given = [name for name, value in (("--robot", robot), ("--mounts", mounts),
+                                            ("--sip-cycle-ms", sip_cycle_ms)) if value is not None]
+    if arcos_given and protocol != ARCOS:
+        raise click.UsageError(f"{', '.join(arcos_given)}: for --protocol arcos only")
     outputs = _outputs(out_text, csv_text, raw_text, overwrite)
     config = load_config(config_path, overrides, thresholds_path)
-    stamp = stamp or DEFAULT_STAMP[protocol]
-    options = ProtocolOptions(sensors=config.sensors, stamp_host=stamp == "host", robot=robot,
-                              mounts=mounts, sip_cycle_s=sip_cycle_ms / 1000.0)
+    chosen = protocol_class(protocol)
+    stamp = stamp or ("host" if chosen.default_stamp_host else "device")
+    settings: dict[str, object] = {}
+    if protocol == ARCOS:
+        settings[ARCOS] = ArcosSettings(robot=robot, mounts=Mounts(mounts or Mounts.ROBOT.value),
+                                        sip_cycle_s=(sip_cycle_ms or 100) / 1000.0)
+    options = ProtocolOptions(sensors=config.sensors, stamp_host=stamp == "host",
+                              settings=settings)
     started = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
     comments = (f"recorded by `sonarmap record --port {port} --protocol {protocol}` from {started}",
                 "time: " + ("the host's receive time, s since the UNIX epoch" if stamp == "host"
                             else "the device's clock, s"))
     record_options = RecordOptions(outputs[0], outputs[1], outputs[2], overwrite, flush_interval,
-                                   duration, max_readings, reconnect, comments=comments)
+                                   duration, max_readings, reconnect, comments=comments,
+                                   protocol=protocol)
     status = _Status(enabled=not quiet)
-    source = SerialSource(port, baud or DEFAULT_BAUD[protocol])
+    source = SerialSource(port, baud or chosen.default_baud)
     with _stop_on_signals() as stopped:
         recorder = Recorder(source, make_protocol(protocol, options), ReadingGuard(config.sensors),
                             record_options, report=status.report, status=status.update,
@@ -135,9 +163,13 @@ def record_command(port: str | None, baud: int | None, protocol: str, out_text: 
             status.done()
     click.echo(stats.summary_line(outputs[0]), err=True)
     if stats.device_lost and stats.ended_by == "device lost":
-        raise BadInput(f"{port}: the device was lost; {outputs[0]} holds the {stats.readings:,} "
-                       f"readings received before (use --reconnect to wait for it)")
-    click.echo(f"recording: {outputs[0]}")
+        held = (f"{outputs[0]} holds the {stats.readings:,} readings received before"
+                if stats.created else "no recording was made")
+        raise BadInput(f"{port}: the device was lost; {held} (use --reconnect to wait for it)")
+    if stats.created:
+        click.echo(f"recording: {outputs[0]}")
+    else:
+        click.echo("no recording: the device's session never started", err=True)
 
 
 def _list_ports() -> None:
@@ -176,12 +208,24 @@ def _outputs(out_text: str, csv_text: str | None, raw_text: str | None,
     return out, csv, raw
 
 
+def _exit_now() -> None:
+    click.echo("\ninterrupted again: exiting without finishing the files (they hold everything "
+               "up to the last flush; `sonarmap fuse` reads them)", err=True)
+    os._exit(130)
+
+
 @contextlib.contextmanager
-def _stop_on_signals() -> Iterator[list[int]]:
-    """SIGINT and SIGTERM end the recording cleanly: the list gets the signal's number."""
+def _stop_on_signals(force_exit: Callable[[], None] = _exit_now) -> Iterator[list[int]]:
+    """SIGINT and SIGTERM end the recording cleanly: the list gets the signal's number.
+
+    A second one while the files are being finished (a device or disk that
+    blocks) calls ``force_exit``.
+    """
     stopped: list[int] = []
 
     def handler(number: int, frame: FrameType | None) -> None:
+        if stopped:
+            force_exit()
         stopped.append(number)
 
     previous = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}

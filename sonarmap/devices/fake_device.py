@@ -6,13 +6,12 @@ round per tick, ``rate_hz`` ticks a second, to one client at a time:
 - ``csv``: like a microcontroller, a header line and then one line per
   reading, starting ``settle_s`` after a client connects (pyserial discards
   what arrived before its port was open);
-- ``arcos``: the robot side of ARCOS (:mod:`~sonarmap.record.protocols.arcos_wire`):
-  it answers SYNC0, SYNC1 and SYNC2 (with its name, class and subclass),
-  accepts OPEN, ENABLE, SONAR, PULSE and CLOSE, and once open sends a standard
-  SIP every tick with the round's odometry and sonar readings in the model's
-  units (:data:`~sonarmap.record.protocols.arcos_wire.ROBOTS`); without a
-  command for ``watchdog_s`` it stops sending until the next one.  After the
-  run it keeps sending SIPs without sonar readings, as a robot standing still.
+- ``arcos``: the robot side of ARCOS (:mod:`~sonarmap.devices.fake_arcos`): it
+  answers the SYNC handshake and once open sends a standard SIP every tick with
+  the round's odometry and sonar readings in the model's units
+  (:data:`~sonarmap.record.protocols.arcos_wire.ROBOTS`); without a command for
+  ``watchdog_s`` it stops sending until the next one.  After the run it keeps
+  sending SIPs without sonar readings, as a robot standing still.
 
 A pseudo-terminal's client is whoever opens its slave device (printed by
 :meth:`FakeDevice.address`); a TCP client is one connection to the listening
@@ -20,15 +19,14 @@ port (``socket://HOST:PORT``).  A client that goes away ends its session; the
 next one continues the run where it stopped.
 
 :attr:`FakeDevice.served` holds every reading sent, as a recorder decoding it
-must see it (ARCOS: in the robot's resolution, at the SIP's device time, with the
-model's sonar poses as mounts), and :attr:`FakeDevice.sent_at_s` the
+must see it (ARCOS: in the robot's resolution, relative to the first SIP, at the
+SIP's device time, with the model's sonar poses as mounts), and :attr:`FakeDevice.sent_at_s` the
 monotonic time each was written.  ``corrupt`` lets tests damage the bytes of
 any tick.  This module is not on the recorder's code path.
 """
 
 from __future__ import annotations
 
-import contextlib
 import math
 import os
 import select
@@ -37,17 +35,18 @@ import threading
 import time
 import tty
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 import numpy as np
 
 from sonarmap.config import SensorConfig
+from sonarmap.devices.fake_arcos import ArcosRobot, ArcosSession
+from sonarmap.devices.links import Link, pty_link, socket_link
 from sonarmap.io.csv_log import MOUNT_COLUMNS, REQUIRED_COLUMNS, SCAN_COLUMN
 from sonarmap.io.csv_writer import field_text
 from sonarmap.readings import SonarLog
 from sonarmap.record.protocols import arcos_wire as wire
-from sonarmap.record.protocols.arcos import range_from_units
-from sonarmap.record.protocols.base import ProtocolOptions, Reading
+from sonarmap.record.protocols.base import Reading
 from sonarmap.simulate import simulate
 from sonarmap.world import World
 
@@ -64,22 +63,6 @@ def device_run(world: World, sensors: SensorConfig, protocol: str, robot: str = 
     mounts = [params.sonar_mount(k) for k in range(len(params.sonar_poses_mm_deg))]
     x, y, yaw = (np.array(column, dtype=np.float64) for column in zip(*mounts, strict=True))
     return simulate(world, replace(sensors, count=len(mounts)), seed, mounts=(x, y, yaw)).log
-
-
-@dataclass
-class _Session:
-    """The robot side's state in one ARCOS session."""
-
-    synced: int = 0  # SYNCs answered in order (3: the handshake is done)
-    opened: bool = False
-    sonar_on: bool = False
-
-
-@dataclass(frozen=True)
-class _Client:
-    read: Callable[[], bytes | None]  # None: the client went away
-    write: Callable[[bytes], bool]  # False: the client went away
-    close: Callable[[], None]
 
 
 class FakeDevice:
@@ -104,12 +87,12 @@ class FakeDevice:
         self.settle_s = settle_s
         self.disconnect_after = disconnect_after
         self.corrupt = corrupt
+        self.robot = ArcosRobot(self.params, name, self.sensors, self.tick_s)
         self.served: list[Reading] = []
         self.sent_at_s: list[float] = []
         self.sessions = 0
         self.next_round = 0
         self._ticks = 0
-        self._sips = 0
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._columns = _columns(log)
@@ -170,13 +153,13 @@ class FakeDevice:
             finally:
                 client.close()
 
-    def _accept(self) -> _Client | None:
+    def _accept(self) -> Link | None:
         if self._server is not None:
             try:
                 conn, _ = self._server.accept()
             except (TimeoutError, OSError):
                 return None
-            return _socket_client(conn)
+            return socket_link(conn)
         assert self._master is not None
         poller = select.poll()
         poller.register(self._master, select.POLLIN | select.POLLHUP)
@@ -184,10 +167,10 @@ class FakeDevice:
         if events and events[0][1] & select.POLLHUP:
             time.sleep(0.02)  # nobody has the slave open yet
             return None
-        return _pty_client(self._master)
+        return pty_link(self._master)
 
-    def _session(self, client: _Client, until: Callable[[], bool]) -> None:
-        state = _Session()
+    def _session(self, client: Link, until: Callable[[], bool]) -> None:
+        state = ArcosSession()
         started = time.monotonic()
         heard = started
         next_tick = started + (self.settle_s if self.protocol == "csv" else 0.0)
@@ -203,7 +186,7 @@ class FakeDevice:
                     if frame.payload is None:
                         continue
                     heard = now
-                    reply = self._command(frame.payload, state)
+                    reply = self.robot.command(frame.payload, state)
                     if reply and not client.write(reply):
                         return
             if now < next_tick:
@@ -233,30 +216,6 @@ class FakeDevice:
             self._stop.set()
             self.close()
 
-    def _command(self, payload: bytes, state: _Session) -> bytes:
-        """Act on one client command; the reply, if any.
-
-        Command numbers 0, 1 and 2 are SYNC0..2 until the handshake is done and
-        PULSE, OPEN and CLOSE afterwards (ARCOS tells them apart by its state).
-        """
-        number = payload[0]
-        if state.synced < 3:
-            if number != state.synced:
-                state.synced = 0
-                return b""
-            state.synced += 1
-            if number == wire.SYNC2:
-                return wire.packet(wire.sync2_reply(self.name, self.params))
-            return wire.packet(bytes([number]))
-        if number == wire.OPEN:
-            state.opened = True
-        elif number == wire.CLOSE:
-            state.opened = state.sonar_on = False
-            state.synced = 0
-        elif number == wire.SONAR and len(payload) >= 4:
-            state.sonar_on = bool(int.from_bytes(payload[2:4], "little"))
-        return b""  # PULSE, ENABLE and the rest: heard, nothing to do
-
     # --- what a tick sends ---------------------------------------------------------------------
 
     def _take_round(self) -> list[Reading]:
@@ -274,31 +233,13 @@ class FakeDevice:
         return "".join(lines).encode()
 
     def _sip_tick(self, sonar_on: bool) -> bytes:
-        params = self.params
         readings = self._take_round() if sonar_on else []
-        options = ProtocolOptions(sensors=self.sensors)
-        time_s = self._sips * round(self.tick_s * 1000) / 1000.0
-        self._sips += 1
         pose = readings[0] if readings else self._last_pose()
-        x_units = round(pose.x_m * 1000.0 / params.dist_conv)
-        y_units = round(pose.y_m * 1000.0 / params.dist_conv)
-        heading = round(pose.theta_rad / params.angle_conv)
-        sonars = []
-        full_scale = min(0xFFFF, math.ceil(self.sensors.max_range_m * 1000.0 / params.range_conv))
-        for reading in readings:
-            if math.isnan(reading.range_m):
-                continue  # a Pioneer has no way to say "error"
-            raw = (full_scale if reading.range_m == math.inf else 0 if reading.range_m < 0
-                   else min(full_scale, round(reading.range_m * 1000.0 / params.range_conv)))
-            sonars.append((reading.sensor, raw))
-            self._served(Reading(time_s, x_units * params.dist_conv / 1000.0,
-                                 y_units * params.dist_conv / 1000.0,
-                                 wire.heading_rad(heading, params.angle_conv), reading.sensor,
-                                 range_from_units(raw, params, options),
-                                 params.sonar_mount(reading.sensor)))
         self._pose = pose
-        return wire.packet(wire.StandardSip(wire.SIP_MOVING if readings else wire.SIP_STOPPED,
-                                            x_units, y_units, heading, tuple(sonars)).encode())
+        data, decoded = self.robot.sip(pose, readings)
+        for reading in decoded:
+            self._served(reading)
+        return data
 
     def _last_pose(self) -> Reading:
         if self._pose is not None:
@@ -336,68 +277,6 @@ def _columns(log: SonarLog) -> tuple[str, ...]:
     if log.scan is not None:
         columns += (SCAN_COLUMN,)
     return columns
-
-
-def _socket_client(conn: socket.socket) -> _Client:
-    conn.settimeout(0.005)
-
-    def read() -> bytes | None:
-        try:
-            data = conn.recv(65536)
-        except TimeoutError:
-            return b""
-        except OSError:
-            return None
-        return data or None
-
-    def write(data: bytes) -> bool:
-        try:
-            conn.settimeout(5.0)
-            conn.sendall(data)
-            conn.settimeout(0.005)
-        except OSError:
-            return False
-        return True
-
-    def close() -> None:
-        # Half-close and drain, so that unread client bytes do not turn the close into a
-        # reset that would discard what was sent last.
-        with contextlib.suppress(OSError):
-            conn.shutdown(socket.SHUT_WR)
-            conn.settimeout(0.05)
-            deadline = time.monotonic() + 1.0
-            while time.monotonic() < deadline and conn.recv(65536):
-                pass
-        conn.close()
-
-    return _Client(read, write, close)
-
-
-def _pty_client(master: int) -> _Client:
-    poller = select.poll()
-    poller.register(master, select.POLLIN | select.POLLHUP)
-
-    def read() -> bytes | None:
-        events = poller.poll(5)
-        if not events:
-            return b""
-        if events[0][1] & select.POLLIN:
-            try:
-                return os.read(master, 65536)
-            except OSError:
-                return None
-        return None  # a hang-up: the client closed the slave
-
-    def write(data: bytes) -> bool:
-        try:
-            view = memoryview(data)
-            while view:
-                view = view[os.write(master, view):]
-        except OSError:
-            return False
-        return True
-
-    return _Client(read, write, lambda: None)
 
 
 __all__ = ["DEFAULT_ROBOT", "FAKE_PROTOCOLS", "FakeDevice", "device_run"]

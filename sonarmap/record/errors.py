@@ -13,4 +13,8 @@ class DeviceLost(DeviceError):
     """Raised when an open device stops working: unplugged, closed by the far end, an I/O error."""
 
 
-__all__ = ["DeviceError", "DeviceLost"]
+class WriteTimeout(DeviceError):
+    """Raised when the device does not take the bytes sent within the write timeout (still open)."""
+
+
+__all__ = ["DeviceError", "DeviceLost", "WriteTimeout"]

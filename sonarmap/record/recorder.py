@@ -1,20 +1,27 @@
 """The recording loop: bytes from a device -> protocol -> checked readings -> files.
 
 Every reading that passes :class:`~sonarmap.record.validate.ReadingGuard` is
-written at once to the native MCAP recording (a streaming
+written at once (a reading the guard holds, once it is decided) to the native MCAP recording (a streaming
 :class:`~sonarmap.io.native_mcap.NativeMcapWriter`) and, when asked, to a CSV
 log and the raw bytes to a file; all of them are flushed and synced at least
 every ``flush_interval_s``, so a recorder killed at any moment leaves files
 holding every reading received up to the last flush.  A clean stop (the
 ``should_stop`` callback, a limit reached, the device gone without
-``reconnect``) finishes them completely.
+``reconnect``) finishes them completely, and reports what was left unfinished
+(a partial line or packet, readings the guard still held).  The files are
+created once the protocol's session is set up (:attr:`DeviceProtocol.ready`,
+e.g. after the ARCOS handshake), so a device that never answers leaves none;
+the raw bytes received before are kept for the raw file, which gets every byte
+before the protocol sees it.
 
 Bytes the protocol cannot use and readings that fail the checks are counted by
 kind, told to ``report`` (the first :data:`PROBLEMS_SHOWN` of each kind, with
 what was wrong) and skipped.  A device that disappears is reported; with
 ``reconnect`` the recorder retries every ``reconnect_wait_s`` and resumes into
-the same files, and the gap is marked (a ``# gap`` comment in the CSV log, the
-summary's gap count, and the time gap between the readings either side).
+the same files, and the gap is marked (a ``sonarmap.gap`` metadata record in the
+recording, a ``# gap`` comment in the CSV log, the summary's gap count, and the
+time gap between the readings either side).  The recording's start, port,
+protocol and baud rate are its ``sonarmap.recording`` metadata record.
 
 The host clock is ``wall clock at start + monotonic time since``: seconds since
 the UNIX epoch that never go backwards.
@@ -23,6 +30,7 @@ the UNIX epoch that never go backwards.
 from __future__ import annotations
 
 import contextlib
+import datetime
 import os
 import time
 from collections import Counter
@@ -35,12 +43,13 @@ from typing import IO
 from sonarmap.errors import OutputError
 from sonarmap.io.csv_stream import CsvStreamWriter
 from sonarmap.io.native_mcap import NativeMcapWriter
-from sonarmap.record.errors import DeviceError, DeviceLost
+from sonarmap.record.errors import DeviceError, DeviceLost, WriteTimeout
 from sonarmap.record.protocols.base import Decoded, DeviceProtocol, Reading
 from sonarmap.record.source import SerialSource
-from sonarmap.record.validate import ReadingGuard
+from sonarmap.record.validate import Checked, ReadingGuard
 
 PROBLEMS_SHOWN = 20
+MAX_EARLY_RAW_BYTES = 1 << 20  # raw bytes kept until the files exist (a handshake is far less)
 
 
 @dataclass(frozen=True)
@@ -58,6 +67,7 @@ class RecordOptions:
     reconnect_wait_s: float = 0.5
     status_interval_s: float = 1.0
     comments: tuple[str, ...] = ()
+    protocol: str = ""  # its name, for the recording's metadata
 
 
 @dataclass
@@ -70,9 +80,11 @@ class RecordStats:
     scans: int = 0
     problems: Counter[str] = field(default_factory=Counter)
     last_pose: tuple[float, float, float] | None = None
+    events: Counter[str] = field(default_factory=Counter)  # restarts and leaps of the device
     gaps: int = 0
     ended_by: str = ""
     device_lost: bool = False
+    created: bool = False  # the output files exist
 
     @property
     def elapsed_s(self) -> float:
@@ -95,6 +107,8 @@ class RecordStats:
         return (f"recorded {self.readings:,} readings in {self.scans:,} scans over "
                 f"{self.elapsed_s:.1f} s into {out}; skipped {self.bad:,}"
                 + (f" ({why})" if why else "") + (f"; {self.gaps} gap(s)" if self.gaps else "")
+                + ("; device " + ", ".join(f"{kind} {n:,}" for kind, n in sorted(self.events.items()))
+                   if self.events else "")
                 + (f"; ended: {self.ended_by}" if self.ended_by else ""))
 
 
@@ -133,26 +147,41 @@ class Recorder:
         self._mcap: NativeMcapWriter | None = None
         self._csv: CsvStreamWriter | None = None
         self._raw: IO[bytes] | None = None
+        self._early_raw = bytearray()
+        self._outputs: ExitStack | None = None
 
     def run(self) -> RecordStats:
         """Record until stopped; the files are complete when this returns or raises."""
-        options = self.options
         with ExitStack() as stack:
             self.source.open()  # first: a device that is not there leaves no empty recording
             stack.callback(self.source.close)
-            self._mcap = stack.enter_context(NativeMcapWriter(options.out, overwrite=options.overwrite,
-                                                              streaming=True))
-            if options.csv is not None:
-                self._csv = stack.enter_context(CsvStreamWriter(
-                    options.csv, overwrite=options.overwrite, comments=options.comments))
-            if options.raw is not None:
-                self._raw = stack.enter_context(_open_raw(options.raw, options.overwrite))
-            stack.callback(self._flush)
+            self._outputs = stack.enter_context(ExitStack())
             stack.callback(self._say_goodbye)
             self._send(self.protocol.start(self.clock()))
             self._loop()
+            self._finish_input()
         self.stats.now_s = self.clock()
         return self.stats
+
+    def _create_outputs(self) -> None:
+        """The files, once the session is set up; the raw bytes received so far go first."""
+        options, outputs = self.options, self._outputs
+        assert outputs is not None
+        self._mcap = outputs.enter_context(NativeMcapWriter(options.out, overwrite=options.overwrite,
+                                                            streaming=True))
+        if options.csv is not None:
+            self._csv = outputs.enter_context(CsvStreamWriter(
+                options.csv, overwrite=options.overwrite, comments=options.comments))
+        if options.raw is not None:
+            self._raw = outputs.enter_context(_open_raw(options.raw, options.overwrite))
+            self._raw.write(self._early_raw)
+            self._early_raw.clear()
+        outputs.callback(self._flush)
+        self.stats.created = True
+        started = self.stats.started_s
+        self._mcap.add_metadata("sonarmap.recording", {
+            "start_s": repr(started), "start_time": _iso(started), "port": self.source.url,
+            "baud": str(self.source.baud), "protocol": options.protocol})
 
     def _loop(self) -> None:
         options, stats = self.options, self.stats
@@ -171,10 +200,11 @@ class Recorder:
             try:
                 data = self.source.read()
                 now = self.clock()
+                self._keep_raw(data)
                 decoded = self.protocol.feed(data, now) if data else Decoded()
-                if data and self._raw is not None:
-                    self._raw.write(data)
                 decoded.extend(self.protocol.poll(now))
+                if self._mcap is None and self.protocol.ready:
+                    self._create_outputs()
                 self._take(decoded)
                 self._send(decoded.reply)
             except DeviceLost as err:
@@ -187,6 +217,14 @@ class Recorder:
                 self.status(stats)
                 last_status = now
 
+    def _keep_raw(self, data: bytes) -> None:
+        if not data or self.options.raw is None:
+            return
+        if self._raw is not None:
+            self._raw.write(data)
+        elif len(self._early_raw) + len(data) <= MAX_EARLY_RAW_BYTES:
+            self._early_raw += data
+
     def _take(self, decoded: Decoded) -> None:
         stats = self.stats
         for skipped in decoded.problems:
@@ -196,17 +234,30 @@ class Recorder:
         stats.scans += decoded.scans
         stats.last_pose = decoded.pose or stats.last_pose
         for reading in decoded.readings:
-            if self.options.max_readings is not None and stats.readings >= self.options.max_readings:
-                return
-            kept, problem, note = self.guard.check(reading)
-            if note is not None:
-                self.report(note)
-            if problem is not None:
-                self._problem(problem.kind, problem.message)
-            if kept is not None:
-                self._write(kept)
+            self._checked(self.guard.check(reading))
+
+    def _checked(self, checked: Checked) -> None:
+        for note in checked.notes:
+            self.report(note)
+        self.stats.events.update(checked.events)
+        for problem in checked.problems:
+            self._problem(problem.kind, problem.message)
+        for reading in checked.readings:
+            self._write(reading)
+
+    def _finish_input(self) -> None:
+        """A clean end: what is left unfinished is reported and counted."""
+        partial = self.protocol.pending()
+        if partial is not None:
+            self._problem(partial.kind, partial.message)
+        self._checked(self.guard.finish())
 
     def _write(self, reading: Reading) -> None:
+        limit = self.options.max_readings
+        if limit is not None and self.stats.readings >= limit:
+            return
+        if self._mcap is None:  # a protocol that decodes before it says it is ready
+            self._create_outputs()
         assert self._mcap is not None
         fields = reading.fields()
         self._mcap.write_reading(fields)
@@ -223,8 +274,12 @@ class Recorder:
             self.report(f"further '{kind}' problems are counted, not shown")
 
     def _send(self, data: bytes) -> None:
-        if data:
+        if not data:
+            return
+        try:
             self.source.write(data)
+        except WriteTimeout as err:  # the device is there but not taking bytes: not a loss
+            self._problem("write_timeout", str(err))
 
     def _lost(self, err: DeviceLost) -> bool:
         """Report a lost device; True when recording goes on (it came back)."""
@@ -251,6 +306,10 @@ class Recorder:
             back_at = self.clock()
             stats.gaps += 1
             self.report(f"device back after {back_at - lost_at:.1f} s; recording resumes")
+            if self._mcap is not None:
+                self._mcap.add_metadata("sonarmap.gap", {
+                    "start_s": repr(lost_at), "end_s": repr(back_at), "start_time": _iso(lost_at),
+                    "end_time": _iso(back_at), "reason": str(err)})
             if self._csv is not None:
                 self._csv.comment(f"gap: device lost at {lost_at:.3f} s, back at {back_at:.3f} s "
                                   f"(host clock): {err}")
@@ -274,6 +333,11 @@ class Recorder:
                 os.fsync(self._raw.fileno())
             except OSError as err:
                 raise OutputError(f"{self.options.raw}: writing failed: {err}") from err
+
+
+def _iso(time_s: float) -> str:
+    """Seconds since the UNIX epoch as ISO 8601 UTC, to the millisecond."""
+    return datetime.datetime.fromtimestamp(time_s, datetime.UTC).isoformat(timespec="milliseconds")
 
 
 def _open_raw(path: Path, overwrite: bool) -> IO[bytes]:

@@ -4,7 +4,8 @@ Anything :func:`serial.serial_for_url` opens works: ``/dev/ttyUSB0``, ``COM3``,
 ``socket://host:port``, ``rfc2217://host:port``, ``loop://``.  Reads wait at most
 ``read_timeout_s`` and return what arrived (``b""`` for nothing), so the
 recorder's loop keeps its own pace; a device that disappears raises
-:class:`~sonarmap.record.errors.DeviceLost`.
+:class:`~sonarmap.record.errors.DeviceLost`, one that does not take what is
+written in time :class:`~sonarmap.record.errors.WriteTimeout` (it stays open).
 """
 
 from __future__ import annotations
@@ -16,9 +17,10 @@ from types import TracebackType
 import serial
 import serial.tools.list_ports
 
-from sonarmap.record.errors import DeviceError, DeviceLost
+from sonarmap.record.errors import DeviceError, DeviceLost, WriteTimeout
 
 READ_CHUNK = 65536
+WRITE_TIMEOUT_S = 1.0  # a write the device does not take by then is reported, not waited for
 
 
 @dataclass(frozen=True)
@@ -53,7 +55,7 @@ class SerialSource:
         try:
             self.port = serial.serial_for_url(self.url, baudrate=self.baud,
                                               timeout=self.read_timeout_s,
-                                              write_timeout=1.0)
+                                              write_timeout=WRITE_TIMEOUT_S)
         except (serial.SerialException, OSError, ValueError) as err:
             raise DeviceError(f"{self.url}: cannot open: {err}") from err
 
@@ -62,15 +64,22 @@ class SerialSource:
         return self.port is not None and bool(self.port.is_open)
 
     def read(self) -> bytes:
-        """What arrived, waiting at most ``read_timeout_s`` for the first byte."""
+        """What arrived, waiting at most ``read_timeout_s`` for the first byte.
+
+        After the first byte everything already there is read without waiting
+        (timeout 0), not ``in_waiting`` bytes: pyserial's ``socket://`` says 0 or
+        1 there, which made a read two bytes long.
+        """
         port = self._port()
         data = b""
         try:
             data = bytes(port.read(1))
             if data:
-                waiting = port.in_waiting
-                if waiting:
-                    data += bytes(port.read(min(waiting, READ_CHUNK)))
+                port.timeout = 0
+                try:
+                    data += bytes(port.read(READ_CHUNK))
+                finally:
+                    port.timeout = self.read_timeout_s
             return data
         except (serial.SerialException, OSError) as err:
             self.close()
@@ -87,6 +96,9 @@ class SerialSource:
         try:
             port.write(data)
             port.flush()
+        except serial.SerialTimeoutException as err:  # flow control holding us back: still there
+            raise WriteTimeout(f"{self.url}: the device did not take {len(data)} bytes within "
+                               f"{WRITE_TIMEOUT_S:g} s") from err
         except (serial.SerialException, OSError) as err:
             self.close()
             raise DeviceLost(f"{self.url}: writing to the device failed: {err}") from err

@@ -198,7 +198,12 @@ class RobotParams:
     ``dist_conv`` mm per distance unit (DistConvFactor), ``angle_conv`` rad per
     angle unit (AngleConvFactor; 2π/4096 rounded), ``range_conv`` mm per sonar
     range unit (RangeConvFactor); ``sonar_poses_mm_deg`` (x mm, y mm, heading °)
-    of each sonar in the robot frame, x forward, y left, by sonar number.
+    of each sonar in the robot frame, x forward, y left, by sonar number;
+    ``sonar_max_range_mm`` the range beyond which a sonar reading means no echo.
+    Neither p2os' ``robot_params.cpp`` nor ARIA's parameter files give the ring's
+    range (ARIA's ``SonarMaxRange`` is an MTX sonar board's), so it is ARIA's
+    ``ArSonarDevice`` maximum range, 5000 mm, for every model: a Pioneer reports
+    no echo as about 5000 mm.
     """
 
     robot_class: str
@@ -207,6 +212,7 @@ class RobotParams:
     angle_conv: float
     range_conv: float
     sonar_poses_mm_deg: tuple[tuple[int, int, int], ...]
+    sonar_max_range_mm: float = 5000.0
 
     def sonar_mount(self, number: int) -> tuple[float, float, float]:
         """Sonar ``number``'s mount in metres and radians."""

@@ -13,8 +13,9 @@ Buffers are bounded: a protocol keeps at most one incomplete frame or line.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import ClassVar, Protocol
 
 from sonarmap.config import SensorConfig
 
@@ -77,7 +78,23 @@ class Decoded:
 
 
 class DeviceProtocol(Protocol):
-    """The client side of one device protocol.  ``now_s`` is the host clock, seconds."""
+    """The client side of one device protocol.  ``now_s`` is the host clock, seconds.
+
+    Its defaults are class attributes, so the command line needs nothing else to
+    know about a protocol: ``default_baud`` (the port's baud rate) and
+    ``default_stamp_host`` (stamp readings with the host's receive time unless
+    the user chooses the device's clock).
+    """
+
+    default_baud: ClassVar[int]
+    default_stamp_host: ClassVar[bool]
+
+    def __init__(self, options: ProtocolOptions) -> None: ...
+
+    @property
+    def ready(self) -> bool:
+        """True once the session is set up (a handshake done): the recorder creates its files."""
+        ...
 
     def start(self, now_s: float) -> bytes:
         """Forget any partial input (a new connection) and return the bytes to send first."""
@@ -102,19 +119,17 @@ class DeviceProtocol(Protocol):
 
 @dataclass(frozen=True)
 class ProtocolOptions:
-    """What every protocol may need: the ring, the timestamp source and protocol knobs.
+    """What every protocol may need: the ring and the timestamp source, and each one's own knobs.
 
     ``stamp_host`` stamps readings with the host's receive time instead of the
-    device's clock; ``robot`` (ARCOS) names the robot model instead of the one
-    the robot reports; ``mounts`` (ARCOS) is ``robot`` (the model's sonar poses as
-    mount columns) or ``ring`` (sonar k is transducer k of the configured ring).
+    device's clock.  ``settings`` holds protocol-specific settings by protocol
+    name (e.g. ``{"arcos": ArcosSettings(robot="p3dx")}``); a protocol without an
+    entry uses its own defaults.
     """
 
     sensors: SensorConfig = field(default_factory=SensorConfig)
     stamp_host: bool = False
-    robot: str | None = None
-    mounts: str = "robot"
-    sip_cycle_s: float = 0.1
+    settings: Mapping[str, object] = field(default_factory=dict)
 
 
 __all__ = ["Decoded", "DeviceProtocol", "Problem", "ProtocolOptions", "Reading"]

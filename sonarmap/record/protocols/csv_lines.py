@@ -14,11 +14,19 @@ longer than :data:`MAX_LINE_BYTES` or not text is garbage up to the next line
 end; the semantic checks (finite values, ring indices, time order) are the
 recorder's (:mod:`sonarmap.record.validate`).  The device's ``time`` is
 recorded, or with ``stamp_host`` the host time the line arrived.
+
+Connecting to a device that is already printing usually lands in the middle
+of a line, and a cut line can still parse (``5,1,2,0.1,3,1.5`` from
+``0.5,1,2,0.1,3,1.5``), so after :meth:`CsvLineProtocol.start` the input up to
+the first line end is skipped (counted as ``partial``) unless that first line
+is a valid header or a comment: a device that restarts on connecting (an
+Arduino resets when its port opens) begins with one.
 """
 
 from __future__ import annotations
 
 import math
+from typing import ClassVar
 
 from sonarmap.io.csv_log import MOUNT_COLUMNS, REQUIRED_COLUMNS, SCAN_COLUMN
 from sonarmap.record.protocols.base import Decoded, Problem, ProtocolOptions, Reading
@@ -36,17 +44,26 @@ DEFAULT_COLUMNS: dict[int, tuple[str, ...]] = {
 class CsvLineProtocol:
     """Lines in, readings out; see the module docstring."""
 
+    default_baud: ClassVar[int] = 115200  # what Arduino sketches printing readings use
+    default_stamp_host: ClassVar[bool] = False  # the device's own clock
+
     def __init__(self, options: ProtocolOptions) -> None:
         self.options = options
         self.buffer = bytearray()
         self.columns: tuple[str, ...] | None = None
         self.line = 0
         self._discarding = False
+        self._first_line = False  # the first line after start() may be cut
         self._last_group: float | None = None
+
+    @property
+    def ready(self) -> bool:
+        return True
 
     def start(self, now_s: float) -> bytes:
         self.buffer.clear()
         self._discarding = False
+        self._first_line = True
         return b""
 
     def stop(self) -> bytes:
@@ -81,9 +98,26 @@ class CsvLineProtocol:
                 self._discarding = False
                 continue
             self.line += 1
+            if self._first_line:
+                self._first_line = False
+                if not self._whole_first_line(raw):
+                    out.problems.append(Problem("partial", f"line {self.line}: the first line "
+                                                f"after connecting, probably cut, skipped: "
+                                                f"{raw[:40]!r}"))
+                    continue
             self._line(raw, now_s, out)
 
+    def _whole_first_line(self, raw: bytes) -> bool:
+        """Whether the first line after connecting is surely whole: a comment or a valid header."""
+        text = raw.decode("ascii", errors="replace").strip()
+        if not text or text.startswith("#"):
+            return True
+        names = [f.strip() for f in text.split(",")]
+        return (all(c in names for c in REQUIRED_COLUMNS) and all(n in KNOWN for n in names)
+                and len(set(names)) == len(names))
+
     def _overlong(self, out: Decoded) -> None:
+        self._first_line = False  # reported as garbage already
         if not self._discarding:
             self.line += 1
             out.problems.append(Problem("garbage", f"line {self.line}: longer than "
