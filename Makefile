@@ -4,13 +4,14 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 DEMO_LOG := samples/square_room.csv
 
-.PHONY: help install demo test bench lint samples paper regress regress-update clean
+.PHONY: help install demo test bench fuzz lint samples paper regress regress-update clean
 
 help:
 	@echo "make install  create .venv and install sonarmap into it"
 	@echo "make demo     fuse $(DEMO_LOG) into out/demo/ with the default config"
 	@echo "make test     install test extras and run the whole test suite"
 	@echo "make bench    kernel throughput vs a vectorised-numpy baseline"
+	@echo "make fuzz     fuzz every parser, 10,000 inputs each (FUZZ_EXAMPLES=N); not part of make test"
 	@echo "make lint     ruff and mypy"
 	@echo "make paper    the paper's test runs on the shipped worlds: out/paper/ (and samples/paper/)"
 	@echo "make regress  score every sample log with every config against samples/baseline.json"
@@ -45,6 +46,10 @@ test: $(VENV)/.installed-test
 
 bench: $(VENV)/.installed-test
 	$(BIN)/python tests/bench/bench.py
+
+FUZZ_EXAMPLES ?= 10000
+fuzz: $(VENV)/.installed-test
+	$(BIN)/python tests/fuzz/run.py --examples $(FUZZ_EXAMPLES)
 
 paper: $(VENV)/.installed
 	$(BIN)/sonarmap paper --out out/paper

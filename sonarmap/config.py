@@ -17,6 +17,7 @@ import difflib
 import enum
 import math
 import operator
+import reprlib
 import typing
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -229,6 +230,10 @@ class RosConfig:
     fixed_frame: str = _key("", "tf: the frame the pose is in ('' = map if /tf reaches it, else odom)")
     infrared: Infrared = _key(Infrared.SKIP, "INFRARED Range readings: skip (counted), or use "
                                              "them like sonar readings")
+    reorder_window_s: float = _key(
+        1.0, "Range readings are put in header.stamp order within this window; one stamped "
+             "earlier than a reading already given out is skipped (late_stamp)", ge=0, le=3600
+    )
 
 
 @dataclass(frozen=True)
@@ -249,6 +254,8 @@ class Config:
 
 
 Path_ = tuple[str, ...]
+MAX_YAML_DEPTH = 32  # a config nests 3 levels, a world file 5
+MAX_YAML_REPEATED = 10_000  # values repeated by aliases (an anchored surface, a shared path)
 
 
 def load_config(path: str | Path | None = None, overrides: Sequence[str] = (),
@@ -302,6 +309,7 @@ def read_yaml_tree(path: Path, origin: dict[Path_, str],
     except UnicodeDecodeError as err:
         raise ConfigError(str(path), "", "not UTF-8 text") from err
     try:
+        _check_yaml_size(text, str(path))
         node = yaml.compose(text, Loader=yaml.SafeLoader)
     except yaml.YAMLError as err:
         mark = getattr(err, "problem_mark", None)
@@ -314,6 +322,50 @@ def read_yaml_tree(path: Path, origin: dict[Path_, str],
     if not isinstance(tree, dict):
         raise ConfigError(str(path), "", f"expected a mapping of {top_level}")
     return tree
+
+
+def _check_yaml_size(text: str, source: str) -> None:
+    """Refuse YAML nested deeper than :data:`MAX_YAML_DEPTH` or whose aliases repeat too much.
+
+    PyYAML's composer recurses once per level (a few thousand ``[`` exhaust
+    Python's stack), and an alias repeats its anchor's whole subtree (six
+    anchors of nine aliases each are 9**6 values from 300 bytes: "billion
+    laughs").  The parser's events come without recursion, so they are
+    checked first: the depth, and the values aliases repeat, each alias counted
+    as the size of its anchor's subtree (its own aliases included).
+    """
+    sizes: dict[str, int] = {}  # anchor -> values under it, aliases expanded
+    open_: list[tuple[str | None, int]] = []  # collections being read: anchor, values so far
+    repeated = 0
+    for event in yaml.parse(text, Loader=yaml.SafeLoader):
+        count = 0  # values this event adds to the collection it is in
+        if isinstance(event, yaml.CollectionStartEvent):
+            open_.append((event.anchor, 1))
+            if len(open_) > MAX_YAML_DEPTH:
+                raise ConfigError(_at_line(source, event), "",
+                                  f"nested more than {MAX_YAML_DEPTH} levels deep")
+        elif isinstance(event, yaml.CollectionEndEvent):
+            anchor, count = open_.pop()
+            if anchor is not None:
+                sizes[anchor] = count
+        elif isinstance(event, yaml.ScalarEvent):
+            count = 1
+            if event.anchor is not None:
+                sizes[event.anchor] = 1
+        elif isinstance(event, yaml.AliasEvent):
+            count = sizes.get(event.anchor or "", 1)
+            repeated += count
+            if repeated > MAX_YAML_REPEATED:
+                raise ConfigError(_at_line(source, event), "",
+                                  f"its aliases repeat more than {MAX_YAML_REPEATED:,} values; "
+                                  f"write them out, or repeat less")
+        if count and open_:
+            open_[-1] = (open_[-1][0], open_[-1][1] + count)
+
+
+def _at_line(source: str, event: yaml.Event) -> str:
+    mark = event.start_mark
+    return f"{source}:{mark.line + 1}" if mark is not None else source
 
 
 def _node_to_tree(node: yaml.Node, at: Path_, source: str, origin: dict[Path_, str]) -> Any:
@@ -395,29 +447,39 @@ def unknown_key_message(key: str, valid: list[str]) -> str:
     return f"unknown key{hint}; valid keys here: {', '.join(valid)}"
 
 
+_SHOWN = reprlib.Repr()  # keyword arguments only from Python 3.12
+_SHOWN.maxlevel, _SHOWN.maxlist, _SHOWN.maxtuple, _SHOWN.maxdict = 3, 8, 8, 8
+_SHOWN.maxstring, _SHOWN.maxlong, _SHOWN.maxother = 80, 40, 80
+
+
+def shown(value: Any) -> str:
+    """``repr(value)`` cut short: an error message shows what was there, not all of it."""
+    return _SHOWN.repr(value)
+
+
 def _convert(value: Any, hint: Any, meta: Mapping[str, Any], source: str, key: str) -> Any:
     if isinstance(hint, type) and issubclass(hint, enum.Enum):
         choices = [m.value for m in hint]
         if isinstance(value, bool):
-            raise ConfigError(source, key, f"expected one of {', '.join(choices)}; got {value!r} "
+            raise ConfigError(source, key, f"expected one of {', '.join(choices)}; got {shown(value)} "
                                            f"(YAML reads yes/no/on/off as true/false: quote it)")
         if not isinstance(value, str) or value not in choices:
-            raise ConfigError(source, key, f"expected one of {', '.join(choices)}; got {value!r}")
+            raise ConfigError(source, key, f"expected one of {', '.join(choices)}; got {shown(value)}")
         return hint(value)
     if hint is bool:
         if not isinstance(value, bool):
-            raise ConfigError(source, key, f"expected true or false; got {value!r}")
+            raise ConfigError(source, key, f"expected true or false; got {shown(value)}")
         return value
     if hint is str:
         return check_name(value, source, key)
     if typing.get_args(hint) == (str, ...):
         if not isinstance(value, list | tuple):
-            raise ConfigError(source, key, f"expected a list of names; got {value!r}")
+            raise ConfigError(source, key, f"expected a list of names; got {shown(value)}")
         return tuple(check_name(v, source, key) for v in value)
     if typing.get_origin(hint) is tuple:
         arity = len(typing.get_args(hint))
         if not isinstance(value, list | tuple) or len(value) != arity:
-            raise ConfigError(source, key, f"expected a list of {arity} numbers; got {value!r}")
+            raise ConfigError(source, key, f"expected a list of {arity} numbers; got {shown(value)}")
         return tuple(check_number(v, float, meta, source, key) for v in value)
     return check_number(value, hint, meta, source, key)
 
@@ -425,9 +487,9 @@ def _convert(value: Any, hint: Any, meta: Mapping[str, Any], source: str, key: s
 def check_name(value: Any, source: str, key: str) -> str:
     """``value`` as a topic or frame name: a string without spaces or control characters."""
     if not isinstance(value, str):
-        raise ConfigError(source, key, f"expected a name (a string; quote it); got {value!r}")
+        raise ConfigError(source, key, f"expected a name (a string; quote it); got {shown(value)}")
     if any(c.isspace() or not c.isprintable() for c in value):
-        raise ConfigError(source, key, f"a name has no spaces or control characters; got {value!r}")
+        raise ConfigError(source, key, f"a name has no spaces or control characters; got {shown(value)}")
     return value
 
 
@@ -439,15 +501,23 @@ def check_number(value: Any, kind: type, meta: Mapping[str, Any], source: str, k
             value = float(value)
     if kind is int:
         if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(source, key, f"expected an integer; got {value!r}")
-    elif isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise ConfigError(source, key, f"expected a finite number; got {value!r}")
+            raise ConfigError(source, key, f"expected an integer; got {shown(value)}")
+    elif isinstance(value, bool) or not isinstance(value, int | float) or not _is_float(value):
+        raise ConfigError(source, key, f"expected a finite number; got {shown(value)}")
     checks = (("gt", operator.gt, ">"), ("ge", operator.ge, ">="),
               ("lt", operator.lt, "<"), ("le", operator.le, "<="))
     for name, holds, symbol in checks:
         if name in meta and not holds(value, meta[name]):
-            raise ConfigError(source, key, f"expected a value {symbol} {meta[name]}; got {value!r}")
+            raise ConfigError(source, key, f"expected a value {symbol} {meta[name]}; got {shown(value)}")
     return int(value) if kind is int else float(value)
+
+
+def _is_float(value: int | float) -> bool:
+    """Whether ``value`` is a finite float or an integer a float can hold (not 10**400)."""
+    try:
+        return math.isfinite(value)
+    except OverflowError:
+        return False
 
 
 def _check_consistency(config: Config, origin: dict[Path_, str]) -> None:

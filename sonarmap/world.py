@@ -59,7 +59,7 @@ import numpy.typing as npt
 
 # config.py is the only module that reads YAML; these helpers keep world files'
 # errors worded and located exactly like config errors.
-from sonarmap.config import check_number, read_yaml_tree, unknown_key_message
+from sonarmap.config import check_number, read_yaml_tree, shown, unknown_key_message
 from sonarmap.errors import ConfigError
 
 Point = tuple[float, float]
@@ -260,7 +260,7 @@ class _Reader:
 
     def known_keys(self, raw: Any, at: KeyPath, valid: tuple[str, ...]) -> Mapping[str, Any]:
         if not isinstance(raw, Mapping):
-            raise self.error(at, f"expected a mapping of keys ({', '.join(valid)}); got {raw!r}")
+            raise self.error(at, f"expected a mapping of keys ({', '.join(valid)}); got {shown(raw)}")
         for key in raw:
             if key not in valid:
                 raise self.error((*at, key), unknown_key_message(key, list(valid)))
@@ -272,13 +272,13 @@ class _Reader:
 
     def listed(self, raw: Any, at: KeyPath) -> list[Any]:
         if not isinstance(raw, list):
-            raise self.error(at, f"expected a list; got {raw!r}")
+            raise self.error(at, f"expected a list; got {shown(raw)}")
         return raw
 
     def point(self, raw: Any, at: KeyPath, arity: int = 2) -> tuple[float, ...]:
         if not isinstance(raw, list) or len(raw) != arity:
             what = "[x, y]" if arity == 2 else "[x, y, theta_deg]"
-            raise self.error(at, f"expected a point {what}; got {raw!r}")
+            raise self.error(at, f"expected a point {what}; got {shown(raw)}")
         reach = {"ge": -MAX_COORDINATE_M, "le": MAX_COORDINATE_M}
         return tuple(self.number(v, at, reach if k < 2 else None) for k, v in enumerate(raw))
 
@@ -311,7 +311,7 @@ def _key_text(at: KeyPath) -> str:
 
 def _surfaces(reader: _Reader, raw: Any) -> tuple[Surface, ...]:
     if not isinstance(raw, Mapping):
-        raise reader.error(("surfaces",), f"expected a mapping NAME: {{kind: ...}}; got {raw!r}")
+        raise reader.error(("surfaces",), f"expected a mapping NAME: {{kind: ...}}; got {shown(raw)}")
     surfaces = {s.name: s for s in DEFAULT_SURFACES}
     for name, spec in raw.items():
         at: KeyPath = ("surfaces", name)
@@ -319,7 +319,7 @@ def _surfaces(reader: _Reader, raw: Any) -> tuple[Surface, ...]:
         kinds = [k.value for k in SurfaceKind]
         kind = spec.get("kind")
         if kind not in kinds:
-            raise reader.error((*at, "kind"), f"expected one of {', '.join(kinds)}; got {kind!r}")
+            raise reader.error((*at, "kind"), f"expected one of {', '.join(kinds)}; got {shown(kind)}")
         if kind == SurfaceKind.DIFFUSE:
             if "critical_angle_deg" in spec:
                 raise reader.error((*at, "critical_angle_deg"), "only a specular surface has a "
@@ -345,7 +345,7 @@ def _walls(reader: _Reader, raw: Any, at: KeyPath, names: list[str], closed: boo
         if surface not in names:
             close = difflib.get_close_matches(str(surface), names, n=1)
             hint = f" (did you mean '{close[0]}'?)" if close else ""
-            raise reader.error((*here, "surface"), f"unknown surface {surface!r}{hint}; defined "
+            raise reader.error((*here, "surface"), f"unknown surface {shown(surface)}{hint}; defined "
                                f"surfaces: {', '.join(names)} (add it under surfaces:)")
         walls.append(Wall(points, str(surface)))
     return tuple(walls)

@@ -39,6 +39,7 @@ MOUNT_COLUMNS = ("sensor_x", "sensor_y", "sensor_yaw")
 SCAN_COLUMN = "scan"
 KNOWN_COLUMNS = (*REQUIRED_COLUMNS, *MOUNT_COLUMNS, SCAN_COLUMN)
 MAX_PROBLEMS_KEPT = 20
+MAX_INDEX = 2**53 - 1  # sensor and scan numbers live in float64 columns, exact up to here
 _UNDECODABLE = re.compile("[\udc80-\udcff]")  # bytes the UTF-8 decoder could not read
 
 
@@ -217,6 +218,9 @@ class _RowParser:
             raise LogFormatError(self.path, number, "not an integer", name, raw) from None
         if value < 0:
             raise LogFormatError(self.path, number, "must not be negative", name, raw)
+        if value > MAX_INDEX:
+            raise LogFormatError(self.path, number, f"too large: an index is at most {MAX_INDEX:,} "
+                                                    f"(2**53 - 1)", name, raw[:40])
         count = self.options.sensor_count
         if name == "sensor" and not self.has_mounts and value >= count:
             raise LogFormatError(

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import math
 import zipfile
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -16,6 +18,7 @@ def _load(path: Path, keys: tuple[str, ...], optional: tuple[str, ...] = ()
           ) -> dict[str, npt.NDArray[np.generic]]:
     """The arrays ``keys`` (all required) and those of ``optional`` that the file has."""
     try:
+        _check_declared_sizes(path)
         with np.load(path, allow_pickle=False) as npz:
             missing = [key for key in keys if key not in npz.files]
             if missing:
@@ -23,8 +26,29 @@ def _load(path: Path, keys: tuple[str, ...], optional: tuple[str, ...] = ()
             return {key: npz[key] for key in (*keys, *optional) if key in npz.files}
     except FileNotFoundError as err:
         raise InputError(f"{path}: no such file") from err
-    except (OSError, ValueError, zipfile.BadZipFile) as err:
-        raise InputError(f"{path}: not a readable .npz file: {err}") from err
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error, NotImplementedError) as err:
+        raise InputError(f"{path}: not a readable .npz file: {err or type(err).__name__}") from err
+
+
+def _check_declared_sizes(path: Path) -> None:
+    """Refuse an array whose .npy header declares more bytes than its member holds.
+
+    ``numpy.load`` allocates the declared shape before reading the data, so a
+    damaged header declaring 2**40 cells would ask for a terabyte.
+    """
+    with zipfile.ZipFile(path) as archive:
+        for member in archive.infolist():
+            if not member.filename.endswith(".npy"):
+                continue
+            with archive.open(member) as handle:
+                version = np.lib.format.read_magic(handle)
+                read_header = (np.lib.format.read_array_header_1_0 if version == (1, 0)
+                               else np.lib.format.read_array_header_2_0)
+                shape, _, dtype = read_header(handle)
+            declared = math.prod(shape) * dtype.itemsize
+            if declared > member.file_size:
+                raise InputError(f"{path}: {member.filename} declares shape {shape} of {dtype} "
+                                 f"({declared:,} bytes) but holds {member.file_size:,} bytes")
 
 
 def _raster(path: Path, data: dict[str, npt.NDArray[np.generic]], values: set[int]) -> Raster:

@@ -146,6 +146,8 @@ class Ros2Collector:
         if decoded is not None:
             try:
                 handler(message, decoded)
+            except NotFinite as err:
+                self._bad(message, str(err))
             except (AttributeError, TypeError, ValueError, OverflowError) as err:
                 self._bad(message, f"it lacks the fields of {kind} ({err})")
         return True
@@ -229,14 +231,14 @@ class Ros2Collector:
 
     def _tf(self, message: McapMessage, msg: Any) -> None:
         static = message.channel.topic == "/tf_static"
-        for transform in msg.transforms:
-            parent, child = _frame(transform.header.frame_id), _frame(transform.child_frame_id)
-            planar = _planar(transform.transform.translation, transform.transform.rotation)
+        # every transform checked before any is used: a bad message is skipped whole
+        links = [(_frame(t.header.frame_id), _frame(t.child_frame_id), t.header,
+                  _planar(t.transform.translation, t.transform.rotation)) for t in msg.transforms]
+        for parent, child, header, planar in links:
             if static:
                 self.frames.add_static(parent, child, planar)
             else:
-                self.frames.add_dynamic(parent, child, self._stamp_ns(message, transform.header),
-                                        planar)
+                self.frames.add_dynamic(parent, child, self._stamp_ns(message, header), planar)
 
     # Readings need the whole pose timeline and the tf tree, known only at the end of
     # the file: none is given out before finish().
@@ -343,10 +345,17 @@ def _frame(name: str) -> str:
     return str(name).lstrip("/")
 
 
+class NotFinite(ValueError):
+    """A pose or transform with a NaN or infinite coordinate: no place for a robot or a sonar."""
+
+
 def _planar(position: Any, orientation: Any) -> Planar:
-    return Planar(float(position.x), float(position.y),
-                  quaternion_yaw(float(orientation.x), float(orientation.y), float(orientation.z),
-                                 float(orientation.w)))
+    values = (float(position.x), float(position.y), float(orientation.x), float(orientation.y),
+              float(orientation.z), float(orientation.w))
+    if not all(map(math.isfinite, values)):
+        raise NotFinite(f"its pose is not finite: position x, y {values[0]!r}, {values[1]!r}, "
+                        f"orientation x, y, z, w {', '.join(map(repr, values[2:]))}")
+    return Planar(values[0], values[1], quaternion_yaw(*values[2:]))
 
 
 __all__ = ["Ros2Collector", "type_name"]

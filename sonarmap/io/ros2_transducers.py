@@ -21,6 +21,7 @@ from collections import Counter
 from dataclasses import dataclass
 
 from sonarmap.config import SensorConfig
+from sonarmap.io.csv_log import MAX_INDEX
 from sonarmap.io.ros2_frames import FrameTree, Planar
 from sonarmap.ring import ring_mounts
 
@@ -48,7 +49,9 @@ class Placement:
 def name_number(name: str) -> int | None:
     """The number a frame or topic name ends with (before a _link, _frame or range suffix)."""
     match = _NUMBERED.search(name)
-    return int(match.group(1)) if match else None
+    if match is None or len(match.group(1)) > len(str(MAX_INDEX)) or int(match.group(1)) > MAX_INDEX:
+        return None  # no number, or one no index column can hold: placed like an unnumbered frame
+    return int(match.group(1))
 
 
 def place_transducers(transducers: list[Transducer], frames: FrameTree, base_frame: str,
