@@ -54,3 +54,4 @@ ros:
   base_frame: ''  # the robot's frame ('' = odometry child_frame_id, else base_link or base_footprint)
   fixed_frame: ''  # tf: the frame the pose is in ('' = map if /tf reaches it, else odom)
   infrared: skip  # INFRARED Range readings: skip (counted), or use them like sonar readings
+  reorder_window_s: 1.0  # Range readings are put in header.stamp order within this window; one stamped earlier than a reading already given out is skipped (late_stamp)

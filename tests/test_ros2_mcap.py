@@ -6,6 +6,7 @@ key test fuses a recording and the equivalent CSV log to identical labels.
 
 from __future__ import annotations
 
+import functools
 import math
 from pathlib import Path
 
@@ -16,11 +17,12 @@ from ros2_recording import Recording, collect
 
 from sonarmap.config import Config, Infrared, PoseSource, RosConfig, load_config
 from sonarmap.errors import ConfigError, InputError
-from sonarmap.fuse import fuse
-from sonarmap.io import log_options, read_log
+from sonarmap.fuse import fuse, fuse_sources
+from sonarmap.io import iter_log, log_options, read_log
 from sonarmap.io.csv_log import LogOptions
 from sonarmap.io.ros2_frames import Planar, Timeline
 from sonarmap.io.ros2_transducers import name_number
+from sonarmap.readings import READING_FIELDS, concat_logs
 from sonarmap.ring import ring_mounts
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -388,3 +390,70 @@ def test_fuse_uses_the_ros_config_and_reports_mount_sources(tmp_path: Path) -> N
                                                   "(named by its frame sonar_1; no /tf_static chain "
                                                   "from base_link)"}]
     assert summary["readings"]["read"] == 2
+
+
+def jittered_recording(path: Path, lags_s: dict[int, float], readings: int = 60) -> list[float]:
+    """Readings of 4 transducers every 0.05 s (stamps), each logged ``lags_s[i]`` after its
+    stamp (0.01 s by default), so that log-time order is not stamp order; the stamps."""
+    stamps = [1.0 + 0.05 * i for i in range(readings)]
+    with Recording(path) as rec:
+        odometry_line(rec, [0.5, 1.0 + 0.05 * readings], [0.0, 3.0], [0.0, 0.3])
+        for i in sorted(range(readings), key=lambda i: stamps[i] + lags_s.get(i, 0.01)):
+            rec.range(f"/sonar_{i % 4}", round(stamps[i] * S), f"sonar_{i % 4}", 1.0 + 0.01 * i,
+                      log_time_ns=round((stamps[i] + lags_s.get(i, 0.01)) * S))
+    return [round(t * S) / S for t in stamps]
+
+
+def test_out_of_order_stamps_within_the_window_come_out_sorted(tmp_path: Path) -> None:
+    path = tmp_path / "r.mcap"
+    lags = {i: 0.9 * ((i * 7) % 5) / 4 for i in range(60)}  # up to 0.9 s late: within 1 s
+    stamps = jittered_recording(path, lags)
+    chunks = list(iter_log(path, options(), chunk_readings=7))
+    log = concat_logs(chunks)
+    np.testing.assert_array_equal(log.time_s, np.array(stamps))
+    np.testing.assert_array_equal(log.range_m, np.float32(1.0 + 0.01 * np.arange(60)))
+    assert not log.skipped and not any("late" in w for w in log.warnings)
+    assert len(chunks) >= 4 and all(np.all(np.diff(c.time_s) >= 0) for c in chunks)
+
+
+def test_a_recording_read_in_small_chunks_gives_the_readings_read_whole(tmp_path: Path) -> None:
+    mcap_path, csv_path = tmp_path / "room.mcap", tmp_path / "room.csv"
+    csv_twin(ROOT / "samples" / "square_room.csv", mcap_path, csv_path, readings=300)
+    whole = read_log(mcap_path, options())
+    chunks = list(iter_log(mcap_path, options(), chunk_readings=7))
+    assert len(chunks) > 10 and all(len(c) >= 7 for c in chunks[:-1])
+    assert all(not c.mount_sources and not c.warnings for c in chunks[:-1])
+    joined = concat_logs(chunks)
+    for name in READING_FIELDS:
+        ours, theirs = getattr(joined, name), getattr(whole, name)
+        assert (ours is None and theirs is None) or np.array_equal(ours, theirs), name
+    assert joined.mount_sources == whole.mount_sources and joined.warnings == whole.warnings
+    assert joined.skipped == whole.skipped
+
+
+def test_a_ros2_recording_fused_in_small_chunks_has_the_labels_of_its_csv_twin(
+        tmp_path: Path) -> None:
+    mcap_path, csv_path = tmp_path / "room.mcap", tmp_path / "room.csv"
+    csv_twin(ROOT / "samples" / "square_room.csv", mcap_path, csv_path, readings=800)
+    config = load_config(None, [f"sensors.beam_width_deg={math.degrees(FOV32)!r}",
+                                "sensors.min_range_m=0.25", "sensors.max_range_m=7.0"])
+    chunked = fuse_sources([functools.partial(iter_log, mcap_path, log_options(config), 7)], config)
+    from_csv = fuse([csv_path], config)
+    assert chunked.summary["readings"] == from_csv.summary["readings"]
+    assert np.array_equal(chunked.labels, from_csv.labels)
+    np.testing.assert_allclose(chunked.occupancy, from_csv.occupancy, rtol=0, atol=1e-9)
+
+
+def test_a_stamp_later_than_the_window_is_counted_late_with_a_warning(tmp_path: Path) -> None:
+    path = tmp_path / "r.mcap"
+    stamps = jittered_recording(path, {10: 1.6})  # stamped 1.5 s, logged after those of 3.1 s
+    log = read_log(path, options())
+    assert log.skipped == {"late_stamp": 1} and len(log) == 59
+    np.testing.assert_array_equal(log.time_s, np.delete(np.array(stamps), 10))
+    [warning] = [w for w in log.warnings if "late_stamp" in w]
+    assert warning.startswith("1 Range readings are stamped more than ros.reorder_window_s (1 s)")
+    assert "raise ros.reorder_window_s" in warning
+    wider = read_log(path, options(reorder_window_s=2.0))
+    assert not wider.skipped and wider.time_s.tolist() == stamps
+    summary = fuse([path], load_config(None, ["sensors.count=4"])).summary
+    assert summary["readings"]["skipped"] == {"late_stamp": 1}

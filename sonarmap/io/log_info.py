@@ -2,7 +2,8 @@
 
 For an MCAP file one pass over its messages (:func:`iter_mcap_messages`) both
 counts every topic and feeds the collectors of :data:`MCAP_COLLECTORS`, exactly
-as reading it for ``fuse`` would; the summary section is not needed, so a file a
+as reading it for ``fuse`` would (a ROS 2 recording's collector then reads its
+Range messages once more, in its ``finish``); the summary section is not needed, so a file a
 recorder left without one is described the same way.  A log whose readings
 cannot be used (no pose, a message that does not decode) is still described:
 the reason is in :attr:`LogInfo.error`.  Messages no reader uses are counted by

@@ -6,13 +6,20 @@ Every message of the file goes, in file order, to a collector of each kind in
 Messages no collector takes are counted by schema in ``ignored_messages``.
 Damage (a file cut short, a bad chunk) is handled by
 :mod:`sonarmap.io.mcap_records` and reported in ``warnings``.
+
+A collector gives its readings as they come when it can (a native recording:
+one pass).  One that can place a reading only once it has seen the whole file
+(a ROS 2 recording: the pose timeline and the tf tree) gives none in this pass;
+its :meth:`~Collector.second_pass` then takes every message once more and
+gives them as they come (:mod:`sonarmap.io.ros2_mcap`).  Either way memory is
+bounded by a chunk, not by the file.
 """
 
 from __future__ import annotations
 
 import dataclasses
 from collections import Counter
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Protocol
 
@@ -41,6 +48,12 @@ class Collector(Protocol):
         """The readings gathered since the last take, in order (when ``pending``)."""
         ...
 
+    def second_pass(self) -> Collector | None:
+        """After every message was accepted: the collector to feed them all once more, which
+        gives the readings (and at its :meth:`finish` the file's accounting); None when
+        :meth:`finish` gives them, or the file had none of this kind."""
+        ...
+
     def finish(self) -> SonarLog | None:
         """The readings gathered since the last take, or None when the file had none of
         this kind."""
@@ -60,24 +73,21 @@ MCAP_COLLECTORS: dict[str, CollectorFactory] = {
 def iter_mcap_log(path: Path, options: LogOptions, chunk_readings: int) -> Iterator[SonarLog]:
     """Read the readings of the MCAP file ``path``; see the module docstring.
 
-    A collector's readings are given out in chunks of ``chunk_readings`` as they come
-    (a collector that needs the whole file first gives them all at the end); the
-    last chunk carries the file's accounting.
+    A collector's readings are given out in chunks of about ``chunk_readings``
+    as they come; the last chunk carries the file's accounting.
     """
     report = McapReadReport()
     collectors = {kind: make(path, options) for kind, make in MCAP_COLLECTORS.items()}
     ignored: Counter[str] = Counter()
-    takers = tuple(collectors.values())
-    for message in iter_mcap_messages(path, report, skip_bad=options.skip_bad):
-        for collector in takers:  # a loop, not any(generator): this runs once a message
-            if collector.accept(message):
-                if collector.pending >= chunk_readings:
-                    yield collector.take()
-                break
-        else:
-            ignored[message.schema.name if message.schema else "(no schema)"] += 1
-    found = {kind: log for kind, collector in collectors.items()
-             if (log := collector.finish()) is not None}
+    messages = iter_mcap_messages(path, report, skip_bad=options.skip_bad)
+    yield from _chunks(messages, tuple(collectors.values()), chunk_readings, ignored)
+    found: dict[str, SonarLog | Collector] = {}
+    for kind, collector in collectors.items():
+        again = collector.second_pass()
+        if again is not None:
+            found[kind] = again
+        elif (log := collector.finish()) is not None:
+            found[kind] = log
     if not found:
         held = ", ".join(f"{count:,} {name}" for name, count in ignored.most_common(5))
         raise InputError(f"{path}: no sonar readings: neither sonarmap readings nor ROS 2 "
@@ -85,10 +95,34 @@ def iter_mcap_log(path: Path, options: LogOptions, chunk_readings: int) -> Itera
     if len(found) > 1:
         raise InputError(f"{path}: holds readings of several kinds ({', '.join(found)}); "
                          f"fuse them from separate files")
-    [log] = found.values()
+    [result] = found.values()
+    if isinstance(result, SonarLog):
+        log = result
+    else:
+        # Damage was reported by the first pass; the second meets the same, and skips it alike.
+        again_messages = iter_mcap_messages(path, McapReadReport(), skip_bad=options.skip_bad)
+        yield from _chunks(again_messages, (result,), chunk_readings, None)
+        last = result.finish()
+        assert last is not None  # a second pass gives its readings, or raises
+        log = last
     skipped = Counter(log.skipped)
     if report.skipped_records:
         skipped["damaged_record"] += report.skipped_records
     problems = (*log.problems, *(f"{path}: {problem}" for problem in report.problems))
     yield dataclasses.replace(log, skipped=skipped, problems=problems, ignored_messages=ignored,
                               warnings=(*log.warnings, *report.warnings(path)))
+
+
+def _chunks(messages: Iterable[McapMessage], takers: tuple[Collector, ...], chunk_readings: int,
+            ignored: Counter[str] | None) -> Iterator[SonarLog]:
+    """Feed ``messages`` to the collectors, giving a chunk whenever one has enough pending;
+    messages none takes are counted by schema in ``ignored`` (when given)."""
+    for message in messages:
+        for collector in takers:  # a loop, not any(generator): this runs once a message
+            if collector.accept(message):
+                if collector.pending >= chunk_readings:
+                    yield collector.take()
+                break
+        else:
+            if ignored is not None:
+                ignored[message.schema.name if message.schema else "(no schema)"] += 1

@@ -377,6 +377,10 @@ class NativeCollector:
         self.skipped, self.problems = Counter(), []
         return log
 
+    def second_pass(self) -> None:
+        """None: a native recording's readings need no second pass over the file."""
+        return None
+
     def finish(self) -> SonarLog | None:
         """The readings gathered since the last take, or None when there were no native messages."""
         if self.count == 0:

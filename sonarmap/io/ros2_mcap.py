@@ -1,8 +1,15 @@
 """ROS 2 recordings (MCAP, ``ros2msg`` schemas, CDR messages) as sonar logs.
 
-:class:`Ros2Collector` takes the messages of one file in file order and keeps
-only numbers (compact arrays, never message objects); :meth:`~Ros2Collector.finish`
-turns them into a :class:`SonarLog`.  What it uses:
+A recording is read in two passes over its messages, in file order, keeping only
+numbers (compact arrays, never message objects).  The first,
+:class:`Ros2Collector`, keeps the poses and transforms and notes the Range
+topics and frames; then :meth:`~Ros2Collector.second_pass` decides the pose
+source, the base frame and the transducers' indices and mounts, and the second,
+:class:`~sonarmap.io.ros2_readings.Ros2Readings`, reads the Range messages
+again and gives their readings as they come, in stamp order, each with the pose
+at its stamp (:mod:`sonarmap.io.ros2_readings`: the reorder window,
+``late_stamp``).  Memory holds the poses and a bounded window of readings,
+whatever the number of Range messages.  What it uses:
 
 readings
     ``sensor_msgs/msg/Range`` on every topic (or those of ``ros.range_topics``),
@@ -52,22 +59,21 @@ encoding ``cdr``).
 from __future__ import annotations
 
 import math
-from array import array
 from collections import Counter
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 from mcap.records import Schema
 from mcap_ros2.decoder import DecoderFactory
 
 from sonarmap.config import Infrared
 from sonarmap.errors import InputError
 from sonarmap.io.csv_log import MAX_PROBLEMS_KEPT, LogOptions
-from sonarmap.io.mcap_records import McapMessage
+from sonarmap.io.mcap_records import McapMessage, McapReadReport, iter_mcap_messages
 from sonarmap.io.ros2_frames import FrameTree, Planar, Timeline, quaternion_yaw
 from sonarmap.io.ros2_poses import PoseChoice, choose_pose
+from sonarmap.io.ros2_readings import FirstPass, RangeReading, Ros2Readings
 from sonarmap.io.ros2_transducers import Transducer, place_transducers, unplaced_message
 from sonarmap.readings import SonarLog
 
@@ -77,7 +83,6 @@ TF_MESSAGE = "tf2_msgs/msg/TFMessage"
 POSE_STAMPED = "geometry_msgs/msg/PoseStamped"
 TF_TOPICS = ("/tf", "/tf_static")
 INFRARED = 1  # sensor_msgs/Range radiation_type
-MAX_BEAM_WIDTH_RAD = math.pi / 2  # as sensors.beam_width_deg: the cone walker's bound
 _ROS2_SCHEMA, _CDR = "ros2msg", "cdr"
 
 
@@ -99,7 +104,11 @@ class PoseTopic:
 
 
 class Ros2Collector:
-    """Gathers the readings, poses and transforms of a ROS 2 recording; see the module docstring."""
+    """The first pass over a ROS 2 recording: its poses, transforms and Range frames.
+
+    See the module docstring; :meth:`finish` runs the second pass too, for the
+    whole log at once.
+    """
 
     def __init__(self, path: Path, options: LogOptions) -> None:
         self.path = path
@@ -115,10 +124,7 @@ class Ros2Collector:
         }
         self.transducers: list[Transducer] = []
         self._ids: dict[str, int] = {}  # frame (or topic) -> place in transducers
-        self.stamp_ns: array[int] = array("q")
-        self.transducer: array[int] = array("l")
-        self.range_m: array[float] = array("d")
-        self.limits: array[float] = array("d")  # field_of_view, min_range, max_range per reading
+        self._first_pass = True  # the second pass neither counts nor reports what the first did
         self.odometry: dict[str, PoseTopic] = {}
         self.poses: dict[str, PoseTopic] = {}
         self.frames = FrameTree()
@@ -177,6 +183,8 @@ class Ros2Collector:
             return None
 
     def _bad(self, message: McapMessage, problem: str) -> None:
+        if not self._first_pass:
+            return
         text = (f"{self.path}: {message.channel.topic} message at log time "
                 f"{message.log_time_ns} ns (record at byte {message.offset}): {problem}")
         if not self.options.skip_bad:
@@ -193,26 +201,50 @@ class Ros2Collector:
         return stamp_ns
 
     def _range(self, message: McapMessage, msg: Any) -> None:
-        topic = message.channel.topic
-        frame = _frame(msg.header.frame_id)
-        stamp_ns = self._stamp_ns(message, msg.header)
-        values = (float(msg.range), float(msg.field_of_view), float(msg.min_range),
-                  float(msg.max_range))
-        if int(msg.radiation_type) == INFRARED and self.ros.infrared is Infrared.SKIP:
-            self.skipped["infrared"] += 1
-            self.warnings[f"{topic}: INFRARED Range readings are skipped (ros.infrared: skip; "
-                          f"the beam models are the sonar's)"] = None
+        found = self._range_fields(message, msg)
+        if found is None:
             return
+        frame, topic = found[0], message.channel.topic
         key = frame or topic
         number = self._ids.get(key)
         if number is None:
             number = self._ids[key] = len(self.transducers)
             self.transducers.append(Transducer(frame, topic))
         self.transducers[number].readings += 1
-        self.stamp_ns.append(stamp_ns)
-        self.transducer.append(number)
-        self.range_m.append(values[0])
-        self.limits.extend(values[1:])
+
+    def _range_fields(self, message: McapMessage, msg: Any
+                      ) -> tuple[str, int, float, float, float, float] | None:
+        """Frame, stamp, range, field_of_view, min_range, max_range; None: INFRARED, skipped."""
+        frame = _frame(msg.header.frame_id)
+        stamp_ns = self._stamp_ns(message, msg.header)
+        values = (float(msg.range), float(msg.field_of_view), float(msg.min_range),
+                  float(msg.max_range))
+        if int(msg.radiation_type) == INFRARED and self.ros.infrared is Infrared.SKIP:
+            if self._first_pass:
+                self.skipped["infrared"] += 1
+                self.warnings[f"{message.channel.topic}: INFRARED Range readings are skipped "
+                              f"(ros.infrared: skip; the beam models are the sonar's)"] = None
+            return None
+        return (frame, stamp_ns, *values)
+
+    def reading_of(self, message: McapMessage) -> RangeReading | None:
+        """In the second pass: the reading of a message the first pass counted as one, else None."""
+        kind = type_name(message.schema, message.channel.message_encoding)
+        topic = message.channel.topic
+        if kind != RANGE or (self.ros.range_topics and topic not in self.ros.range_topics):
+            return None
+        decoded = self._decode(message)
+        if decoded is None:
+            return None
+        try:
+            found = self._range_fields(message, decoded)
+        except (AttributeError, TypeError, ValueError, OverflowError):
+            return None  # the first pass counted it (or stopped the run)
+        if found is None:
+            return None
+        frame, stamp_ns, range_m, fov, low, high = found
+        number = self._ids.get(frame or topic)
+        return None if number is None else (number, stamp_ns, range_m, fov, low, high)
 
     def _odometry(self, message: McapMessage, msg: Any) -> None:
         self._pose_message(self.odometry, message, msg, msg.pose.pose, _frame(msg.child_frame_id))
@@ -241,17 +273,19 @@ class Ros2Collector:
                 self.frames.add_dynamic(parent, child, self._stamp_ns(message, header), planar)
 
     # Readings need the whole pose timeline and the tf tree, known only at the end of
-    # the file: none is given out before finish().
+    # the file: the first pass gives none; the second pass gives them.
     pending = 0
 
     def take(self) -> SonarLog:
-        raise AssertionError("a ROS 2 recording's readings come at finish()")
+        raise AssertionError("a ROS 2 recording's readings come in the second pass")
 
-    def finish(self) -> SonarLog | None:
-        """The log gathered, or None when the file has no Range messages."""
-        if not self.range_m:
+    def second_pass(self) -> Ros2Readings | None:
+        """After the first pass: decide the pose source, the base frame and the mounts, and
+        return the collector of the second pass; None when the file has no Range readings."""
+        if not self.transducers:
             self._check_no_readings()
             return None
+        self._first_pass = False
         self.pose = choose_pose(self.path, self.ros, self.odometry, self.poses, self.frames)
         placements = place_transducers(self.transducers, self.frames, self.pose.base_frame,
                                        self.sensors)
@@ -263,7 +297,25 @@ class Ros2Collector:
                           f"are used instead"] = None
         for conflict in sorted(self.frames.conflicts):
             self.warnings[f"tf: frame {conflict} has two parents; the first is kept"] = None
-        return self._log(placements)
+        first = FirstPass(self.path, self.pose, tuple(self.transducers), tuple(placements),
+                          self.sensors, round(self.ros.reorder_window_s * 1e9),
+                          Counter(self.skipped), tuple(self.problems), tuple(self.warnings))
+        return Ros2Readings(first, self.reading_of)
+
+    def finish(self) -> SonarLog | None:
+        """The whole log, or None when the file has no Range messages.
+
+        The second pass runs here, over the file once more, its readings held
+        together; :func:`~sonarmap.io.mcap_log.iter_mcap_log` runs it itself and
+        gives them in chunks.
+        """
+        readings = self.second_pass()
+        if readings is None:
+            return None
+        for message in iter_mcap_messages(self.path, McapReadReport(),
+                                          skip_bad=self.options.skip_bad):
+            readings.accept(message)
+        return readings.finish()
 
     def _check_no_readings(self) -> None:
         """Range messages none of which can be used are an error, not "no Range messages"."""
@@ -277,67 +329,6 @@ class Ros2Collector:
             found = ", ".join(sorted(self.unselected))
             raise InputError(f"{self.path}: no sensor_msgs/msg/Range messages on ros.range_topics "
                              f"({', '.join(self.ros.range_topics)}); the file has them on {found}")
-
-    def _log(self, placements: list[Any]) -> SonarLog:
-        assert self.pose is not None
-        stamp_ns = np.frombuffer(self.stamp_ns, dtype=np.int64)
-        which = np.frombuffer(self.transducer, dtype=np.int_).astype(np.int64)
-        order = np.argsort(stamp_ns, kind="stable")
-        stamp_ns, which = stamp_ns[order], which[order]
-        range_m = np.frombuffer(self.range_m, dtype=np.float64)[order]
-        limits = np.frombuffer(self.limits, dtype=np.float64).reshape(-1, 3)[order]
-        x, y, theta, inside = self.pose.at(stamp_ns)
-        placed = np.array([p is not None for p in placements], dtype=bool)
-        keep = inside & placed[which]
-        skipped = Counter(self.skipped)
-        for reason, count in (("outside_pose_timeline", np.count_nonzero(~inside)),
-                              ("no_mount", np.count_nonzero(inside & ~placed[which]))):
-            if count:
-                skipped[reason] += int(count)
-        if not np.any(keep):
-            raise InputError(self._nothing_usable(skipped))
-        index = np.array([p.index if p else -1 for p in placements], dtype=np.int64)
-        mounts = np.array([(p.mount.x_m, p.mount.y_m, p.mount.yaw_rad) if p else (0.0, 0.0, 0.0)
-                           for p in placements], dtype=np.float64)
-        which = which[keep]
-        beam_width, min_range, max_range = self._checked_limits(limits[keep], which)
-        return SonarLog(
-            source=str(self.path), time_s=stamp_ns[keep] / 1e9, robot_x_m=x[keep],
-            robot_y_m=y[keep], robot_theta_rad=theta[keep], sensor=index[which],
-            range_m=range_m[keep], mount_x_m=mounts[which, 0], mount_y_m=mounts[which, 1],
-            mount_yaw_rad=mounts[which, 2], beam_width_rad=beam_width, min_range_m=min_range,
-            max_range_m=max_range, skipped=skipped, problems=tuple(self.problems),
-            mount_sources=tuple(sorted((p.index, f"{t.frame or t.topic} on {t.topic}: {p.source}")
-                                       for t, p in zip(self.transducers, placements,
-                                                       strict=True) if p is not None)),
-            warnings=(*self.warnings, *self.pose.notes),
-        )
-
-    def _nothing_usable(self, skipped: Counter[str]) -> str:
-        assert self.pose is not None
-        why = ", ".join(f"{reason} {count:,}" for reason, count in skipped.most_common())
-        text = f"{self.path}: no usable Range readings ({why})"
-        if skipped["outside_pose_timeline"]:
-            text += f"; the pose ({self.pose.description}) spans {self.pose.span_text()}"
-        return text
-
-    def _checked_limits(self, limits: Any, which: Any) -> tuple[Any, Any, Any]:
-        """Per-reading ω, min and max range; values a Range cannot mean fall back to sensors.*."""
-        sensors = self.sensors
-        fov, low, high = (limits[:, k].copy() for k in range(3))
-        bad_fov = ~(np.isfinite(fov) & (fov > 0) & (fov < MAX_BEAM_WIDTH_RAD))
-        bad_limits = ~(np.isfinite(low) & np.isfinite(high) & (low >= 0) & (high > 0) & (high >= low))
-        fov[bad_fov] = sensors.beam_width_rad
-        low[bad_limits], high[bad_limits] = sensors.min_range_m, sensors.max_range_m
-        frames = self.transducers
-        for mask, what, keys in ((bad_fov, "field_of_view", "sensors.beam_width_deg"),
-                                 (bad_limits, "min_range/max_range",
-                                  "sensors.min_range_m/max_range_m")):
-            for k in np.unique(which[mask]):
-                t = frames[int(k)]
-                self.warnings[f"Range frame {t.frame or t.topic} on {t.topic}: {what} cannot be "
-                              f"used as it is; the configured {keys} apply"] = None
-        return fov, low, high
 
 
 def _frame(name: str) -> str:

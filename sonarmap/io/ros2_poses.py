@@ -59,16 +59,28 @@ class PoseChoice:
         assert self.frames is not None
         return self.frames.pose_at(list(self.chain), time_ns)
 
+    def span_ns(self) -> tuple[int, int] | None:
+        """The first and last time (ns) that has a pose (start > end: none has); None: all do.
+
+        A time has a pose exactly when :meth:`at` says it is inside: within a
+        timeline's first and last stamp, within every moving link's of a chain
+        (a link stamped once is held).
+        """
+        if self.timeline is not None:
+            return self.timeline.span_ns()
+        assert self.frames is not None
+        spans = [self.frames.dynamic[c][1].span_ns() for c in self.chain[1:]
+                 if c in self.frames.dynamic and len(self.frames.dynamic[c][1]) > 1]
+        if not spans:
+            return None
+        return max(s[0] for s in spans), min(s[1] for s in spans)
+
     def span_text(self) -> str:
         """The time span the pose covers, for messages."""
-        timelines = [self.timeline] if self.timeline is not None else [
-            self.frames.dynamic[c][1] for c in self.chain[1:]
-            if self.frames is not None and c in self.frames.dynamic]
-        spans = [t.span_ns() for t in timelines if len(t) > 1]
-        if not spans:
+        span = self.span_ns()
+        if span is None:
             return "all time (no moving link)"
-        start, end = max(s[0] for s in spans), min(s[1] for s in spans)
-        return f"{start / 1e9:.9f} s to {end / 1e9:.9f} s"
+        return f"{span[0] / 1e9:.9f} s to {span[1] / 1e9:.9f} s"
 
 
 def choose_pose(path: Path, ros: RosConfig, odometry: Mapping[str, HasTimeline],
