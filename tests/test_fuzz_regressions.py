@@ -138,6 +138,15 @@ def test_a_declared_shape_of_2_to_the_40_is_refused_before_allocating(tmp_path: 
         read_fused_map(tmp_path)
 
 
+def test_a_member_flagged_encrypted_is_an_input_error(tmp_path: Path) -> None:
+    data = bytearray(seeds.grid_npz())
+    central = data.index(b"PK\x01\x02")
+    data[central + 8] |= 1  # general purpose flag bit 0: encrypted
+    write(tmp_path, "grid.npz", bytes(data))
+    with pytest.raises(InputError, match="grid.npz: not a readable .npz file: .*encrypted"):
+        read_fused_map(tmp_path)
+
+
 # --- defects in files others are changing: xfail ---------------------------------------------
 
 def _zstd_chunk_declaring(content_size: int) -> bytes:
@@ -200,11 +209,9 @@ def test_a_native_index_beyond_float64_is_a_malformed_message(tmp_path: Path,
         read_log(write(tmp_path, "i.mcap", data), LogOptions(20))
 
 
-@pytest.mark.xfail(reason="defect in the recorder (sonarmap/record/validate.py, being rewritten by "
-                          "another engineer; the writer is native_mcap.py): a csv line with time "
-                          "1e300 passes the guard and the MCAP writer's round(time * 1e9) overflows",
-                   raises=OverflowError, strict=True)
 def test_the_recorder_skips_a_time_no_recording_can_hold() -> None:
+    """Found failing (round(time * 1e9) overflowing in the MCAP writer); fixed by the recorder's
+    rewrite (c3ec8b1): the guard keeps such a time out of the recording."""
     record_csv(b"\n1e300,0,0,0,0,\n")
 
 

@@ -26,7 +26,8 @@ def _load(path: Path, keys: tuple[str, ...], optional: tuple[str, ...] = ()
             return {key: npz[key] for key in (*keys, *optional) if key in npz.files}
     except FileNotFoundError as err:
         raise InputError(f"{path}: no such file") from err
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error, NotImplementedError) as err:
+    except (OSError, ValueError, EOFError, RuntimeError, zipfile.BadZipFile, zlib.error,
+            NotImplementedError) as err:  # RuntimeError: zipfile's "encrypted" member
         raise InputError(f"{path}: not a readable .npz file: {err or type(err).__name__}") from err
 
 

@@ -11,7 +11,6 @@ from __future__ import annotations
 import traceback
 
 _MCAP = ("mcap_native", "mcap_ros2")
-_RECORD = ("record_csv", "record_arcos")
 # (targets, exception type, file the exception is raised in, function, a phrase of its message)
 KNOWN_DEFECTS: tuple[tuple[tuple[str, ...], str, str, str, str], ...] = (
     # mcap_records._decompress: a zstd frame header declaring 2**40 bytes is allocated before
@@ -20,8 +19,6 @@ KNOWN_DEFECTS: tuple[tuple[tuple[str, ...], str, str, str, str], ...] = (
     # mcap_records: a record field declaring a length >= 2**63 (Chunk.read's data length, a
     # string's) makes mcap's ReadDataStream.read raise OverflowError, which is not caught
     (_MCAP, "OverflowError", "data_stream.py", "read", ""),
-    # native_mcap.NativeMcapWriter.write_reading: round(time * 1e9) overflows for time >= ~1.8e299
-    (_RECORD, "OverflowError", "native_mcap.py", "write_reading", ""),
     # native_mcap.NativeCollector: sensor / scan beyond float64 or int64 (no upper bound)
     (("mcap_native",), "OverflowError", "native_mcap.py", "", "int too large to convert to float"),
     (("mcap_native",), "AssertionError", "targets.py", "check_log", "scan negative or going back"),
