@@ -112,6 +112,7 @@ class LogFacts:
     scans: int
     ring: Ring
     bounds_m: tuple[float, float, float, float] | None  # of every beam; None: no beams
+    time_span_s: tuple[float, float] | None  # earliest and latest reading time; None: no readings
     path_m: FloatArray  # the robot's successive distinct positions, (n, 2)
     accounting: SonarLog  # problems, warnings, mount sources, ignored messages
 
@@ -126,6 +127,7 @@ class LogSurvey:
         self.skipped: Counter[str] = Counter()
         self.yaw_of: dict[int, float] = {}  # each transducer's mount yaw, first seen
         self.bounds: list[tuple[float, float, float, float]] = []
+        self.time_span: tuple[float, float] | None = None
         self.path: list[FloatArray] = []
         self.last_position = np.full(2, np.nan)
         self.scans = ScanGrouper(config.sensors.firing)
@@ -139,6 +141,10 @@ class LogSurvey:
         self.skipped.update(chunk.skipped)
         if len(chunk) == 0:
             return
+        earliest, latest = float(chunk.time_s.min()), float(chunk.time_s.max())
+        if self.time_span is not None:
+            earliest, latest = min(earliest, self.time_span[0]), max(latest, self.time_span[1])
+        self.time_span = (earliest, latest)
         if chunk.scan is None:
             self.scans.assign(chunk.sensor)
             self.scan_count = self.scans.count
@@ -173,7 +179,7 @@ class LogSurvey:
             bounds = (min(x0), max(x1), min(y0), max(y1))
         path = np.concatenate(self.path) if self.path else np.empty((0, 2))
         return LogFacts(self.read, self.skipped, self.cleared, self.scan_count, Ring(ids, rank),
-                        bounds, path, concat_logs(self.parts))
+                        bounds, self.time_span, path, concat_logs(self.parts))
 
 
 def beams_in_context(part: InContext, ring: Ring, config: Config) -> BeamChunk:
@@ -218,21 +224,29 @@ def beams_from_logs(logs: Sequence[SonarLog], config: Config) -> tuple[list[LogF
 
 def join_chunks(chunks: Sequence[BeamChunk]) -> BeamChunk:
     """One chunk of several, in order."""
-
-    def joined(record: Any, parts: Sequence[Any]) -> Any:
-        return record(*(np.concatenate([getattr(p, f) for p in parts])
-                        for f in record.__dataclass_fields__))
-
     if not chunks:
         empty = np.empty(0)
         return BeamChunk(BeamBatch(*[empty] * len(BeamBatch.__dataclass_fields__)), empty,
-                         np.empty(0, dtype=np.int64), empty,
-                         DoorwayReadings(empty, np.empty(0, dtype=np.int64), *[empty] * 6))
-    return BeamChunk(joined(BeamBatch, [c.batch for c in chunks]),
+                         np.empty(0, dtype=np.int64), empty, join_doorways([]))
+    return BeamChunk(_joined(BeamBatch, [c.batch for c in chunks]),
                      np.concatenate([c.time_s for c in chunks]),
                      np.concatenate([c.sensor for c in chunks]),
                      np.concatenate([c.beam_width_rad for c in chunks]),
-                     joined(DoorwayReadings, [c.doorways for c in chunks]))
+                     join_doorways([c.doorways for c in chunks]))
+
+
+def join_doorways(parts: Sequence[DoorwayReadings]) -> DoorwayReadings:
+    """The doorway readings of several chunks, in order."""
+    if not parts:
+        empty = np.empty(0)
+        return DoorwayReadings(empty, np.empty(0, dtype=np.int64), *[empty] * 6)
+    joined: DoorwayReadings = _joined(DoorwayReadings, parts)
+    return joined
+
+
+def _joined(record: Any, parts: Sequence[Any]) -> Any:
+    return record(*(np.concatenate([getattr(p, f) for p in parts])
+                    for f in record.__dataclass_fields__))
 
 
 def reading_limits(log: SonarLog, sensors: SensorConfig
@@ -269,9 +283,8 @@ def _kernel_readings(log: SonarLog, config: Config
         safe_radius_m=np.full(int(np.count_nonzero(use)), np.inf),
     )
     width = np.broadcast_to(np.asarray(beam_width, dtype=np.float64), use.shape)[use]
-    empty = np.empty(0)
-    no_doors = DoorwayReadings(empty, np.empty(0, dtype=np.int64), *[empty] * 6)
-    return (BeamChunk(batch, log.time_s[use], log.sensor[use], width, no_doors), poses, kinds, use)
+    return (BeamChunk(batch, log.time_s[use], log.sensor[use], width, join_doorways([])), poses,
+            kinds, use)
 
 
 def _skips(kinds: npt.NDArray[np.int8], clear: bool) -> Counter[str]:

@@ -12,20 +12,19 @@ from collections import Counter
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 import numpy.typing as npt
 
 from sonarmap import __version__
 from sonarmap.batch import (
-    BeamBatch,
     BeamChunk,
     DoorwayReadings,
     LogFacts,
     LogSurvey,
     beams_in_context,
-    join_chunks,
+    join_doorways,
 )
 from sonarmap.chunks import in_context
 from sonarmap.config import Config, config_to_dict
@@ -41,10 +40,25 @@ Progress = Callable[[int, int], None]
 """Called as ``progress(readings_done, readings_total)`` while the kernel runs."""
 
 
+class BeamSink(Protocol):
+    """Takes the fused beams as fusion goes, for outputs that draw every reading.
+
+    The beams are not kept in the :class:`FuseResult`: their memory would grow with
+    the number of readings.  :class:`sonarmap.io.map_mcap.MapMcapWriter` is one.
+    """
+
+    def begin(self, time_span_s: tuple[float, float]) -> None:
+        """Called once, before any beam: the earliest and latest reading time of every
+        log, s (see :attr:`FuseResult.time_span_s`)."""
+
+    def add(self, chunk: BeamChunk) -> None:
+        """Called for every chunk, in fusion order (log by log, each in log order)."""
+
 
 @dataclass(frozen=True)
 class FuseResult:
-    """A fused map and everything needed to write or inspect it."""
+    """A fused map and everything needed to write or inspect it (not the beams: see
+    :class:`BeamSink`)."""
 
     config: Config
     grid: GridGeometry
@@ -55,14 +69,8 @@ class FuseResult:
     path_m: tuple[npt.NDArray[np.float64], ...]
     summary: dict[str, Any]
     doorways: DoorwayReadings
-    beams: BeamBatch
-    """The fused readings in the world frame, in fusion order (for outputs that draw them)."""
-    time_s: npt.NDArray[np.float64]
-    """Each entry of ``beams``: its reading's log time, s."""
-    sensor: npt.NDArray[np.int64]
-    """Each entry of ``beams``: its transducer's index."""
-    beam_width_rad: npt.NDArray[np.float64]
-    """Each entry of ``beams``: its transducer's beam width ω, rad."""
+    time_span_s: tuple[float, float]
+    """The earliest and latest time of any reading of any log, s; (0, 0) without readings."""
 
 
 LogSource = Callable[[], Iterable[SonarLog]]
@@ -76,12 +84,14 @@ def fuse(
     skip_bad: bool = False,
     progress: Progress | None = None,
     jobs: int = 1,
+    beam_sink: BeamSink | None = None,
 ) -> FuseResult:
     """Fuse every reading of ``logs``, in order, into one certainty grid.
 
-    Each log is read twice, in chunks (:data:`sonarmap.io.CHUNK_READINGS`), so
-    memory does not grow with the log's length on the reading side: once to
-    find the grid's extent, the ring and the accounting, once to fuse.
+    Each log is read twice, in chunks (:data:`sonarmap.io.CHUNK_READINGS`): once to
+    find the grid's extent, the ring and the accounting, once to fuse.  No more
+    than a chunk's beams are held at a time (``beam_sink`` takes each chunk's), so
+    memory does not grow with the logs' length.
 
     Raises
     ------
@@ -91,50 +101,59 @@ def fuse(
     """
     options = log_options(config, skip_bad=skip_bad)
     return fuse_sources([functools.partial(iter_log, path, options) for path in logs], config,
-                        progress=progress, jobs=jobs)
+                        progress=progress, jobs=jobs, beam_sink=beam_sink)
 
 
 def fuse_logs(sonar_logs: Sequence[SonarLog], config: Config, *,
-              progress: Progress | None = None, jobs: int = 1) -> FuseResult:
+              progress: Progress | None = None, jobs: int = 1,
+              beam_sink: BeamSink | None = None) -> FuseResult:
     """Fuse the readings of logs already read (see :func:`fuse`), in order."""
     return fuse_sources([functools.partial(iter, [log]) for log in sonar_logs], config,
-                        progress=progress, jobs=jobs)
+                        progress=progress, jobs=jobs, beam_sink=beam_sink)
 
 
 def fuse_sources(sources: Sequence[LogSource], config: Config, *,
-                 progress: Progress | None = None, jobs: int = 1) -> FuseResult:
+                 progress: Progress | None = None, jobs: int = 1,
+                 beam_sink: BeamSink | None = None) -> FuseResult:
     """Fuse the logs that ``sources`` give, in order: the pipeline of :func:`fuse`.
 
     ``jobs`` threads share the kernel's work; the map is the same bit for bit
-    whatever their number (see :mod:`sonarmap.integrate`).
+    whatever their number (see :mod:`sonarmap.integrate`).  ``beam_sink`` is
+    told the logs' time span after the first pass and given every chunk's beams
+    after the kernel has taken them.
     """
     if not sources:
         raise InputError("no logs to fuse")
     facts = [_survey(source, config) for source in sources]
     grid = grid_for(config.grid, _bounds(facts))
+    time_span_s = _time_span(facts)
+    if beam_sink is not None:
+        beam_sink.begin(time_span_s)
     integrator = INTEGRATORS[config.integrator.method]
     state = integrator.create(grid.height, grid.width)
-    total, done = sum(f.read for f in facts), 0
+    total, done, used = sum(f.read for f in facts), 0, 0
     kernel = Integration(state, grid, config, jobs)
-    chunks = []
+    doorways = []
     try:
         for source, log_facts in zip(sources, facts, strict=True):
             for part in in_context(source(), config.safety_circle.window_s):
                 chunk = beams_in_context(part, log_facts.ring, config)
                 kernel.integrate(chunk)
-                chunks.append(chunk)
+                if beam_sink is not None:
+                    beam_sink.add(chunk)
+                used += len(chunk.batch)
+                doorways.append(chunk.doorways)
                 done += part.stop - part.start
                 if progress is not None:
                     progress(min(done, total), total)
     finally:
         kernel.close()
-    beams = join_chunks(chunks)
+    doors = join_doorways(doorways)
     occupancy = integrator.occupancy(state)
     labels = label_cells(occupancy, config.decision)
-    summary = _summary(facts, beams, grid, labels, config, kernel)
+    summary = _summary(facts, used, len(doors), grid, labels, config, kernel)
     return FuseResult(config, grid, state, integrator.layers, occupancy, labels,
-                      tuple(f.path_m for f in facts), summary, beams.doorways, beams.batch,
-                      beams.time_s, beams.sensor, beams.beam_width_rad)
+                      tuple(f.path_m for f in facts), summary, doors, time_span_s)
 
 
 def _survey(source: LogSource, config: Config) -> LogFacts:
@@ -155,7 +174,14 @@ def _bounds(facts: Sequence[LogFacts]) -> tuple[float, float, float, float]:
     return min(x0), max(x1), min(y0), max(y1)
 
 
-def _summary(facts: Sequence[LogFacts], beams: BeamChunk, grid: GridGeometry,
+def _time_span(facts: Sequence[LogFacts]) -> tuple[float, float]:
+    spans = [f.time_span_s for f in facts if f.time_span_s is not None]
+    if not spans:
+        return 0.0, 0.0
+    return min(first for first, _ in spans), max(last for _, last in spans)
+
+
+def _summary(facts: Sequence[LogFacts], used: int, doorways: int, grid: GridGeometry,
              labels: npt.NDArray[np.int8], config: Config, kernel: Integration) -> dict[str, Any]:
     logs = [f.accounting for f in facts]
     skipped = sum((f.skipped for f in facts), Counter())
@@ -169,12 +195,12 @@ def _summary(facts: Sequence[LogFacts], beams: BeamChunk, grid: GridGeometry,
                           for log in logs for sensor, source in log.mount_sources],
         "readings": {
             "read": sum(f.read for f in facts),
-            "used": len(beams.batch),
+            "used": used,
             "skipped": dict(sorted(skipped.items())),
             "no_echo_cleared": sum(f.cleared for f in facts),
         },
         "scans": sum(f.scans for f in facts),
-        "doorway_readings": len(beams.doorways),
+        "doorway_readings": doorways,
         "grid": {
             "width": grid.width,
             "height": grid.height,

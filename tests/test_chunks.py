@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from sonarmap.batch import BeamChunk, beams_from_logs, join_chunks
 from sonarmap.chunks import in_context
 from sonarmap.config import load_config
 from sonarmap.fuse import fuse, fuse_logs, fuse_sources
@@ -75,6 +76,33 @@ def test_fuse_reads_files_in_chunks(monkeypatch: pytest.MonkeyPatch) -> None:
     np.testing.assert_array_equal(chunked.path_m[0], whole.path_m[0])
 
 
+def test_the_beam_sink_gets_the_time_span_then_every_chunk_in_order(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    config = load_config()
+    log = read_log(LAB, LogOptions(sensor_count=20))
+    calls: list[tuple[float, float] | BeamChunk] = []
+
+    class Sink:
+        def begin(self, time_span_s: tuple[float, float]) -> None:
+            calls.append(time_span_s)
+
+        def add(self, chunk: BeamChunk) -> None:
+            calls.append(chunk)
+
+    monkeypatch.setattr("sonarmap.fuse.iter_log", functools.partial(iter_log, chunk_readings=64))
+    result = fuse([LAB], config, beam_sink=Sink())
+    span, *chunks = calls
+    assert span == result.time_span_s == (log.time_s[0], log.time_s[-1])
+    assert len(chunks) == -(-len(log) // 64) and all(isinstance(c, BeamChunk) for c in chunks)
+    joined, whole = join_chunks(chunks), beams_from_logs([log], config)[1]
+    for name in ("time_s", "sensor", "beam_width_rad"):
+        np.testing.assert_array_equal(getattr(joined, name), getattr(whole, name))
+    for name in whole.batch.__dataclass_fields__:
+        np.testing.assert_array_equal(getattr(joined.batch, name), getattr(whole.batch, name))
+    np.testing.assert_array_equal(result.doorways.time_s, whole.doorways.time_s)
+    assert result.summary["readings"]["used"] == len(whole.batch)
+
+
 @pytest.mark.parametrize("settings", [
     [], ["decay.kind=distance"],
     ["beam.model=quadratic", "integrator.method=addition", "decay.kind=constant"],
@@ -91,8 +119,10 @@ def test_several_jobs_make_the_map_of_one_bit_for_bit(settings: list[str], jobs:
 
 def test_row_bands_cover_the_grid_once_and_balance_the_work() -> None:
     config = load_config()
-    result = fuse_logs([read_log(LAB, LogOptions(sensor_count=20))], config)
-    bands = row_bands(result.beams, result.grid, config.sensors.max_error_m, 4)
+    log = read_log(LAB, LogOptions(sensor_count=20))
+    result = fuse_logs([log], config)
+    bands = row_bands(beams_from_logs([log], config)[1].batch, result.grid,
+                      config.sensors.max_error_m, 4)
     assert bands[0][0] == 0 and bands[-1][1] == result.grid.height
     assert all(a[1] == b[0] for a, b in zip(bands, bands[1:], strict=False))
     assert len(bands) == 4

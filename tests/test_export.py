@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import functools
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +16,7 @@ from sonarmap.config import config_to_yaml, load_config
 from sonarmap.decision import Label
 from sonarmap.errors import OutputError
 from sonarmap.fuse import FuseResult, fuse
+from sonarmap.io import iter_log
 from sonarmap.io.export import LABEL_RGB, OUTPUT_FILES, PATH_RGB, StagedOutput
 
 SAMPLE = Path(__file__).resolve().parents[1] / "samples" / "square_room.csv"
@@ -130,6 +133,43 @@ def test_a_failed_run_leaves_the_previous_outputs_untouched(result: FuseResult,
     assert {name: (out_dir / name).read_bytes() for name in OUTPUT_FILES} == before
     assert sorted(p.name for p in out_dir.iterdir()) == sorted(OUTPUT_FILES)
     assert "map.mcap" in OUTPUT_FILES
+
+
+def open_files_under(directory: Path) -> list[str]:
+    """The files under ``directory`` this process holds open."""
+    fds = Path("/proc/self/fd")
+    if not fds.is_dir():
+        pytest.skip("needs /proc/self/fd to list open files")
+    held = []
+    for fd in fds.iterdir():
+        try:
+            target = os.readlink(fd)
+        except OSError:  # closed since listed (e.g. the directory listing's own)
+            continue
+        if target.startswith(f"{directory}{os.sep}"):
+            held.append(target)
+    return held
+
+
+def test_a_run_failing_mid_fusion_leaves_the_outputs_and_no_open_map_mcap(
+        out_dir: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """map.mcap is written while fusing; a failure then closes it and removes it with the rest."""
+    monkeypatch.setattr("sonarmap.fuse.iter_log", functools.partial(iter_log, chunk_readings=256))
+    before = {name: (out_dir / name).read_bytes() for name in OUTPUT_FILES}
+
+    def progress(done: int, total: int) -> None:
+        if done >= 1024:  # four chunks' beams have gone to map.mcap
+            raise RuntimeError("the run fails mid-fusion")
+
+    failing = pytest.raises(RuntimeError, match="mid-fusion")
+    with failing, StagedOutput(out_dir, overwrite=True) as staged:
+        sink = staged.beam_sink()
+        assert open_files_under(out_dir) == [str(sink.path)]
+        fuse([SAMPLE], load_config(), beam_sink=sink, progress=progress)
+    assert open_files_under(out_dir) == []
+    assert not sink.path.parent.exists()  # the staging directory
+    assert {name: (out_dir / name).read_bytes() for name in OUTPUT_FILES} == before
+    assert sorted(p.name for p in out_dir.iterdir()) == sorted(OUTPUT_FILES)
 
 
 def test_a_failed_run_into_a_new_directory_leaves_nothing(tmp_path: Path) -> None:

@@ -3,6 +3,8 @@
 All files of a run are first written into a staging directory inside ``--out``
 and moved into place only once every one of them is complete, so a failed run
 leaves no partial output (and the previous run's files, if any, intact).
+map.mcap is the one written while fusing (:meth:`StagedOutput.beam_sink`): it
+draws every reading, which the fused result does not keep.
 
 Orientation: grid arrays have row 0 at the lowest y (as ``nav_msgs/OccupancyGrid``);
 images have row 0 at the top, i.e. north (+y) up, as map_server expects.
@@ -10,6 +12,7 @@ images have row 0 at the top, i.e. north (+y) up, as map_server expects.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -28,7 +31,7 @@ from PIL import Image, ImageDraw
 from sonarmap.config import config_to_yaml
 from sonarmap.decision import Label
 from sonarmap.errors import OutputError
-from sonarmap.io.map_mcap import write_map_mcap
+from sonarmap.io.map_mcap import MapMcapWriter, write_map_mcap
 
 if TYPE_CHECKING:
     from sonarmap.fuse import FuseResult
@@ -54,7 +57,12 @@ class StagedOutput:
 
     Entering checks that the directory can be created and written and that no
     earlier output would be overwritten (unless ``overwrite``).  Leaving without
-    an exception moves the written files into place; leaving with one deletes them.
+    an exception moves the written files into place; leaving with one closes and
+    deletes them.
+
+    >>> with StagedOutput(out_dir) as staged:                     # doctest: +SKIP
+    ...     result = fuse(logs, config, beam_sink=staged.beam_sink())
+    ...     staged.write(result)
     """
 
     def __init__(self, out_dir: str | Path, *, overwrite: bool = False,
@@ -67,6 +75,8 @@ class StagedOutput:
         self.staging: Path | None = None
         self.created: list[Path] = []  # directories this run made, deepest first
         self.written: list[str] = []
+        self.map_mcap: MapMcapWriter | None = None
+        self._open = contextlib.ExitStack()  # files written while fusing
 
     def __enter__(self) -> StagedOutput:
         out = self.out_dir
@@ -92,15 +102,32 @@ class StagedOutput:
             except OSError:
                 return
 
+    def beam_sink(self) -> MapMcapWriter:
+        """map.mcap, opened in the staging directory, as ``fuse``'s ``beam_sink``.
+
+        Pass it to the one ``fuse`` whose result goes to :meth:`write`, which finishes it.
+        """
+        assert self.staging is not None, "use StagedOutput as a context manager"
+        if self.map_mcap is None:
+            self.map_mcap = self._open.enter_context(MapMcapWriter(self.staging / "map.mcap"))
+        return self.map_mcap
+
     def write(self, result: FuseResult) -> None:
-        """Write every output of ``fuse`` for ``result`` into the staging directory."""
+        """Write every output of ``fuse`` for ``result`` into the staging directory.
+
+        map.mcap is finished if :meth:`beam_sink` opened it; otherwise it is written
+        without ``/beams`` (``result`` does not hold the beams).
+        """
 
         def outputs(stage: Path) -> None:
             write_map_png(stage / "map.png", result)
             write_probability_png(stage / "probability.png", result)
             write_map_server(stage / "map.pgm", stage / "map.yaml", result)
             write_grid_npz(stage / "grid.npz", result)
-            write_map_mcap(stage / "map.mcap", result)
+            if self.map_mcap is None:
+                write_map_mcap(stage / "map.mcap", result)
+            else:
+                self.map_mcap.finish(result)
             write_summary(stage / "summary.json", result)
 
         self.write_with(outputs)
@@ -118,6 +145,7 @@ class StagedOutput:
                  trace: TracebackType | None) -> None:
         assert self.staging is not None
         try:
+            self._open.close()
             if kind is None and self.written:
                 self._commit()
         finally:

@@ -25,6 +25,14 @@ beams and adds the doorways over the final map.  Every beam entity has the id of
 so the newest beam of each transducer stays drawn until that transducer fires again (a ring
 shows as a ring).
 
+Order in the file: :class:`MapMcapWriter` writes each chunk's beams as soon as it is fused (in
+time order within the chunk), so that memory does not grow with the number of readings, and the
+map, the path and the doorways once the run is complete, after them.  The file is therefore not
+in log-time order (and logs that overlap in time interleave their beams' times); MCAP readers
+order messages by log time through the chunk index, as Foxglove does and as
+``mcap.reader.make_reader(stream).iter_messages(log_time_order=True)`` (the default) does, which
+breaks ties by position in the file.
+
 There is no ``foxglove.FrameTransform``: every message is in the one frame ``map`` (Foxglove's
 3D panel displays it without a transform), and a ``base_link`` transform would need the robot's
 heading, which the fused beams do not keep.
@@ -50,7 +58,6 @@ from __future__ import annotations
 
 import base64
 import functools
-import heapq
 import json
 import math
 import re
@@ -58,7 +65,8 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from types import TracebackType
+from typing import IO, TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
@@ -67,9 +75,11 @@ from mcap.writer import CompressionType, Writer
 from mcap_ros2._dynamic import serialize_dynamic
 
 from sonarmap import __version__
+from sonarmap.errors import OutputError
 from sonarmap.io import json_text
 
 if TYPE_CHECKING:
+    from sonarmap.batch import BeamChunk
     from sonarmap.fuse import FuseResult
 
 FRAME_ID = "map"
@@ -150,15 +160,71 @@ _IDENTITY_POSE = {"position": {"x": 0.0, "y": 0.0, "z": 0.0},
                   "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}}
 
 
-def write_map_mcap(path: Path, result: FuseResult) -> None:
-    """Write map.mcap for ``result``; see the module docstring for its topics and times."""
-    times = _Times.of(result)
-    with open(path, "wb") as stream:
-        writer = Writer(stream, compression=CompressionType.ZSTD)
-        # No profile: the file mixes ROS 2 (cdr) and Foxglove (json) channels; the ros2
-        # channel still carries what the ros2 profile asks of it.
-        writer.start(profile="", library=f"sonarmap {__version__}")
-        channels = _register_channels(writer)
+class MapMcapWriter:
+    """Context manager writing map.mcap as fusion goes; a :class:`sonarmap.fuse.BeamSink`.
+
+    >>> with MapMcapWriter(path) as writer:                       # doctest: +SKIP
+    ...     result = fuse(logs, config, beam_sink=writer)
+    ...     writer.finish(result)
+
+    :meth:`add` writes a chunk's beams at once, so that no more than a chunk's are
+    held; :meth:`finish` writes the map, the path and the doorways and closes the
+    file.  Leaving the context without :meth:`finish` (a failed run) closes the
+    file and removes it.
+
+    Raises
+    ------
+    OutputError
+        The file cannot be created or written.
+    """
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        self._handle: IO[bytes] | None = None
+        self._writer: Writer | None = None
+        self._channels: dict[str, int] = {}
+        self._times: _Times | None = None
+        self._finished = False
+
+    def __enter__(self) -> MapMcapWriter:
+        try:
+            self._handle = open(self.path, "wb")
+            writer = Writer(self._handle, compression=CompressionType.ZSTD)
+            # No profile: the file mixes ROS 2 (cdr) and Foxglove (json) channels; the ros2
+            # channel still carries what the ros2 profile asks of it.
+            writer.start(profile="", library=f"sonarmap {__version__}")
+            self._channels = _register_channels(writer)
+        except OSError as err:
+            self._close()
+            raise OutputError(f"{self.path}: cannot write there: {err}") from err
+        self._writer = writer
+        return self
+
+    def begin(self, time_span_s: tuple[float, float]) -> None:
+        """Take the earliest and latest reading time, s, before any :meth:`add`."""
+        assert self._times is None, "begin is called once, before the first add"
+        self._times = _Times.of(time_span_s)
+
+    def add(self, chunk: BeamChunk) -> None:
+        """Write the beams of ``chunk`` (see :func:`beam_updates_json`)."""
+        assert self._writer is not None, "use MapMcapWriter as a context manager"
+        assert self._times is not None, "begin comes before add"
+        beams = self._channels["beams"]
+        try:
+            for stamp_ns, data in beam_updates_json(chunk, self._times):
+                self._writer.add_message(beams, stamp_ns, data, stamp_ns)
+        except OSError as err:
+            raise OutputError(f"{self.path}: writing failed: {err}") from err
+
+    def finish(self, result: FuseResult) -> None:
+        """Write the map and the path at the first and last reading's time and the doorways;
+        close the file.  Without :meth:`begin`, the times are ``result.time_span_s``."""
+        writer, channels = self._writer, self._channels
+        assert writer is not None and self._handle is not None, "use MapMcapWriter as a context manager"
+        if self._times is None:
+            self.begin(result.time_span_s)
+        assert self._times is not None
+        times = self._times
         encode_grid = serialize_dynamic(OCCUPANCY_GRID_TYPE, OCCUPANCY_GRID_MSG)[OCCUPANCY_GRID_TYPE]
 
         def latched(stamp_ns: int) -> None:
@@ -168,17 +234,40 @@ def write_map_mcap(path: Path, result: FuseResult) -> None:
             _add_json(writer, channels["grid"], stamp_ns, foxglove_grid(result, stamp_ns))
             _add_json(writer, channels["path"], stamp_ns, path_update(result, stamp_ns))
 
-        latched(times.start_ns)
-        # In time order, so that chunks cover disjoint spans and a player reads them in turn.
-        timed = heapq.merge(((t, channels["beams"], data) for t, data in beam_updates_json(result, times)),
-                            ((t, channels["doorways"], _json(update))
-                             for t, update in doorway_updates(result, times)),
-                            key=lambda item: item[0])
-        for stamp_ns, channel, data in timed:
-            writer.add_message(channel, stamp_ns, data, stamp_ns)
-        if times.end_ns != times.start_ns:
-            latched(times.end_ns)
-        writer.finish()  # type: ignore[no-untyped-call]
+        try:
+            latched(times.start_ns)
+            for stamp_ns, update in doorway_updates(result, times):
+                _add_json(writer, channels["doorways"], stamp_ns, update)
+            if times.end_ns != times.start_ns:
+                latched(times.end_ns)
+            writer.finish()  # type: ignore[no-untyped-call]
+            self._handle.close()
+        except OSError as err:
+            raise OutputError(f"{self.path}: writing failed: {err}") from err
+        self._finished = True
+
+    def __exit__(self, kind: type[BaseException] | None, error: BaseException | None,
+                 trace: TracebackType | None) -> None:
+        self._close()
+        if not self._finished:
+            self.path.unlink(missing_ok=True)
+
+    def _close(self) -> None:
+        if self._handle is not None and not self._handle.closed:
+            self._handle.close()
+
+
+def write_map_mcap(path: str | Path, result: FuseResult, beams: BeamChunk | None = None) -> None:
+    """Write map.mcap for ``result`` and all its ``beams`` at once (see :class:`MapMcapWriter`).
+
+    ``beams`` are the fused beams of every log, e.g. those :func:`sonarmap.batch.beams_from_logs`
+    gives; without them the file has no ``/beams`` messages.
+    """
+    with MapMcapWriter(path) as writer:
+        writer.begin(result.time_span_s)
+        if beams is not None:
+            writer.add(beams)
+        writer.finish(result)
 
 
 @dataclass(frozen=True)
@@ -190,12 +279,10 @@ class _Times:
     end_ns: int
 
     @classmethod
-    def of(cls, result: FuseResult) -> _Times:
-        every = np.concatenate([result.time_s, result.doorways.time_s])
-        if every.size == 0:
-            return cls(0.0, 0, 0)
-        offset_s = max(0.0, -float(every.min()))
-        return cls(offset_s, _ns(float(every.min()) + offset_s), _ns(float(every.max()) + offset_s))
+    def of(cls, time_span_s: tuple[float, float]) -> _Times:
+        first, last = time_span_s
+        offset_s = max(0.0, -first)
+        return cls(offset_s, _ns(first + offset_s), _ns(last + offset_s))
 
     def ns(self, time_s: float) -> int:
         return _ns(time_s + self.offset_s)
@@ -328,13 +415,13 @@ def path_update(result: FuseResult, stamp_ns: int) -> dict[str, Any]:
     return {"deletions": [], "entities": entities}
 
 
-def beam_outlines(result: FuseResult) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+def beam_outlines(chunk: BeamChunk) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
     """Each reading's sector ω wide and R long as (n, 1 + ARC_POINTS) x and y, world frame, m.
 
     Column 0 is the transducer; the others run along the arc at R from yaw - ω/2 to yaw + ω/2.
     """
-    beams = result.beams
-    half_rad = result.beam_width_rad[:, None] / 2.0
+    beams = chunk.batch
+    half_rad = chunk.beam_width_rad[:, None] / 2.0
     bearing = beams.sensor_yaw_rad[:, None] + np.linspace(-1.0, 1.0, ARC_POINTS)[None, :] * half_rad
     x = beams.sensor_x_m[:, None] + beams.range_m[:, None] * np.cos(bearing)
     y = beams.sensor_y_m[:, None] + beams.range_m[:, None] * np.sin(bearing)
@@ -342,22 +429,24 @@ def beam_outlines(result: FuseResult) -> tuple[npt.NDArray[np.float64], npt.NDAr
             np.concatenate([beams.sensor_y_m[:, None], y], axis=1))
 
 
-def beam_updates(result: FuseResult, times: _Times) -> Iterator[tuple[int, dict[str, Any]]]:
-    """One SceneUpdate per distinct reading time, in time order: its readings' beams.
+def beam_updates(chunk: BeamChunk, times: _Times) -> Iterator[tuple[int, dict[str, Any]]]:
+    """One SceneUpdate per distinct reading time of ``chunk``, in time order: its readings' beams.
 
     Each beam is entity ``beam/<transducer>``, so it replaces that transducer's previous beam.
+    Readings of one time in two chunks (a log cut there, or logs overlapping in time) make
+    two updates of that time; a player applies both.
     """
-    if len(result.beams) == 0:
+    if len(chunk.batch) == 0:
         return
-    order = np.argsort(result.time_s, kind="stable")  # several logs may overlap in time
-    x, y = beam_outlines(result)
-    echo = result.beams.occ_weight > 0
-    time_s = result.time_s[order]
+    order = np.argsort(chunk.time_s, kind="stable")  # fuse_logs' chunk may hold several logs
+    x, y = beam_outlines(chunk)
+    echo = chunk.batch.occ_weight > 0
+    time_s = chunk.time_s[order]
     starts = np.flatnonzero(np.r_[True, time_s[1:] != time_s[:-1]])
     ends = np.r_[starts[1:], time_s.size]
     for start, end in zip(starts.tolist(), ends.tolist(), strict=True):
         stamp_ns = times.ns(float(time_s[start]))
-        entities = [_beam_entity(int(result.sensor[k]), stamp_ns, _points(x[k], y[k]), bool(echo[k]))
+        entities = [_beam_entity(int(chunk.sensor[k]), stamp_ns, _points(x[k], y[k]), bool(echo[k]))
                     for k in order[start:end].tolist()]
         yield stamp_ns, {"deletions": [], "entities": entities}
 
@@ -368,7 +457,7 @@ def _beam_entity(sensor: int, stamp_ns: int, points: list[dict[str, Any]],
                    lines=[_line(_LINE_LOOP, points, ECHO_RGBA if echo else NO_ECHO_RGBA, 1.5)])
 
 
-def beam_updates_json(result: FuseResult, times: _Times) -> Iterator[tuple[int, bytes]]:
+def beam_updates_json(chunk: BeamChunk, times: _Times) -> Iterator[tuple[int, bytes]]:
     """:func:`beam_updates` as the JSON map.mcap holds, byte for byte, built with numpy.
 
     ``json.dumps`` of the nested dicts costs ~165 µs an update of ten beams; here
@@ -377,23 +466,23 @@ def beam_updates_json(result: FuseResult, times: _Times) -> Iterator[tuple[int, 
     Values that template cannot hold (non-finite or huge coordinates, which the
     dicts turn into ``json``'s ``ValueError`` or an exponent) take the dicts.
     """
-    if len(result.beams) == 0:
+    if len(chunk.batch) == 0:
         return
-    x, y = beam_outlines(result)
+    x, y = beam_outlines(chunk)
     x, y = np.round(x, COORD_DECIMALS), np.round(y, COORD_DECIMALS)
-    order = np.argsort(result.time_s, kind="stable")  # several logs may overlap in time
-    time_s = result.time_s[order]
+    order = np.argsort(chunk.time_s, kind="stable")
+    time_s = chunk.time_s[order]
     starts = np.flatnonzero(np.r_[True, time_s[1:] != time_s[:-1]])
     stamps_ns = [times.ns(t) for t in time_s[starts].tolist()]
-    sensor = result.sensor[order]
+    sensor = chunk.sensor[order]
     if not (json_text.fits(x, json_text.MAX_DECIMAL) and json_text.fits(y, json_text.MAX_DECIMAL)
             and max(stamps_ns) // 1_000_000_000 < json_text.MAX_INTEGER
             and sensor.min() >= 0 and sensor.max() < json_text.MAX_INTEGER):
-        yield from ((stamp_ns, _json(update)) for stamp_ns, update in beam_updates(result, times))
+        yield from ((stamp_ns, _json(update)) for stamp_ns, update in beam_updates(chunk, times))
         return
     stamp_of_beam = np.repeat(np.array(stamps_ns, dtype=np.int64), np.diff(np.r_[starts, order.size]))
     columns = {"sec": stamp_of_beam // 1_000_000_000, "nsec": stamp_of_beam % 1_000_000_000,
-               "sensor": sensor, "echo": (result.beams.occ_weight[order] > 0).astype(np.intp)}
+               "sensor": sensor, "echo": (chunk.batch.occ_weight[order] > 0).astype(np.intp)}
     for i in range(1 + ARC_POINTS):
         columns[f"x{i}"], columns[f"y{i}"] = x[order, i], y[order, i]
     head, tail = _UPDATE_JSON

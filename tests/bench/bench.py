@@ -17,6 +17,15 @@ MCAP recording (readings/s, and as ratios to the CSV reader and to a bare
 writing map.mcap (beams/s, and as a ratio to ``json.dumps`` of the scene's dicts,
 the encoding it replaced).  Ratios to a baseline timed in the same process hold
 still on a busy machine, where absolute rates do not.
+
+Last, memory: the peak resident set of ``sonarmap fuse`` (a child process, every
+output written) on native MCAP logs of 10^5, 3 x 10^5 and 10^6 readings, and the
+bytes per reading each log costs beyond the next smaller one's.  Fusion holds a
+few chunks of readings at a time (:data:`sonarmap.io.CHUNK_READINGS`: the one
+being fused and its context; map.mcap takes each chunk's beams as they are
+fused), so memory grows up to a few chunks' worth (10^5 readings are one chunk)
+and no further: from 3 x 10^5 to 10^6 the figure should stay near zero, and a
+growing one means something keeps every reading.
 """
 
 from __future__ import annotations
@@ -25,6 +34,8 @@ import argparse
 import dataclasses
 import json
 import math
+import subprocess
+import sys
 import tempfile
 import time
 from collections.abc import Callable
@@ -35,7 +46,7 @@ import numba
 import numpy as np
 from numpy_baseline import numpy_sweep
 
-from sonarmap.batch import BeamBatch
+from sonarmap.batch import BeamBatch, beams_from_logs
 from sonarmap.config import BeamModelName, Config, IntegratorName, SensorConfig, load_config
 from sonarmap.grid import GridGeometry, grid_for
 from sonarmap.heuristics.safety_circle import safe_radii
@@ -65,10 +76,12 @@ class Plan:
     kernel_min_s: float
     numpy_readings: dict[float, int]
     io_readings: int
+    memory_readings: tuple[int, ...]
 
 
-FULL = Plan(400_000, 0.5, {0.1: 500, 0.05: 200, 0.02: 100}, 100_000)
-QUICK = Plan(5_000, 0.01, {0.1: 20, 0.05: 10, 0.02: 5}, 2_000)
+FULL = Plan(400_000, 0.5, {0.1: 500, 0.05: 200, 0.02: 100}, 100_000,
+            (100_000, 300_000, 1_000_000))
+QUICK = Plan(5_000, 0.01, {0.1: 20, 0.05: 10, 0.02: 5}, 2_000, (2_000, 20_000))
 TARGET_NATIVE_READINGS_PER_S = 150e3
 
 
@@ -248,16 +261,18 @@ def measure_io(plan: Plan, config: Config) -> list[IoRow]:
         mcap_s, _ = best_seconds(lambda: len(read_log(mcap_path, options)))
         loads_s, _ = best_seconds(lambda: len([json.loads(data) for data in messages]))
         result = fuse([mcap_path], config)
-        times = _Times.of(result)
-        write_s, _ = best_seconds(lambda: write_map_mcap(Path(temp) / "map.mcap", result) or 0)
+        beams = beams_from_logs([read_log(mcap_path, options)], config)[1]
+        times = _Times.of(result.time_span_s)
+        write_s, _ = best_seconds(lambda: write_map_mcap(Path(temp) / "map.mcap", result, beams)
+                                  or 0)
         dumps_s, _ = best_seconds(lambda: sum(len(_json(update))
-                                              for _, update in beam_updates(result, times)))
+                                              for _, update in beam_updates(beams, times)))
     n = len(log)
     return [IoRow("read_log CSV", "readings", n, csv_s, "CSV", csv_s),
             IoRow("read_log native MCAP", "readings", n, mcap_s, "CSV", csv_s),
             IoRow("json.loads of its messages", "readings", n, loads_s, "CSV", csv_s),
             IoRow("read_log native MCAP", "readings", n, mcap_s, "json.loads", loads_s),
-            IoRow("write map.mcap (all topics)", "beams", len(result.beams), write_s,
+            IoRow("write map.mcap (all topics)", "beams", len(beams.batch), write_s,
                   "json.dumps beam dicts", dumps_s)]
 
 
@@ -271,6 +286,65 @@ def report_io(rows: list[IoRow]) -> None:
     rate = native.items / native.seconds
     print(f"target: read_log of a native MCAP >= {TARGET_NATIVE_READINGS_PER_S:,.0f} readings/s: "
           f"{rate:,.0f} ({_mark(rate >= TARGET_NATIVE_READINGS_PER_S)})")
+
+
+@dataclass(frozen=True)
+class MemoryRow:
+    """Peak resident set of one ``sonarmap fuse`` run."""
+
+    readings: int
+    peak_bytes: int
+    seconds: float
+
+
+def measure_memory(plan: Plan, config: Config) -> list[MemoryRow]:
+    """``sonarmap fuse`` of a native MCAP room log of each of ``plan.memory_readings`` readings."""
+    rows = []
+    with tempfile.TemporaryDirectory() as temp:
+        for readings in plan.memory_readings:
+            log = write_native_mcap(f"{temp}/room_{readings}.mcap", room_log(readings, config.sensors))
+            command = [str(Path(sys.executable).with_name("sonarmap")), "fuse", str(log),
+                       "--out", f"{temp}/out_{readings}", "--quiet"]
+            started = time.perf_counter()
+            peak_bytes = peak_rss_bytes(command, Path(temp) / "stderr.txt")
+            rows.append(MemoryRow(readings, peak_bytes, time.perf_counter() - started))
+            log.unlink()
+    return rows
+
+
+def peak_rss_bytes(command: list[str], stderr_path: Path) -> int:
+    """Run ``command``; its peak resident set, bytes.
+
+    A process forked from this one inherits its memory's high-water mark (Linux keeps
+    it across ``exec``), so the bench's own peak would count: a small launcher
+    (:data:`_LAUNCHER`) runs ``command`` and reports that child's ``os.wait4`` usage.
+    """
+    with open(stderr_path, "wb") as stderr:
+        launched = subprocess.run([sys.executable, "-c", _LAUNCHER, *command], stdout=subprocess.PIPE,
+                                  stderr=stderr, check=False)
+    status, maxrss = (int(word) for word in launched.stdout.split())
+    if launched.returncode != 0 or status != 0:
+        raise RuntimeError(f"{' '.join(command)} failed: {stderr_path.read_text()}")
+    return maxrss * (1 if sys.platform == "darwin" else 1024)  # Linux counts KiB
+
+
+_LAUNCHER = """\
+import os, subprocess, sys
+child = subprocess.Popen(sys.argv[1:], stdout=subprocess.DEVNULL)
+_, status, usage = os.wait4(child.pid, 0)
+print(os.waitstatus_to_exitcode(status), usage.ru_maxrss)
+"""
+
+
+def report_memory(rows: list[MemoryRow]) -> None:
+    """Print each run's peak and what each reading beyond the previous run's costs."""
+    print(f"\n{'sonarmap fuse, native MCAP':<29} {'readings':>10} {'peak MB':>8} {'seconds':>8}  "
+          f"B/reading beyond the previous")
+    for previous, row in zip([None, *rows], rows, strict=False):
+        growth = "-" if previous is None else (
+            f"{(row.peak_bytes - previous.peak_bytes) / (row.readings - previous.readings):,.0f}")
+        print(f"{'':<29} {row.readings:>10,} {row.peak_bytes / 1e6:>8,.0f} {row.seconds:>8.1f}  "
+              f"{growth}")
 
 
 def main() -> None:
@@ -289,6 +363,7 @@ def main() -> None:
             for model in BeamModelName for method in IntegratorName]
     report(rows, (config.beam.model, config.integrator.method, config.safety_circle.enabled))
     report_io(measure_io(plan, config))
+    report_memory(measure_memory(plan, config))
 
 
 if __name__ == "__main__":
