@@ -215,6 +215,23 @@ def test_the_recorder_skips_a_time_no_recording_can_hold() -> None:
     record_csv(b"\n1e300,0,0,0,0,\n")
 
 
+@pytest.mark.parametrize("line", [
+    b"0,0,0,0,10000000000000000,,0,0,0\n",  # read back refused by the CSV reader
+    b"0,0,0,0,9223372036854775296,,0,0,0\n",  # wrapped negative by the MCAP reader
+    b"0,0,0,0,0,,0,0,0,9223372036854775296\n",
+    b"0,0,0,0,0,2.5,0.1,0.0,0.0," + b"9" * 400 + b"\n",  # OverflowError counting scans
+])
+def test_the_recorders_csv_lines_refuse_an_index_no_log_can_hold(line: bytes) -> None:
+    from sonarmap.record.protocols import ProtocolOptions
+    from sonarmap.record.protocols.csv_lines import CsvLineProtocol
+
+    decoded = CsvLineProtocol(ProtocolOptions()).feed(line, 0.0)
+    assert not decoded.readings
+    assert [p.kind for p in decoded.problems] == ["malformed"]
+    assert "too large: an index is at most 9,007,199,254,740,991" in decoded.problems[0].message
+    record_csv(line)  # and nothing unreadable is recorded
+
+
 def test_no_yaml_load_but_safe_load_and_no_numpy_load_without_allow_pickle_false() -> None:
     sources = Path(__file__).resolve().parents[1] / "sonarmap"
     for path in sources.rglob("*.py"):

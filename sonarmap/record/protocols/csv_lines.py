@@ -28,7 +28,7 @@ from __future__ import annotations
 import math
 from typing import ClassVar
 
-from sonarmap.io.csv_log import MOUNT_COLUMNS, REQUIRED_COLUMNS, SCAN_COLUMN
+from sonarmap.io.csv_log import MAX_INDEX, MOUNT_COLUMNS, REQUIRED_COLUMNS, SCAN_COLUMN
 from sonarmap.record.protocols.base import Decoded, Problem, ProtocolOptions, Reading
 
 MAX_LINE_BYTES = 1024
@@ -188,9 +188,13 @@ def _number(values: dict[str, str], name: str) -> float:
 
 def _integer(values: dict[str, str], name: str) -> int:
     try:
-        return int(values[name])
+        value = int(values[name])
     except ValueError:
         raise ValueError(f"column '{name}' = {values[name]!r}: not an integer") from None
+    if abs(value) > MAX_INDEX:  # the log's float64 columns could not hold it
+        raise ValueError(f"column '{name}' = {values[name][:40]!r}: too large: an index is at "
+                         f"most {MAX_INDEX:,} (2**53 - 1)")
+    return value
 
 
 def _range(raw: str) -> float:
