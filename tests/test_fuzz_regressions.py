@@ -162,19 +162,12 @@ def _zstd_chunk_declaring(content_size: int) -> bytes:
     return valid[:frame_start + 4] + descriptor + rest
 
 
-@pytest.mark.xfail(reason="defect in mcap_records._decompress (another engineer's file): a zstd "
-                          "frame declaring 2**40 bytes is allocated (MemoryError) before its size "
-                          "is checked against the chunk's", raises=MemoryError, strict=True)
 def test_a_zstd_frame_declaring_2_to_the_40_bytes_is_a_damaged_chunk(tmp_path: Path) -> None:
     path = write(tmp_path, "bomb.mcap", _zstd_chunk_declaring(1 << 40))
     with pytest.raises(InputError, match="damaged chunk"):
         read_log(path, LogOptions(20))
 
 
-@pytest.mark.xfail(reason="defect in mcap_records (another engineer's file): a Chunk whose data "
-                          "length field is 2**64 - 1 makes mcap's ReadDataStream.read raise "
-                          "OverflowError, which _chunk_contents does not catch", raises=OverflowError,
-                   strict=True)
 def test_a_chunk_declaring_2_to_the_64_data_bytes_is_a_damaged_chunk(tmp_path: Path) -> None:
     valid = seeds.native_mcap(CompressionType.ZSTD, chunk_size=1 << 20)
     at = valid.index(b"zstd") + 4  # the chunk's u64 data length
@@ -183,9 +176,6 @@ def test_a_chunk_declaring_2_to_the_64_data_bytes_is_a_damaged_chunk(tmp_path: P
         read_log(write(tmp_path, "len.mcap", damaged), LogOptions(20))
 
 
-@pytest.mark.xfail(reason="defect in native_mcap.NativeMcapWriter.write_reading (another engineer's "
-                          "file): round(time * 1e9) overflows for a finite time of 1e300 s",
-                   raises=OverflowError, strict=True)
 def test_converting_a_log_with_a_huge_finite_time_is_an_error_not_a_traceback(tmp_path: Path) -> None:
     from sonarmap.io.native_mcap import write_native_mcap
 
@@ -195,9 +185,6 @@ def test_converting_a_log_with_a_huge_finite_time_is_an_error_not_a_traceback(tm
         write_native_mcap(tmp_path / "t.mcap", log)
 
 
-@pytest.mark.xfail(reason="defect in native_mcap.NativeCollector (another engineer's file): a scan "
-                          "of 2**66 is cast to int64 (wraps negative); a sensor of 10**400 with "
-                          "mounts raises OverflowError", strict=True)
 @pytest.mark.parametrize("extra", [{"scan": 2**66},
                                    {"sensor": 10**400, "sensor_x": 0.0, "sensor_y": 0.0,
                                     "sensor_yaw": 0.0}])

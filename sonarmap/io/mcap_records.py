@@ -46,7 +46,7 @@ MAGIC = b"\x89MCAP0\r\n"
 _RECORD_PREFIX = struct.Struct("<BQ")  # opcode, length
 _FOOTER = struct.Struct("<BQQQI")  # opcode, length 20, summary start, summary offset start, CRC
 _MESSAGE_HEADER = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
-MAX_CHUNK_BYTES = 1 << 31  # a declared uncompressed size beyond this is damage, not data
+MAX_CHUNK_BYTES = 1 << 30  # a declared uncompressed size beyond this is damage, not data
 MAX_PROBLEMS_KEPT = 20
 
 
@@ -203,7 +203,7 @@ class _RecordWalker:
                 self.channels[channel.id] = channel
             elif opcode == Opcode.MESSAGE:
                 return self._message(Message.read(stream, len(body)), offset)
-        except (McapError, struct.error, UnicodeDecodeError, ValueError) as err:
+        except (McapError, struct.error, UnicodeDecodeError, ValueError, OverflowError) as err:
             raise _Damaged(f"a {_opcode_name(opcode)} record that does not parse ({err})") from err
         return None
 
@@ -234,10 +234,7 @@ class _RecordWalker:
             self.report.problems.append(problem)
 
     def _chunk_contents(self, body: bytes, offset: int) -> list[McapMessage]:
-        try:
-            chunk = Chunk.read(ReadDataStream(io.BytesIO(body)))
-        except (McapError, struct.error, UnicodeDecodeError) as err:
-            raise _Damaged(f"its header does not parse ({err})") from err
+        chunk = _parse_chunk(body)
         data = _decompress(chunk)
         if chunk.uncompressed_crc and zlib.crc32(data) != chunk.uncompressed_crc:
             raise _Damaged(f"CRC mismatch (the chunk says {chunk.uncompressed_crc:#010x}, its "
@@ -335,7 +332,31 @@ def _undeclared_channel(channel_id: int) -> _Damaged:
     return _Damaged(f"a message on channel {channel_id}, which no Channel record declared before it")
 
 
+_CHUNK_HEAD = struct.Struct("<QQQII")  # start, end, uncompressed size, CRC, compression's length
+
+
+def _parse_chunk(body: bytes) -> Chunk:
+    """A Chunk record's fields (MCAP spec, "Chunk"), every length checked against ``body``."""
+    if len(body) < _CHUNK_HEAD.size:
+        raise _Damaged("its header is cut short")
+    start, end, size, crc, name_length = _CHUNK_HEAD.unpack_from(body)
+    at = _CHUNK_HEAD.size + name_length
+    if at + 8 > len(body):
+        raise _Damaged("its compression name runs past the record")
+    (data_length,) = struct.unpack_from("<Q", body, at)
+    if at + 8 + data_length != len(body):
+        raise _Damaged(f"it declares {data_length:,} bytes of data, the record holds "
+                       f"{len(body) - at - 8:,}")
+    try:
+        compression = body[_CHUNK_HEAD.size:at].decode()
+    except UnicodeDecodeError as err:
+        raise _Damaged(f"its compression name is not text ({err})") from err
+    return Chunk(compression=compression, data=body[at + 8:], message_start_time=start,
+                 message_end_time=end, uncompressed_crc=crc, uncompressed_size=size)
+
+
 def _decompress(chunk: Chunk) -> bytes:
+    """The chunk's records; a declared size is checked before anything that size is allocated."""
     if chunk.uncompressed_size > MAX_CHUNK_BYTES:
         raise _Damaged(f"it declares {chunk.uncompressed_size:,} bytes uncompressed, more than "
                        f"any sane chunk ({MAX_CHUNK_BYTES:,})")
@@ -343,9 +364,11 @@ def _decompress(chunk: Chunk) -> bytes:
         if chunk.compression == "":
             data = chunk.data
         elif chunk.compression == "zstd":
+            _check_declared(zstandard.frame_content_size(chunk.data), chunk)
             data = zstandard.ZstdDecompressor().decompress(chunk.data,
                                                            max_output_size=chunk.uncompressed_size)
         elif chunk.compression == "lz4":
+            _check_declared(lz4.frame.get_frame_info(chunk.data)["content_size"] or -1, chunk)
             data = lz4.frame.decompress(chunk.data)
         else:
             raise _Damaged(f"unknown compression {chunk.compression!r} (the MCAP spec allows "
@@ -356,6 +379,13 @@ def _decompress(chunk: Chunk) -> bytes:
         raise _Damaged(f"it decompresses to {len(data):,} bytes, not the {chunk.uncompressed_size:,} "
                        f"it declares")
     return data
+
+
+def _check_declared(frame_size: int, chunk: Chunk) -> None:
+    """A compressed frame's own declared size (-1: none) must be the chunk's."""
+    if frame_size >= 0 and frame_size != chunk.uncompressed_size:
+        raise _Damaged(f"its {chunk.compression} frame declares {frame_size:,} bytes, the chunk "
+                       f"{chunk.uncompressed_size:,}")
 
 
 def _opcode_name(opcode: int) -> str:

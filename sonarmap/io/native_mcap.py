@@ -44,11 +44,12 @@ from mcap.writer import CompressionType, Writer
 
 from sonarmap import __version__
 from sonarmap.errors import InputError, LogFormatError, OutputError
-from sonarmap.io.csv_log import MOUNT_COLUMNS, REQUIRED_COLUMNS, SCAN_COLUMN, LogOptions
+from sonarmap.io.csv_log import MAX_INDEX, MOUNT_COLUMNS, REQUIRED_COLUMNS, SCAN_COLUMN, LogOptions
 from sonarmap.io.mcap_records import McapMessage
 from sonarmap.readings import FloatArray, SonarLog
 
 TOPIC = "/sonarmap/readings"
+MAX_TIME_S = 2**64 / 1e9  # an MCAP log time is a u64 of nanoseconds
 SCHEMA_NAME = "sonarmap.SonarReading"
 SCHEMA_VERSION = "1"
 MAX_PROBLEMS_KEPT = 20
@@ -135,10 +136,17 @@ class NativeMcapWriter:
         return self
 
     def write_reading(self, reading: Mapping[str, float | int]) -> None:
-        """Append one reading: the CSV contract's fields by name (ranges as floats, ±inf, NaN)."""
+        """Append one reading: the CSV contract's fields by name (ranges as floats, ±inf, NaN).
+
+        Raises :class:`InputError` for a time no MCAP log time can hold (beyond 2^64 ns).
+        """
         assert self._writer is not None, "use NativeMcapWriter as a context manager"
         message = {name: _json_value(name, reading[name]) for name in _FIELDS if name in reading}
-        time_ns = min(max(0, round(float(reading["time"]) * 1e9)), 2**64 - 1)
+        time_s = float(reading["time"])
+        if not time_s < MAX_TIME_S:
+            raise InputError(f"{self.path}: reading {self.readings + 1}: time {time_s!r} s is beyond "
+                             f"what an MCAP log time can hold ({MAX_TIME_S:.4g} s, 2**64 ns)")
+        time_ns = min(max(0, round(time_s * 1e9)), 2**64 - 1)
         self._writer.add_message(self._channel, log_time=time_ns, publish_time=time_ns,
                                  data=_ENCODER.encode(message).encode())
         self.readings += 1
@@ -295,7 +303,7 @@ class NativeCollector:
             return False
         if plain.scan_at is not None:
             scan = values[plain.scan_at]
-            if not scan >= self.last_scan or scan < 0:
+            if not scan >= self.last_scan or scan < 0 or scan > MAX_INDEX:
                 return False
             self.last_scan = scan
         self.last_time = time_s
@@ -333,6 +341,9 @@ class NativeCollector:
         if name in ("sensor", SCAN_COLUMN):
             if isinstance(value, bool) or not isinstance(value, int) or value < 0:
                 raise self._error(message, "must be a non-negative integer", name, value)
+            if value > MAX_INDEX:
+                raise self._error(message, f"too large: an index is at most {MAX_INDEX:,} "
+                                           f"(2**53 - 1)", name, value)
             count = self.options.sensor_count
             if name == "sensor" and not has_mounts and value >= count:
                 raise self._error(message, f"unknown transducer: the configured ring has {count} "
@@ -438,7 +449,7 @@ class _PlainReading:
         return cls(
             names=frozenset(columns), get=operator.itemgetter(*columns),
             types=tuple(int if name in ("sensor", SCAN_COLUMN) else float for name in columns),
-            sensors=math.inf if MOUNT_COLUMNS[0] in columns else options.sensor_count,
+            sensors=MAX_INDEX + 1 if MOUNT_COLUMNS[0] in columns else options.sensor_count,
             scan_at=columns.index(SCAN_COLUMN) if SCAN_COLUMN in columns else None,
         )
 

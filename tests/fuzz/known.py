@@ -10,19 +10,10 @@ from __future__ import annotations
 
 import traceback
 
-_MCAP = ("mcap_native", "mcap_ros2")
 # (targets, exception type, file the exception is raised in, function, a phrase of its message)
 KNOWN_DEFECTS: tuple[tuple[tuple[str, ...], str, str, str, str], ...] = (
-    # mcap_records._decompress: a zstd frame header declaring 2**40 bytes is allocated before
-    # its size is compared with the chunk's declared uncompressed size
-    (_MCAP, "MemoryError", "mcap_records.py", "_decompress", ""),
-    # mcap_records: a record field declaring a length >= 2**63 (Chunk.read's data length, a
-    # string's) makes mcap's ReadDataStream.read raise OverflowError, which is not caught
-    (_MCAP, "OverflowError", "data_stream.py", "read", ""),
-    # native_mcap.NativeCollector: sensor / scan beyond float64 or int64 (no upper bound)
-    (("mcap_native",), "OverflowError", "native_mcap.py", "", "int too large to convert to float"),
-    (("mcap_native",), "AssertionError", "targets.py", "check_log", "scan negative or going back"),
-    (("mcap_native",), "AssertionError", "targets.py", "check_log", "negative transducer index"),
+    # none open: the MCAP ones found so far (a zstd frame declaring 2**40 bytes, lengths
+    # >= 2**63, indices beyond float64) are fixed and have regression tests
 )
 
 
