@@ -31,6 +31,7 @@ import numpy as np
 
 from sonarmap.config import RosConfig, SensorConfig
 from sonarmap.errors import InputError, LogFormatError
+from sonarmap.io.atomic import open_input
 from sonarmap.readings import SonarLog
 
 POSE_COLUMNS = ("time", "x", "y", "theta")
@@ -100,15 +101,7 @@ def _numbered_lines(path: Path) -> Iterator[tuple[int, str]]:
     Any line ending (LF, CRLF, CR) is accepted; bytes that are not UTF-8 are kept
     as surrogates by the decoder so the error can name their line.
     """
-    try:
-        handle = path.open(encoding="utf-8-sig", errors="surrogateescape", newline=None)
-    except FileNotFoundError as err:
-        raise InputError(f"{path}: no such file") from err
-    except IsADirectoryError as err:
-        raise InputError(f"{path}: is a directory, not a log file") from err
-    except OSError as err:
-        raise InputError(f"{path}: cannot read: {err.strerror}") from err
-    with handle:
+    with open_input(path, encoding="utf-8-sig", errors="surrogateescape", newline=None) as handle:
         for number, raw in enumerate(handle, start=1):
             text = raw.strip()
             if _UNDECODABLE.search(text):

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import math
 import os
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 from types import TracebackType
@@ -25,6 +24,7 @@ import numpy as np
 import numpy.typing as npt
 
 from sonarmap.errors import OutputError
+from sonarmap.io.atomic import fsync_directory, temporary_beside
 from sonarmap.io.csv_log import MOUNT_COLUMNS, REQUIRED_COLUMNS, SCAN_COLUMN
 from sonarmap.readings import SonarLog
 
@@ -58,13 +58,9 @@ class CsvLogWriter:
         if not directory.is_dir():
             raise OutputError(f"{self.path}: directory {directory} does not exist")
         try:
-            fd, temp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".tmp", dir=directory)
+            fd, self._temp = temporary_beside(self.path)
         except OSError as err:
             raise OutputError(f"{self.path}: cannot write there: {err.strerror}") from err
-        umask = os.umask(0)
-        os.umask(umask)
-        os.fchmod(fd, 0o666 & ~umask)  # mkstemp's 0600 would outlive the rename
-        self._temp = Path(temp)
         self._handle = os.fdopen(fd, "w", encoding="utf-8", newline="\n")
         for comment in self.comments:
             for line in comment.splitlines() or [""]:
@@ -113,11 +109,7 @@ class CsvLogWriter:
             handle.close()
             self._refuse_overwrite()
             os.replace(temp, self.path)
-            directory = os.open(self.path.parent, os.O_RDONLY)
-            try:
-                os.fsync(directory)
-            finally:
-                os.close(directory)
+            fsync_directory(self.path.parent)
         except OSError as err:
             raise OutputError(f"{self.path}: writing failed: {err}") from err
 

@@ -31,6 +31,7 @@ from PIL import Image, ImageDraw
 from sonarmap.config import config_to_yaml
 from sonarmap.decision import Label
 from sonarmap.errors import OutputError
+from sonarmap.io.atomic import fsync_directory
 from sonarmap.io.map_mcap import MapMcapWriter, write_map_mcap
 
 if TYPE_CHECKING:
@@ -161,11 +162,7 @@ class StagedOutput:
                     os.fsync(handle.fileno())
             for name in self.written:
                 os.replace(self.staging / name, self.out_dir / name)
-            directory = os.open(self.out_dir, os.O_RDONLY)
-            try:
-                os.fsync(directory)
-            finally:
-                os.close(directory)
+            fsync_directory(self.out_dir)
         except OSError as err:
             raise OutputError(f"--out {self.out_dir}: could not move outputs into place: "
                               f"{err}") from err

@@ -31,7 +31,7 @@ import zlib
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import BinaryIO
+from typing import IO
 
 import lz4.frame
 import zstandard
@@ -41,6 +41,7 @@ from mcap.opcode import Opcode
 from mcap.records import Channel, Chunk, Message, Schema
 
 from sonarmap.errors import InputError
+from sonarmap.io.atomic import open_input
 
 MAGIC = b"\x89MCAP0\r\n"
 _RECORD_PREFIX = struct.Struct("<BQ")  # opcode, length
@@ -119,21 +120,13 @@ def iter_mcap_messages(path: Path, report: McapReadReport, *, skip_bad: bool = F
         The file is missing or not an MCAP file, or a record is damaged (unless
         ``skip_bad``, which skips and counts damaged chunks).
     """
-    try:
-        handle = path.open("rb")
-    except FileNotFoundError as err:
-        raise InputError(f"{path}: no such file") from err
-    except IsADirectoryError as err:
-        raise InputError(f"{path}: is a directory, not a log file") from err
-    except OSError as err:
-        raise InputError(f"{path}: cannot read: {err.strerror}") from err
-    with handle:
+    with open_input(path, "rb") as handle:
         walker = _RecordWalker(path, handle, report, skip_bad)
         yield from walker.messages()
 
 
 class _RecordWalker:
-    def __init__(self, path: Path, handle: BinaryIO, report: McapReadReport, skip_bad: bool) -> None:
+    def __init__(self, path: Path, handle: IO[bytes], report: McapReadReport, skip_bad: bool) -> None:
         self.path = path
         self.handle = handle
         self.report = report
@@ -294,7 +287,7 @@ class _RecordWalker:
         return messages
 
 
-def _records(stream: BinaryIO, offset: int, end: int) -> Iterator[tuple[int, int, bytes]]:
+def _records(stream: IO[bytes], offset: int, end: int) -> Iterator[tuple[int, int, bytes]]:
     """(offset, opcode, body) of each record from ``offset``; :class:`_Overrun` at an incomplete one.
 
     A record's declared length is checked against ``end`` before it is read, so a

@@ -29,7 +29,6 @@ import json
 import math
 import operator
 import os
-import tempfile
 from array import array
 from collections import Counter
 from collections.abc import Callable, Mapping
@@ -44,6 +43,7 @@ from mcap.writer import CompressionType, Writer
 
 from sonarmap import __version__
 from sonarmap.errors import InputError, LogFormatError, OutputError
+from sonarmap.io.atomic import fsync_directory, temporary_beside
 from sonarmap.io.csv_log import MAX_INDEX, MOUNT_COLUMNS, REQUIRED_COLUMNS, SCAN_COLUMN, LogOptions
 from sonarmap.io.mcap_records import McapMessage
 from sonarmap.readings import FloatArray, SonarLog
@@ -115,12 +115,7 @@ class NativeMcapWriter:
             if self.streaming:
                 self._handle = self.path.open("wb" if self.overwrite else "xb")
             else:
-                fd, temp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".tmp",
-                                            dir=self.path.parent)
-                umask = os.umask(0)
-                os.umask(umask)
-                os.fchmod(fd, 0o666 & ~umask)  # mkstemp's 0600 would outlive the rename
-                self._temp = Path(temp)
+                fd, self._temp = temporary_beside(self.path)
                 self._handle = os.fdopen(fd, "wb")
         except FileExistsError as err:
             raise OutputError(f"{self.path}: exists; pass --overwrite to replace it") from err
@@ -209,11 +204,7 @@ class NativeMcapWriter:
             if self._temp is not None:
                 _refuse_overwrite(self.path, self.overwrite)
                 os.replace(self._temp, self.path)
-            directory = os.open(self.path.parent, os.O_RDONLY)
-            try:
-                os.fsync(directory)
-            finally:
-                os.close(directory)
+            fsync_directory(self.path.parent)
         except OSError as err:
             raise OutputError(f"{self.path}: writing failed: {err}") from err
 
