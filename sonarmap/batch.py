@@ -111,14 +111,20 @@ class LogFacts:
     cleared: int  # no-echo readings that clear their beam
     scans: int
     ring: Ring
-    bounds_m: tuple[float, float, float, float] | None  # of every beam; None: no beams
+    bounds_m: tuple[float, float, float, float] | None  # of every beam and robot position
     time_span_s: tuple[float, float] | None  # earliest and latest reading time; None: no readings
-    path_m: FloatArray  # the robot's successive distinct positions, (n, 2)
+    path_m: FloatArray  # the robot's path to draw, (n, 2): see LogSurvey
     accounting: SonarLog  # problems, warnings, mount sources, ignored messages
 
 
 class LogSurvey:
-    """The first pass over one log, chunk by chunk: see :class:`LogFacts`."""
+    """The first pass over one log, chunk by chunk: see :class:`LogFacts`.
+
+    The path to draw keeps a position each half cell the robot travels (and its
+    last), so that it grows with the distance travelled, not with the readings
+    (a ROS 2 recording interpolates a new pose for every reading); the extent
+    uses every position.
+    """
 
     def __init__(self, config: Config) -> None:
         self.config = config
@@ -130,6 +136,7 @@ class LogSurvey:
         self.time_span: tuple[float, float] | None = None
         self.path: list[FloatArray] = []
         self.last_position = np.full(2, np.nan)
+        self.travelled = 0.0  # m, along the path so far
         self.scans = ScanGrouper(config.sensors.firing)
         self.scan_count = 0
         self.last_scan = -1
@@ -162,11 +169,20 @@ class LogSurvey:
         if len(kernel.batch):
             self.bounds.append(sector_bounds(kernel.batch, kernel.beam_width_rad,
                                              self.config.sensors.max_error_m))
-        path = robot_path(chunk)
-        if self.path and np.array_equal(self.last_position, path[0]):
-            path = path[1:]  # the robot had not moved since the previous chunk
-        self.path.append(path)
-        self.last_position = path[-1] if len(path) else self.last_position
+        self.bounds.append((float(chunk.robot_x_m.min()), float(chunk.robot_x_m.max()),
+                            float(chunk.robot_y_m.min()), float(chunk.robot_y_m.max())))
+        self._extend_path(robot_path(chunk))
+
+    def _extend_path(self, path: FloatArray) -> None:
+        step = 0.5 * self.config.grid.resolution_m
+        start = self.last_position if self.path else path[0]
+        travelled = self.travelled + np.cumsum(np.hypot(*np.diff(np.vstack([start, path]), axis=0).T))
+        bins = np.floor(travelled / step)
+        keep = bins > np.r_[np.floor(self.travelled / step), bins[:-1]]
+        if not self.path:
+            keep[0] = True
+        self.path.append(path[keep])
+        self.travelled, self.last_position = float(travelled[-1]), path[-1]
 
     def finish(self) -> LogFacts:
         ids = np.array(sorted(self.yaw_of), dtype=np.int64)
@@ -178,6 +194,8 @@ class LogSurvey:
             x0, x1, y0, y1 = zip(*self.bounds, strict=True)
             bounds = (min(x0), max(x1), min(y0), max(y1))
         path = np.concatenate(self.path) if self.path else np.empty((0, 2))
+        if len(path) and not np.array_equal(path[-1], self.last_position):
+            path = np.vstack([path, self.last_position])
         return LogFacts(self.read, self.skipped, self.cleared, self.scan_count, Ring(ids, rank),
                         bounds, self.time_span, path, concat_logs(self.parts))
 
