@@ -347,6 +347,53 @@ def report_memory(rows: list[MemoryRow]) -> None:
               f"{growth}")
 
 
+@dataclass(frozen=True)
+class JobsRow:
+    resolution_m: float
+    jobs: int
+    seconds: float
+    speedup: float
+
+
+def measure_jobs(plan: Plan, config: Config, batch: BeamBatch) -> list[JobsRow]:
+    """The default config's kernel on the room workload with 1, 2, ... cores (row bands).
+
+    Same readings, same grid; the state is checked equal to one job's (it is bit for bit).
+    """
+    from sonarmap.batch import BeamChunk, DoorwayReadings
+    from sonarmap.integrate import Integration, default_jobs
+
+    empty = np.empty(0)
+    chunk = BeamChunk(batch, empty, np.empty(0, dtype=np.int64),
+                      np.full(len(batch), config.sensors.beam_width_rad),
+                      DoorwayReadings(empty, np.empty(0, dtype=np.int64), *[empty] * 6))
+    rows = []
+    for resolution_m in (0.1, 0.02):
+        grid = room_grid(batch, config, resolution_m)
+        states, times = {}, {}
+        for jobs in sorted({1, *range(2, default_jobs() + 1)}):
+            best = math.inf
+            for _ in range(REPEATS):
+                state = INTEGRATORS[config.integrator.method].create(grid.height, grid.width)
+                integration = Integration(state, grid, config, jobs)
+                began = time.perf_counter()
+                integration.integrate(chunk)
+                best = min(best, time.perf_counter() - began)
+                integration.close()
+            states[jobs], times[jobs] = state, best
+            assert np.array_equal(states[jobs], states[1]), "jobs changed the map"
+            rows.append(JobsRow(resolution_m, jobs, best, times[1] / best))
+    return rows
+
+
+def report_jobs(rows: list[JobsRow], readings: int) -> None:
+    print(f"\nfuse --jobs (default config, {readings:,} readings; map identical to one job's)")
+    print(f"{'res m':>5} {'jobs':>4} {'seconds':>8} {'speedup':>7}")
+    for row in rows:
+        print(f"{row.resolution_m:5.2f} {row.jobs:4d} {row.seconds:8.3f} {row.speedup:6.2f}x")
+    print("target: >= 1.8x on 2 cores")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description="Kernel throughput against a numpy baseline.")
     parser.add_argument("--quick", action="store_true", help="a smoke run with tiny counts")
@@ -362,6 +409,8 @@ def main() -> None:
             for safety in (False, True)
             for model in BeamModelName for method in IntegratorName]
     report(rows, (config.beam.model, config.integrator.method, config.safety_circle.enabled))
+    jobs_batch = circled[:min(len(circled), 40_000 if plan is FULL else 2_000)]
+    report_jobs(measure_jobs(plan, config, jobs_batch), len(jobs_batch))
     report_io(measure_io(plan, config))
     report_memory(measure_memory(plan, config))
 
