@@ -84,6 +84,8 @@ def find_command(logs: Sequence[Path], out_dir: str, config_path: Path | None,
     """
     config = load_config(config_path, overrides, thresholds_path)
     with StagedOutput(out_dir, overwrite=overwrite, names=DOOR_FILES) as staged:
+        if staged.recovery:
+            click.echo(f"note: {staged.recovery.describe(staged.out_dir)}", err=True)
         result = fuse(logs, config)
         index, doorways = cluster_doorways(result.doorways)
 

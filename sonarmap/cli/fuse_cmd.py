@@ -68,6 +68,8 @@ def fuse_command(logs: Sequence[Path], out_dir: str, config_path: Path | None,
     """
     config = load_config(config_path, overrides, thresholds_path)
     with StagedOutput(out_dir, overwrite=overwrite) as staged:
+        if staged.recovery and not quiet:
+            click.echo(f"note: {staged.recovery.describe(staged.out_dir)}", err=True)
         with _progress_bar(enabled=not quiet) as progress:
             result = fuse(logs, config, skip_bad=skip_bad, progress=progress, jobs=jobs,
                           beam_sink=staged.beam_sink())

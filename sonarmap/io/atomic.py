@@ -48,6 +48,7 @@ def write_atomically(path: Path, write: Callable[[IO[bytes]], object]) -> None:
                 handle.flush()
                 os.fsync(handle.fileno())
             os.replace(temp, path)
+            fsync_directory(path.parent)
         finally:
             temp.unlink(missing_ok=True)
     except OSError as err:

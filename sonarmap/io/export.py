@@ -2,7 +2,9 @@
 
 All files of a run are first written into a staging directory inside ``--out``
 and moved into place only once every one of them is complete, so a failed run
-leaves no partial output (and the previous run's files, if any, intact).
+leaves no partial output (and the previous run's files, if any, intact).  The
+move is journalled (:mod:`sonarmap.io.output_set`): a run killed during it is
+completed by the next one, which first also removes what killed runs left.
 map.mcap is the one written while fusing (:meth:`StagedOutput.beam_sink`): it
 draws every reading, which the fused result does not keep.
 
@@ -15,7 +17,6 @@ from __future__ import annotations
 import contextlib
 import json
 import math
-import os
 import shutil
 import tempfile
 from collections.abc import Callable
@@ -31,8 +32,8 @@ from PIL import Image, ImageDraw
 from sonarmap.config import config_to_yaml
 from sonarmap.decision import Label
 from sonarmap.errors import OutputError
-from sonarmap.io.atomic import fsync_directory
 from sonarmap.io.map_mcap import MapMcapWriter, write_map_mcap
+from sonarmap.io.output_set import STAGING_PREFIX, Recovery, commit, journalled, owned
 
 if TYPE_CHECKING:
     from sonarmap.fuse import FuseResult
@@ -56,7 +57,9 @@ MAP_YAML_FREE_THRESH = 0.196
 class StagedOutput:
     """Context manager owning ``--out`` for one run; see the module docstring.
 
-    Entering checks that the directory can be created and written and that no
+    Entering checks that the directory can be created and written, takes its
+    lock (another run writing there is an error), completes or removes what
+    earlier killed runs left (:attr:`recovery` says what) and checks that no
     earlier output would be overwritten (unless ``overwrite``).  Leaving without
     an exception moves the written files into place; leaving with one closes and
     deletes them.
@@ -76,24 +79,32 @@ class StagedOutput:
         self.staging: Path | None = None
         self.created: list[Path] = []  # directories this run made, deepest first
         self.written: list[str] = []
+        self.recovery = Recovery()
         self.map_mcap: MapMcapWriter | None = None
         self._open = contextlib.ExitStack()  # files written while fusing
+        self._lock = contextlib.ExitStack()  # --out's lock, held until the outputs are in place
 
     def __enter__(self) -> StagedOutput:
         out = self.out_dir
         try:
             if out.exists() and not out.is_dir():
                 raise OutputError(f"--out {out}: exists and is not a directory")
+            self.created = [d for d in (out, *out.parents) if not d.exists()]
+            out.mkdir(parents=True, exist_ok=True)
+            self.recovery = self._lock.enter_context(owned(out))
             existing = [name for name in self.names if (out / name).exists()]
             if existing and not self.overwrite:
                 raise OutputError(f"--out {out}: would overwrite {', '.join(existing)}; "
                                   f"pass --overwrite to replace them")
-            self.created = [d for d in (out, *out.parents) if not d.exists()]
-            out.mkdir(parents=True, exist_ok=True)
-            self.staging = Path(tempfile.mkdtemp(prefix=".sonarmap-staging-", dir=out))
+            self.staging = Path(tempfile.mkdtemp(prefix=STAGING_PREFIX, dir=out))
         except OSError as err:
+            self._lock.close()
             self._remove_created()
             raise OutputError(f"--out {out}: cannot write there: {err.strerror}") from err
+        except OutputError:
+            self._lock.close()
+            self._remove_created()
+            raise
         return self
 
     def _remove_created(self) -> None:
@@ -145,27 +156,16 @@ class StagedOutput:
     def __exit__(self, kind: type[BaseException] | None, error: BaseException | None,
                  trace: TracebackType | None) -> None:
         assert self.staging is not None
-        try:
-            self._open.close()
-            if kind is None and self.written:
-                self._commit()
-        finally:
-            shutil.rmtree(self.staging, ignore_errors=True)
-            if kind is not None:
-                self._remove_created()
-
-    def _commit(self) -> None:
-        assert self.staging is not None
-        try:
-            for name in self.written:
-                with open(self.staging / name, "rb") as handle:
-                    os.fsync(handle.fileno())
-            for name in self.written:
-                os.replace(self.staging / name, self.out_dir / name)
-            fsync_directory(self.out_dir)
-        except OSError as err:
-            raise OutputError(f"--out {self.out_dir}: could not move outputs into place: "
-                              f"{err}") from err
+        with self._lock:
+            try:
+                self._open.close()
+                if kind is None and self.written:
+                    commit(self.out_dir, self.staging, self.written)
+            finally:
+                if not journalled(self.out_dir):  # a journalled commit is the next run's to finish
+                    shutil.rmtree(self.staging, ignore_errors=True)
+                if kind is not None:
+                    self._remove_created()
 
     def path_of(self, name: str) -> Path:
         """Where output ``name`` will be once the run completes."""

@@ -11,6 +11,7 @@ import numpy as np
 import numpy.typing as npt
 
 from sonarmap.errors import InputError
+from sonarmap.io.output_set import recover_for_reading
 from sonarmap.score import Raster
 
 
@@ -71,7 +72,13 @@ def _raster(path: Path, data: dict[str, npt.NDArray[np.generic]], values: set[in
 
 
 def read_fused_map(map_dir: str | Path) -> tuple[Raster, npt.NDArray[np.float64]]:
-    """The labels and the occupancy of ``map_dir/grid.npz`` (written by ``sonarmap fuse``)."""
+    """The labels and the occupancy of ``map_dir/grid.npz`` (written by ``sonarmap fuse``).
+
+    A replacement of ``map_dir``'s outputs that a killed run left half done is
+    completed first (:func:`~sonarmap.io.output_set.recover_for_reading`), so the
+    map read is always one run's.
+    """
+    recover_for_reading(map_dir)
     path = Path(map_dir) / "grid.npz"
     data = _load(path, ("labels", "occupancy", "resolution_m", "origin_m"))
     labels = _raster(path, data, {-1, 0, 100})
