@@ -7,6 +7,7 @@ crash).  :func:`open_input` opens a log with one clear error for each way that f
 
 from __future__ import annotations
 
+import errno
 import os
 import tempfile
 from collections.abc import Callable
@@ -33,6 +34,15 @@ def fsync_directory(directory: Path) -> None:
         os.fsync(handle)
     finally:
         os.close(handle)
+
+
+def write_error(path: Path, err: OSError) -> OutputError:
+    """The error for a failed write of ``path``: what failed, and for a full disk what to do."""
+    if err.errno == errno.ENOSPC:
+        return OutputError(f"{path}: writing failed: the disk is full (ENOSPC); what was written "
+                           f"and flushed before stays readable; free some space, or write to "
+                           f"another disk, and start again")
+    return OutputError(f"{path}: writing failed: {err.strerror or err}")
 
 
 def write_atomically(path: Path, write: Callable[[IO[bytes]], object]) -> None:

@@ -18,6 +18,7 @@ from types import TracebackType
 from typing import IO
 
 from sonarmap.errors import OutputError
+from sonarmap.io.atomic import write_error
 from sonarmap.io.csv_log import MOUNT_COLUMNS, REQUIRED_COLUMNS, SCAN_COLUMN
 from sonarmap.io.csv_writer import field_text
 
@@ -55,8 +56,11 @@ class CsvStreamWriter:
     def comment(self, text: str) -> None:
         """A ``# ...`` line (one per line of ``text``)."""
         handle = self._open_handle()
-        for line in text.splitlines() or [""]:
-            handle.write(f"# {line}\n")
+        try:
+            for line in text.splitlines() or [""]:
+                handle.write(f"# {line}\n")
+        except OSError as err:
+            raise write_error(self.path, err) from err
 
     def write_reading(self, reading: Mapping[str, float | int]) -> None:
         """Append one reading (the CSV contract's fields by name); the first fixes the columns."""
@@ -66,7 +70,10 @@ class CsvStreamWriter:
             handle.write(",".join(self.columns) + "\n")
         elif set(reading) != set(self.columns):
             raise ValueError(f"fields {sorted(reading)} differ from the log's {list(self.columns)}")
-        handle.write(",".join(field_text(name, reading[name]) for name in self.columns) + "\n")
+        try:  # a full buffer is written out here
+            handle.write(",".join(field_text(name, reading[name]) for name in self.columns) + "\n")
+        except OSError as err:
+            raise write_error(self.path, err) from err
         self.rows += 1
 
     def flush(self) -> None:
@@ -76,7 +83,7 @@ class CsvStreamWriter:
             handle.flush()
             os.fsync(handle.fileno())
         except OSError as err:
-            raise OutputError(f"{self.path}: writing failed: {err}") from err
+            raise write_error(self.path, err) from err
 
     def _open_handle(self) -> IO[str]:
         assert self._handle is not None, "use CsvStreamWriter as a context manager"

@@ -43,7 +43,7 @@ from mcap.writer import CompressionType, Writer
 
 from sonarmap import __version__
 from sonarmap.errors import InputError, LogFormatError, OutputError
-from sonarmap.io.atomic import fsync_directory, temporary_beside
+from sonarmap.io.atomic import fsync_directory, temporary_beside, write_error
 from sonarmap.io.csv_log import MAX_INDEX, MOUNT_COLUMNS, REQUIRED_COLUMNS, SCAN_COLUMN, LogOptions
 from sonarmap.io.mcap_records import McapMessage
 from sonarmap.readings import FloatArray, SonarLog
@@ -142,8 +142,11 @@ class NativeMcapWriter:
             raise InputError(f"{self.path}: reading {self.readings + 1}: time {time_s!r} s is beyond "
                              f"what an MCAP log time can hold ({MAX_TIME_S:.4g} s, 2**64 ns)")
         time_ns = min(max(0, round(time_s * 1e9)), 2**64 - 1)
-        self._writer.add_message(self._channel, log_time=time_ns, publish_time=time_ns,
-                                 data=_ENCODER.encode(message).encode())
+        try:  # a chunk that fills up is written out here
+            self._writer.add_message(self._channel, log_time=time_ns, publish_time=time_ns,
+                                     data=_ENCODER.encode(message).encode())
+        except OSError as err:
+            raise write_error(self.path, err) from err
         self.readings += 1
 
     def write(self, log: SonarLog) -> None:
@@ -172,7 +175,10 @@ class NativeMcapWriter:
         (a file cut short, without a summary: ``NonSeekingReader(stream).iter_metadata()``).
         """
         assert self._writer is not None, "use NativeMcapWriter as a context manager"
-        self._writer.add_metadata(name, dict(data))
+        try:
+            self._writer.add_metadata(name, dict(data))
+        except OSError as err:
+            raise write_error(self.path, err) from err
 
     def flush(self) -> None:
         """Close the chunk in progress and make everything written so far durable (fsync)."""
@@ -181,7 +187,7 @@ class NativeMcapWriter:
             self._writer.flush()  # type: ignore[no-untyped-call]
             os.fsync(self._handle.fileno())
         except OSError as err:
-            raise OutputError(f"{self.path}: writing failed: {err}") from err
+            raise write_error(self.path, err) from err
 
     def __exit__(self, kind: type[BaseException] | None, error: BaseException | None,
                  trace: TracebackType | None) -> None:
@@ -206,7 +212,7 @@ class NativeMcapWriter:
                 os.replace(self._temp, self.path)
             fsync_directory(self.path.parent)
         except OSError as err:
-            raise OutputError(f"{self.path}: writing failed: {err}") from err
+            raise write_error(self.path, err) from err
 
 
 def write_native_mcap(path: str | Path, log: SonarLog, *, overwrite: bool = False) -> Path:

@@ -41,6 +41,7 @@ from pathlib import Path
 from typing import IO
 
 from sonarmap.errors import OutputError
+from sonarmap.io.atomic import write_error
 from sonarmap.io.csv_stream import CsvStreamWriter
 from sonarmap.io.native_mcap import NativeMcapWriter
 from sonarmap.record.errors import DeviceError, DeviceLost, WriteTimeout
@@ -221,7 +222,10 @@ class Recorder:
         if not data or self.options.raw is None:
             return
         if self._raw is not None:
-            self._raw.write(data)
+            try:
+                self._raw.write(data)
+            except OSError as err:
+                raise write_error(self.options.raw or Path(), err) from err
         elif len(self._early_raw) + len(data) <= MAX_EARLY_RAW_BYTES:
             self._early_raw += data
 
@@ -332,7 +336,7 @@ class Recorder:
                 self._raw.flush()
                 os.fsync(self._raw.fileno())
             except OSError as err:
-                raise OutputError(f"{self.options.raw}: writing failed: {err}") from err
+                raise write_error(self.options.raw or Path(), err) from err
 
 
 def _iso(time_s: float) -> str:
