@@ -88,7 +88,6 @@ Float32 = Any
 _LOG2E = F32(1.0 / math.log(2.0))
 _LN2_HI = F32(0.693359375)  # 9 significant bits: n·_LN2_HI is exact for |n| < 2^15
 _LN2_LO = F32(math.log(2.0) - 0.693359375)
-_SQRT2 = F32(math.sqrt(2.0))
 # Minimax polynomials of Cephes' expf and atanf (S. L. Moshier) on the same reduced
 # domains, |r| <= ln(2)/2 and |t| <= tan(π/8): float32 accuracy in 6 and 4 terms where the
 # Taylor series needs 9 (the walker's evidence loop is bound by its arithmetic).
@@ -96,7 +95,12 @@ _EXP_POLY_32 = tuple(F32(c) for c in (1.9875691500e-4, 1.3981999507e-3, 8.333451
                                       4.1665795894e-2, 1.6666665459e-1, 5.0000001201e-1))
 _ATAN_POLY_32 = tuple(F32(c) for c in (8.05374449538e-2, -1.38776856032e-1, 1.99777106478e-1,
                                        -3.33329491539e-1))
-_LOG_SERIES_32 = tuple(F32(1.0 / (2 * k + 1)) for k in range(4, -1, -1))
+# 2·atanh(s) = s·(2 + s²·Q(s²)) on |s| <= 1/3, Q of degree 3 fitted minimax (Lawson's
+# iteration) for absolute error: 2.7e-9 with these float32 coefficients, far below the
+# float32 rounding of the result (degree 2 gave 8.5e-8, and 1.5 times the function's error).
+_ATANH_POLY_32 = tuple(F32(c) for c in (0.28428231, 0.27906744, 0.40028282, 0.66666272, 2.0))
+_ROOT_HALF_BITS = np.int32(0x3F3504F3)
+"""The bits of float32 √½ (0.70710677)."""
 
 
 def float32_from_bits(bits: Any) -> Float32:
@@ -123,6 +127,40 @@ def _bitcast_to_int32(typingctx: Any, x: Any) -> Any:
     def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
         return builder.bitcast(args[0], ir.IntType(32))
     return types.int32(types.float32), codegen
+
+
+def mantissa_exponent32(x: Float32) -> tuple[Float32, Float32]:
+    """(m, e) with x = m·2^e, m in [√½, √2), for a positive normal float32 x; e as a float32.
+
+    Read from the bits offset by those of √½ (:data:`_ROOT_HALF_BITS`), so m needs no
+    comparison: Cephes' reduction for a logarithm.
+    """
+    offset = int(bits_of_float32(x)) - int(_ROOT_HALF_BITS)
+    return (float32_from_bits((offset & 0x7FFFFF) + int(_ROOT_HALF_BITS)),
+            F32(offset >> 23))
+
+
+@intrinsic
+def _mantissa_exponent32(typingctx: Any, x: Any) -> Any:
+    # in 32-bit integers: numba's own arithmetic would widen them to 64 bits, and the
+    # compiler then keeps twice the lanes' worth of integers per vector
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        int32 = ir.IntType(32)
+        root_half = ir.Constant(int32, int(_ROOT_HALF_BITS))
+        offset = builder.sub(builder.bitcast(args[0], int32), root_half)
+        mantissa = builder.add(builder.and_(offset, ir.Constant(int32, 0x7FFFFF)), root_half)
+        exponent = builder.sitofp(builder.ashr(offset, ir.Constant(int32, 23)), ir.FloatType())
+        return context.make_tuple(builder, signature.return_type,
+                                  (builder.bitcast(mantissa, ir.FloatType()), exponent))
+    pair: Any = types.UniTuple
+    return pair(types.float32, 2)(types.float32), codegen
+
+
+@overload(mantissa_exponent32)
+def _mantissa_exponent32_compiled(x: Any) -> Any:
+    def compiled(x: Any) -> Any:
+        return _mantissa_exponent32(x)  # type: ignore[call-arg]
+    return compiled
 
 
 @overload(float32_from_bits)
@@ -177,25 +215,18 @@ def bearing32(cross: Float32, dot: Float32, dist: Float32) -> Float32:
 def atanh2_32(z: Float32) -> Float32:
     """2·atanh(z) = ln((1+z)/(1-z)) in float32 for |z| <= 0.98, absolute error < 5e-7.
 
-    With 1+z = a·2^i and 1-z = b·2^k, a and b in [1, 2) read from the bits,
-    ln((1+z)/(1-z)) = (i-k)·ln 2 + ln(a/b); doubling a or b brings a/b into [√½, √2]
-    (one more or one less ln 2), and ln(a/b) = 2·atanh(s), s = (a-b)/(a+b), |s| <= 0.172,
-    by the series to s^9: one division, where forming (1+z)/(1-z) first takes two.
+    With 1+z = a·2^i and 1-z = b·2^k, a and b in [√½, √2) (:func:`mantissa_exponent32`,
+    no comparison or select), ln((1+z)/(1-z)) = (i-k)·ln 2 + ln(a/b), and
+    ln(a/b) = 2·atanh(s), s = (a-b)/(a+b), |s| < 1/3, is 2s + s³·Q(s²) with a degree-3
+    minimax Q: one division, where forming (1+z)/(1-z) first takes two.
     (Beyond the rounding of 1±z itself: 2/(1-z²) <= 50 times z's own rounding.)
     """
-    bits_a = bits_of_float32(F32(1.0) + z)
-    bits_b = bits_of_float32(F32(1.0) - z)
-    a = float32_from_bits((bits_a & np.int32(0x7FFFFF)) | np.int32(0x3F800000))
-    b = float32_from_bits((bits_b & np.int32(0x7FFFFF)) | np.int32(0x3F800000))
-    e = (bits_a >> np.int32(23)) - (bits_b >> np.int32(23))
-    high, low = a > _SQRT2 * b, b > _SQRT2 * a
-    b = b * F32(2.0) if high else b
-    a = a * F32(2.0) if low else a
-    e = e + np.int32(1) if high else (e - np.int32(1) if low else e)
+    a, i = mantissa_exponent32(F32(1.0) + z)
+    b, k = mantissa_exponent32(F32(1.0) - z)
+    e = i - k
     s = (a - b) / (a + b)
     u = s * s
     p = F32(0.0)
-    for coefficient in _LOG_SERIES_32:
+    for coefficient in _ATANH_POLY_32:
         p = p * u + coefficient
-    ef = F32(e)
-    return ef * _LN2_HI + (ef * _LN2_LO + F32(2.0) * s * p)
+    return e * _LN2_HI + (e * _LN2_LO + s * p)

@@ -7,7 +7,15 @@ import math
 import numpy as np
 from numba import njit
 
-from sonarmap.vecmath import atanh2, atanh2_32, bearing, bearing32, exp_neg, exp_neg32
+from sonarmap.vecmath import (
+    atanh2,
+    atanh2_32,
+    bearing,
+    bearing32,
+    exp_neg,
+    exp_neg32,
+    mantissa_exponent32,
+)
 
 X = np.linspace(0.0, 60.0, 6001)
 Z = np.linspace(-0.98, 0.98, 4001)
@@ -66,3 +74,22 @@ def test_float32_forms_within_their_bounds_compiled_and_in_python() -> None:
     assert np.max(np.abs(got[2, :THETA.size] - THETA)) < 3e-7
     assert [exp_neg32(v) for v in x[::97]] == list(got[0, ::97])
     assert [atanh2_32(v) for v in z[::97]] == list(got[1, :Z.size:97])
+
+
+@njit
+def compiled_split(x):  # type: ignore[no-untyped-def]
+    out = np.empty((2, x.size), dtype=np.float32)
+    for k in range(x.size):
+        out[0, k], out[1, k] = mantissa_exponent32(x[k])
+    return out
+
+
+def test_mantissa_exponent32_is_exact_and_in_its_interval() -> None:
+    x = np.concatenate([np.geomspace(1e-30, 1e30, 2001), np.nextafter(np.sqrt([0.5, 2.0]), 0),
+                        np.sqrt([0.5, 2.0]), [1.0, 2.0, 0.5]]).astype(np.float32)
+    mantissa, exponent = compiled_split(x)
+    assert np.all(mantissa >= np.float32(np.sqrt(0.5))) and np.all(mantissa < np.sqrt(2.0))
+    assert np.all(exponent == np.round(exponent))
+    assert np.array_equal(np.ldexp(mantissa.astype(np.float64), exponent.astype(int)), x)
+    python = np.array([mantissa_exponent32(v) for v in x[::37]], dtype=np.float32).T
+    assert np.array_equal(python, np.stack([mantissa[::37], exponent[::37]]))
