@@ -178,6 +178,20 @@ def _bits_of_float32_compiled(x: Any) -> Any:
 
 
 @register_jitable
+def horner32(coefficients: Any, x: Float32) -> Float32:
+    """The polynomial of ``coefficients`` (highest power first) at x, by Horner's scheme.
+
+    Started from the leading coefficient, not from 0·x + it: without the no-NaN and
+    no-infinity assumptions the compiler must keep that product, one more multiply-add
+    per polynomial per cell.
+    """
+    p = coefficients[0]
+    for coefficient in coefficients[1:]:
+        p = p * x + coefficient
+    return p
+
+
+@register_jitable
 def exp_neg32(x: Float32) -> Float32:
     """e^{-x} in float32 for x >= 0, relative error < 2e-7.
 
@@ -190,9 +204,7 @@ def exp_neg32(x: Float32) -> Float32:
     n = np.int32(x * _LOG2E + F32(0.5))
     nf = F32(n)
     y = nf * _LN2_LO - (x - nf * _LN2_HI)
-    p = F32(0.0)
-    for coefficient in _EXP_POLY_32:
-        p = p * y + coefficient
+    p = horner32(_EXP_POLY_32, y)
     return (p * (y * y) + y + F32(1.0)) * float32_from_bits((np.int32(127) - n) << np.int32(23))
 
 
@@ -205,9 +217,7 @@ def bearing32(cross: Float32, dot: Float32, dist: Float32) -> Float32:
     """
     t = cross / max(dist + dot, F32(1e-30))
     u = t * t
-    p = F32(0.0)
-    for coefficient in _ATAN_POLY_32:
-        p = p * u + coefficient
+    p = horner32(_ATAN_POLY_32, u)
     return F32(2.0) * (t + t * u * p)
 
 
@@ -226,7 +236,5 @@ def atanh2_32(z: Float32) -> Float32:
     e = i - k
     s = (a - b) / (a + b)
     u = s * s
-    p = F32(0.0)
-    for coefficient in _ATANH_POLY_32:
-        p = p * u + coefficient
+    p = horner32(_ATANH_POLY_32, u)
     return e * _LN2_HI + (e * _LN2_LO + s * p)
