@@ -88,11 +88,14 @@ Float32 = Any
 _LOG2E = F32(1.0 / math.log(2.0))
 _LN2_HI = F32(0.693359375)  # 9 significant bits: n·_LN2_HI is exact for |n| < 2^15
 _LN2_LO = F32(math.log(2.0) - 0.693359375)
-# Minimax polynomials of Cephes' expf and atanf (S. L. Moshier) on the same reduced
-# domains, |r| <= ln(2)/2 and |t| <= tan(π/8): float32 accuracy in 6 and 4 terms where the
-# Taylor series needs 9 (the walker's evidence loop is bound by its arithmetic).
-_EXP_POLY_32 = tuple(F32(c) for c in (1.9875691500e-4, 1.3981999507e-3, 8.3334519073e-3,
-                                      4.1665795894e-2, 1.6666665459e-1, 5.0000001201e-1))
+# Minimax polynomials on the reduced domains |r| <= ln(2)/2 and |t| <= tan(π/8): float32
+# accuracy in 5 and 4 terms where the Taylor series needs 9 (the walker's loops are bound by
+# their arithmetic).  atan's is Cephes' atanf (S. L. Moshier); exp's P in
+# e^y = 1 + y + y²·P(y) is fitted for relative error (Lawson's iteration), 3.9e-9 with these
+# float32 coefficients, where Cephes' expf spends a sixth term on 1.1e-9, both far below
+# the float32 rounding of the result.
+_EXP_POLY_32 = tuple(F32(c) for c in (1.3814563e-3, 8.3687017e-3, 4.1668389e-2, 1.6666521e-1,
+                                      4.9999994e-1))
 _ATAN_POLY_32 = tuple(F32(c) for c in (8.05374449538e-2, -1.38776856032e-1, 1.99777106478e-1,
                                        -3.33329491539e-1))
 # 2·atanh(s) = s·(2 + s²·Q(s²)) on |s| <= 1/3, Q of degree 3 fitted minimax (Lawson's
@@ -197,7 +200,7 @@ def exp_neg32(x: Float32) -> Float32:
 
     e^{-x} = 2^{-n}·e^{-r} with n the nearest integer to x/ln 2 and |r| <= ln(2)/2
     (Cody-Waite: ln 2 in two parts, so r is exact), e^{y} = 1 + y + y²·P(y) on y = -r
-    with Cephes' degree-5 minimax P, and 2^{-n} built from its exponent bits.  x is
+    with a degree-4 minimax P, and 2^{-n} built from its exponent bits.  x is
     capped at :data:`EXP_NEG_MAX_ARG`.
     """
     x = min(x, F32(EXP_NEG_MAX_ARG))
