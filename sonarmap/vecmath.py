@@ -100,7 +100,8 @@ _ATAN_POLY_32 = tuple(F32(c) for c in (8.05374449538e-2, -1.38776856032e-1, 1.99
                                        -3.33329491539e-1))
 # 2·atanh(s) = s·(2 + s²·Q(s²)) on |s| <= 1/3, Q of degree 3 fitted minimax (Lawson's
 # iteration) for absolute error: 2.7e-9 with these float32 coefficients, far below the
-# float32 rounding of the result (degree 2 gave 8.5e-8, and 1.5 times the function's error).
+# float32 rounding of the result (degree 2 gives 8.5e-8 and raised the function's measured
+# error from 2.2e-7 to 3.3e-7).
 _ATANH_POLY_32 = tuple(F32(c) for c in (0.28428231, 0.27906744, 0.40028282, 0.66666272, 2.0))
 _ROOT_HALF_BITS = np.int32(0x3F3504F3)
 """The bits of float32 √½ (0.70710677)."""
@@ -145,8 +146,8 @@ def mantissa_exponent32(x: Float32) -> tuple[Float32, Float32]:
 
 @intrinsic
 def _mantissa_exponent32(typingctx: Any, x: Any) -> Any:
-    # in 32-bit integers: numba's own arithmetic would widen them to 64 bits, and the
-    # compiler then keeps twice the lanes' worth of integers per vector
+    # in 32-bit integers: numba's own int32 arithmetic is done in int64, which the
+    # vectorised loop paid for in sign extensions (vpmovsxdq) and an int64 conversion
     def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
         int32 = ir.IntType(32)
         root_half = ir.Constant(int32, int(_ROOT_HALF_BITS))
