@@ -120,10 +120,10 @@ class LogFacts:
 class LogSurvey:
     """The first pass over one log, chunk by chunk: see :class:`LogFacts`.
 
-    The path to draw keeps a position each half cell the robot travels (and its
-    last), so that it grows with the distance travelled, not with the readings
-    (a ROS 2 recording interpolates a new pose for every reading); the extent
-    uses every position.
+    The path to draw keeps a position where the robot enters another square of a
+    half-cell lattice (and its last position), so that it grows with the distance
+    travelled, not with the readings (a ROS 2 recording interpolates a new pose
+    for every reading), whatever the chunks; the extent uses every position.
     """
 
     def __init__(self, config: Config) -> None:
@@ -136,7 +136,6 @@ class LogSurvey:
         self.time_span: tuple[float, float] | None = None
         self.path: list[FloatArray] = []
         self.last_position = np.full(2, np.nan)
-        self.travelled = 0.0  # m, along the path so far
         self.scans = ScanGrouper(config.sensors.firing)
         self.scan_count = 0
         self.last_scan = -1
@@ -174,15 +173,11 @@ class LogSurvey:
         self._extend_path(robot_path(chunk))
 
     def _extend_path(self, path: FloatArray) -> None:
-        step = 0.5 * self.config.grid.resolution_m
-        start = self.last_position if self.path else path[0]
-        travelled = self.travelled + np.cumsum(np.hypot(*np.diff(np.vstack([start, path]), axis=0).T))
-        bins = np.floor(travelled / step)
-        keep = bins > np.r_[np.floor(self.travelled / step), bins[:-1]]
-        if not self.path:
-            keep[0] = True
-        self.path.append(path[keep])
-        self.travelled, self.last_position = float(travelled[-1]), path[-1]
+        square = np.floor(path / (0.5 * self.config.grid.resolution_m))
+        before = np.floor(self.last_position[None] / (0.5 * self.config.grid.resolution_m))
+        previous = np.vstack([before if self.path else square[:1] + 1.0, square[:-1]])
+        self.path.append(path[np.any(square != previous, axis=1)])
+        self.last_position = path[-1]
 
     def finish(self) -> LogFacts:
         ids = np.array(sorted(self.yaw_of), dtype=np.int64)

@@ -32,7 +32,14 @@ class InContext:
 
 
 def in_context(chunks: Iterable[SonarLog], window_s: float) -> Iterator[InContext]:
-    """Each non-empty chunk of one log with its context (see the module docstring)."""
+    """Each non-empty chunk of one log with its context (see the module docstring).
+
+    The context reaches a little further than ``window_s``: the heuristics test
+    |t_k - t_j| <= window_s, and t0 - window_s computed in floating point can fall
+    on the other side of a reading they take (0.898 - 0.198 <= 0.7, yet 0.198 + 0.7
+    < 0.898).  Readings beyond the window change nothing: the heuristics leave them out.
+    """
+    window_s = window_s * (1.0 + 1e-9) + 1e-9
     pending: deque[SonarLog] = deque()  # read, not yet given out; pending[0] is next
     before: SonarLog | None = None  # readings just before pending[0], within the window
     for chunk in chunks:

@@ -131,7 +131,9 @@ def fuse_sources(sources: Sequence[LogSource], config: Config, *,
         beam_sink.begin(time_span_s)
     integrator = INTEGRATORS[config.integrator.method]
     state = integrator.create(grid.height, grid.width)
-    total, done, used = sum(f.read for f in facts), 0, 0
+    # readings the readers gave (rows dropped as malformed never reach the kernel)
+    total = sum(f.read - f.skipped["malformed_row"] - f.skipped["malformed_message"] for f in facts)
+    done = used = 0
     kernel = Integration(state, grid, config, jobs)
     doorways = []
     try:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from pathlib import Path
 
@@ -126,3 +127,26 @@ def test_row_bands_cover_the_grid_once_and_balance_the_work() -> None:
     assert bands[0][0] == 0 and bands[-1][1] == result.grid.height
     assert all(a[1] == b[0] for a, b in zip(bands, bands[1:], strict=False))
     assert len(bands) == 4
+
+
+def test_readings_exactly_a_window_apart_in_floating_point_are_in_each_others_context() -> None:
+    """0.898 - 0.198 <= 0.7 for the heuristics, yet 0.198 + 0.7 < 0.898: the context must
+    reach that reading (a reviewer's case: millisecond stamps 0.35 s apart, window 0.7 s)."""
+    config = load_config(None, ["safety_circle.window_s=0.7"])
+    base = read_log(LAB, LogOptions(sensor_count=20))
+    times = np.round(0.198 + np.round(base.time_s / 0.4) * 0.35, 3)
+    log = dataclasses.replace(base, time_s=times)
+    whole = fuse_logs([log], config)
+    for size in (1, 7, 20):
+        chunked = fuse_sources([functools.partial(pieces, log, size)], config)
+        np.testing.assert_array_equal(chunked.state, whole.state)
+
+
+@pytest.mark.parametrize("size", [64, 100, 500])
+def test_the_drawn_path_does_not_depend_on_the_chunks(size: int) -> None:
+    config = load_config()
+    log = read_log(ROOT / "samples" / "square_room.csv", LogOptions(sensor_count=20))
+    whole = fuse_logs([log], config).path_m[0]
+    chunked = fuse_sources([functools.partial(pieces, log, size)], config).path_m[0]
+    np.testing.assert_array_equal(chunked, whole)
+    assert 0 < len(whole) <= 240  # at most the distinct positions, at least one a half cell

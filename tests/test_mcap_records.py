@@ -143,3 +143,22 @@ def test_not_an_mcap_file(tmp_path: Path, content: bytes) -> None:
 def test_missing_file(tmp_path: Path) -> None:
     with pytest.raises(InputError, match="no such file"):
         read(tmp_path / "absent.mcap")
+
+
+@pytest.mark.parametrize("compression", ["lz4", "zstd"])
+def test_a_frame_without_its_size_that_expands_past_the_chunks_is_stopped(compression: str) -> None:
+    """Found in review: an lz4 frame that does not state its size was decompressed whole
+    (3 GB for a 6.6 MB chunk) before its size was compared; now piece by piece."""
+    import lz4.frame
+    import zstandard
+    from mcap.records import Chunk
+
+    from sonarmap.io.mcap_records import _Damaged, _decompress
+
+    zeros = bytes(20 << 20)
+    data = (lz4.frame.compress(zeros, store_size=False) if compression == "lz4"
+            else zstandard.ZstdCompressor(write_content_size=False).compress(zeros))
+    chunk = Chunk(compression=compression, data=data, message_start_time=0, message_end_time=0,
+                  uncompressed_crc=0, uncompressed_size=1000)
+    with pytest.raises(_Damaged, match="decompresses to more than the 1,000 bytes"):
+        _decompress(chunk)

@@ -28,7 +28,7 @@ import operator
 import os
 import struct
 import zlib
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO
@@ -358,20 +358,34 @@ def _decompress(chunk: Chunk) -> bytes:
             data = chunk.data
         elif chunk.compression == "zstd":
             _check_declared(zstandard.frame_content_size(chunk.data), chunk)
-            data = zstandard.ZstdDecompressor().decompress(chunk.data,
-                                                           max_output_size=chunk.uncompressed_size)
+            data = _bounded(zstandard.ZstdDecompressor().stream_reader(chunk.data).read, chunk)
         elif chunk.compression == "lz4":
             _check_declared(lz4.frame.get_frame_info(chunk.data)["content_size"] or -1, chunk)
-            data = lz4.frame.decompress(chunk.data)
+            data = _bounded(lz4.frame.LZ4FrameFile(io.BytesIO(chunk.data)).read, chunk)
         else:
             raise _Damaged(f"unknown compression {chunk.compression!r} (the MCAP spec allows "
                            f"'', 'zstd' and 'lz4')")
-    except (zstandard.ZstdError, RuntimeError, ValueError) as err:
+    except (zstandard.ZstdError, RuntimeError, ValueError, EOFError, OSError) as err:
         raise _Damaged(f"its {chunk.compression} data do not decompress ({err})") from err
     if len(data) != chunk.uncompressed_size:
         raise _Damaged(f"it decompresses to {len(data):,} bytes, not the {chunk.uncompressed_size:,} "
                        f"it declares")
     return data
+
+
+_PIECE = 1 << 20
+
+
+def _bounded(read: Callable[[int], bytes], chunk: Chunk) -> bytes:
+    """Decompress piece by piece, stopping as soon as the output outgrows the declared size
+    (a frame need not state its own size, and a small frame can expand enormously)."""
+    out = bytearray()
+    while piece := read(_PIECE):
+        out += piece
+        if len(out) > chunk.uncompressed_size:
+            raise _Damaged(f"it decompresses to more than the {chunk.uncompressed_size:,} bytes it "
+                           f"declares")
+    return bytes(out)
 
 
 def _check_declared(frame_size: int, chunk: Chunk) -> None:
