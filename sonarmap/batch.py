@@ -21,6 +21,7 @@ import numpy.typing as npt
 
 from sonarmap.chunks import InContext
 from sonarmap.config import Config, NoEcho, SensorConfig
+from sonarmap.errors import InputError
 from sonarmap.heuristics.doorway import doorway_candidates
 from sonarmap.heuristics.safety_circle import safe_radii
 from sonarmap.readings import RangeKind, SonarLog, classify_ranges, concat_logs
@@ -97,9 +98,17 @@ class Ring:
     def count(self) -> int:
         return int(self.ids.size)
 
-    def positions(self, sensor: npt.NDArray[np.int64]) -> npt.NDArray[np.int64]:
-        """Each reading's transducer's place in the ring."""
-        return self.rank[np.searchsorted(self.ids, sensor)]
+    def positions(self, sensor: npt.NDArray[np.int64], source: str) -> npt.NDArray[np.int64]:
+        """Each reading's transducer's place in the ring.
+
+        Raises :class:`InputError` for a transducer the first pass did not see: the log
+        changed between the two passes (a recording still being written).
+        """
+        where = np.minimum(np.searchsorted(self.ids, sensor), max(self.ids.size - 1, 0))
+        if sensor.size and (self.ids.size == 0 or np.any(self.ids[where] != sensor)):
+            raise InputError(f"{source}: the log changed while it was read (a transducer appeared "
+                             f"that the first pass did not see); fuse it once it is complete")
+        return self.rank[where]
 
 
 @dataclass(frozen=True)
@@ -205,8 +214,8 @@ def beams_in_context(part: InContext, ring: Ring, config: Config) -> BeamChunk:
                           min_range, max_range, beam_width, safety_circle.window_s)
     else:
         safe = np.full(len(log), np.inf)
-    candidates = doorway_candidates(log.time_s, ring.positions(log.sensor), ring.count, sensor_x,
-                                    sensor_y, sensor_yaw, log.range_m, max_range,
+    candidates = doorway_candidates(log.time_s, ring.positions(log.sensor, log.source), ring.count,
+                                    sensor_x, sensor_y, sensor_yaw, log.range_m, max_range,
                                     safety_circle.window_s, config.doorway.min_depth_m)
     door = candidates.detected(config.doorway)
     door[:part.start] = door[part.stop:] = False  # the context's own doorways are its chunks'

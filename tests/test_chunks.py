@@ -12,6 +12,7 @@ import pytest
 from sonarmap.batch import BeamChunk, beams_from_logs, join_chunks
 from sonarmap.chunks import in_context
 from sonarmap.config import load_config
+from sonarmap.errors import InputError
 from sonarmap.fuse import fuse, fuse_logs, fuse_sources
 from sonarmap.integrate import row_bands
 from sonarmap.io import LogOptions, iter_log, read_log
@@ -150,3 +151,21 @@ def test_the_drawn_path_does_not_depend_on_the_chunks(size: int) -> None:
     chunked = fuse_sources([functools.partial(pieces, log, size)], config).path_m[0]
     np.testing.assert_array_equal(chunked, whole)
     assert 0 < len(whole) <= 240  # at most the distinct positions, at least one a half cell
+
+
+def test_a_log_that_changes_between_the_passes_is_an_error_not_a_wrong_map() -> None:
+    log = read_log(LAB, LogOptions(sensor_count=20))
+    calls = []
+
+    def growing() -> list[SonarLog]:  # the second pass sees a transducer the first did not
+        calls.append(1)
+        part = log.readings(slice(0, 200))
+        if len(calls) == 1:
+            keep = part.sensor != 3
+            return [SonarLog(part.source, part.time_s[keep], part.robot_x_m[keep],
+                             part.robot_y_m[keep], part.robot_theta_rad[keep], part.sensor[keep],
+                             part.range_m[keep])]
+        return [part]
+
+    with pytest.raises(InputError, match="the log changed while it was read"):
+        fuse_sources([growing], load_config())
