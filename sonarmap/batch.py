@@ -167,7 +167,7 @@ class LogSurvey:
             changes = np.count_nonzero(np.diff(np.r_[self.last_scan, chunk.scan]))
             self.scan_count += int(changes)
             self.last_scan = int(chunk.scan[-1])
-        _, _, _, yaw = _mounts(chunk, self.config.sensors)
+        _, _, yaw = _mounts(chunk, self.config.sensors)
         ids, first = np.unique(chunk.sensor, return_index=True)
         for sensor, where in zip(ids.tolist(), first.tolist(), strict=True):
             self.yaw_of.setdefault(sensor, float(yaw[where]))
@@ -324,24 +324,24 @@ def _skips(kinds: npt.NDArray[np.int8], clear: bool) -> Counter[str]:
 def transducer_poses(log: SonarLog, sensors: SensorConfig
                      ) -> tuple[FloatArray, FloatArray, FloatArray, npt.NDArray[np.int64], int]:
     """World x, y, yaw of each reading's transducer, its place in the ring's order, the ring size."""
-    position, ring_count = _ring_positions(log.sensor, _mounts(log, sensors)[3])
+    position, ring_count = _ring_positions(log.sensor, _mounts(log, sensors)[2])
     return (*_world_poses(log, sensors), position, ring_count)
 
 
 def _mounts(log: SonarLog, sensors: SensorConfig
-            ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-    """Each reading's transducer mount x, y, yaw in the robot frame, and the yaw again."""
+            ) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Each reading's transducer mount x, y, yaw in the robot frame."""
     if log.mount_x_m is None or log.mount_y_m is None or log.mount_yaw_rad is None:
         ring_x, ring_y, ring_yaw = ring_mounts(sensors)
         mx, my, myaw = ring_x[log.sensor], ring_y[log.sensor], ring_yaw[log.sensor]
     else:
         mx, my, myaw = log.mount_x_m, log.mount_y_m, log.mount_yaw_rad
-    return mx, my, myaw, myaw
+    return mx, my, myaw
 
 
 def _world_poses(log: SonarLog, sensors: SensorConfig) -> tuple[FloatArray, FloatArray, FloatArray]:
     """World x, y, yaw of each reading's transducer (REP 103)."""
-    mx, my, myaw, _ = _mounts(log, sensors)
+    mx, my, myaw = _mounts(log, sensors)
     cos_t, sin_t = np.cos(log.robot_theta_rad), np.sin(log.robot_theta_rad)
     return (log.robot_x_m + cos_t * mx - sin_t * my, log.robot_y_m + sin_t * mx + cos_t * my,
             log.robot_theta_rad + myaw)

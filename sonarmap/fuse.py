@@ -166,13 +166,8 @@ def _survey(source: LogSource, config: Config) -> LogFacts:
 
 
 def _bounds(facts: Sequence[LogFacts]) -> tuple[float, float, float, float]:
-    """Extent of every beam and of the robot's path, for a fitted grid."""
-    path = np.concatenate([f.path_m for f in facts])
-    boxes = [f.bounds_m for f in facts if f.bounds_m is not None]
-    if len(path):
-        boxes.append((float(path[:, 0].min()), float(path[:, 0].max()),
-                      float(path[:, 1].min()), float(path[:, 1].max())))
-    x0, x1, y0, y1 = zip(*boxes, strict=True)
+    """Extent of every beam and robot position (the survey's), for a fitted grid."""
+    x0, x1, y0, y1 = zip(*(f.bounds_m for f in facts if f.bounds_m is not None), strict=True)
     return min(x0), max(x1), min(y0), max(y1)
 
 
