@@ -71,6 +71,7 @@ from sonarmap.config import Infrared
 from sonarmap.errors import InputError
 from sonarmap.io.csv_log import MAX_PROBLEMS_KEPT, LogOptions
 from sonarmap.io.mcap_records import McapMessage, McapReadReport, iter_mcap_messages
+from sonarmap.io.ros2_cdr import fast_decoder
 from sonarmap.io.ros2_frames import FrameTree, Planar, Timeline, quaternion_yaw
 from sonarmap.io.ros2_poses import PoseChoice, choose_pose
 from sonarmap.io.ros2_readings import FirstPass, RangeReading, Ros2Readings
@@ -84,6 +85,21 @@ POSE_STAMPED = "geometry_msgs/msg/PoseStamped"
 TF_TOPICS = ("/tf", "/tf_static")
 INFRARED = 1  # sensor_msgs/Range radiation_type
 _ROS2_SCHEMA, _CDR = "ros2msg", "cdr"
+
+
+def _with_fast_path(schema: Schema, general: Callable[[bytes], Any]) -> Callable[[bytes], Any]:
+    """``general`` itself, or :func:`~sonarmap.io.ros2_cdr.fast_decoder`'s falling back to it."""
+    try:
+        fast = fast_decoder(schema.name, schema.data.decode("utf-8"))
+    except UnicodeDecodeError:
+        fast = None
+    if fast is None:
+        return general
+
+    def decode(data: bytes) -> Any:
+        message = fast(data)
+        return general(data) if message is None else message
+    return decode
 
 
 def type_name(schema: Schema | None, message_encoding: str) -> str | None:
@@ -171,7 +187,7 @@ class Ros2Collector:
                 if found is None:
                     self._broken[schema.id] = f"no decoder for schema {schema.name}"
                 else:
-                    decoder = self._decoders[schema.id] = found
+                    decoder = self._decoders[schema.id] = _with_fast_path(schema, found)
         if decoder is None:
             self._bad(message, self._broken[schema.id])
             return None
