@@ -152,7 +152,8 @@ class LogSurvey:
     def add(self, chunk: SonarLog) -> None:
         """Take the next chunk of the log."""
         self.parts.append(chunk.accounting())
-        self.read += len(chunk) + chunk.skipped.total()
+        # a damaged MCAP record is counted as one, its readings unknown: not in what was read
+        self.read += len(chunk) + chunk.skipped.total() - chunk.skipped["damaged_record"]
         self.skipped.update(chunk.skipped)
         if len(chunk) == 0:
             return

@@ -102,7 +102,11 @@ def test_a_corrupt_chunk_is_one_line_naming_the_offset_or_a_counted_skip(tmp_pat
     skipped = run("fuse", str(path), "--out", str(tmp_path / "out2"), "--skip-bad")
     assert skipped.exit_code == 0, skipped.output
     summary = json.loads((tmp_path / "out2" / "summary.json").read_text())
-    assert summary["readings"]["skipped"]["damaged_record"] == 1
+    readings = summary["readings"]
+    assert readings["skipped"]["damaged_record"] == 1
+    # a record, not a reading: what was read is what was used or skipped as readings
+    assert readings["read"] == readings["used"] + sum(
+        count for kind, count in readings["skipped"].items() if kind != "damaged_record")
     assert "skipped 1 damaged record" in summary["warnings"][0]
 
 
