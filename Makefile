@@ -4,13 +4,14 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 DEMO_LOG := samples/square_room.csv
 
-.PHONY: help install demo test bench fuzz lint samples paper regress regress-update clean
+.PHONY: help install demo test bench bench-doors fuzz lint samples paper regress regress-update clean
 
 help:
 	@echo "make install  create .venv and install sonarmap into it"
 	@echo "make demo     fuse $(DEMO_LOG) into out/demo/ with the default config"
 	@echo "make test     install test extras and run the whole test suite"
 	@echo "make bench    kernel throughput vs a vectorised-numpy baseline"
+	@echo "make bench-doors  doorway precision/recall per world, trained and default thresholds"
 	@echo "make fuzz     fuzz every parser, 10,000 inputs each (FUZZ_EXAMPLES=N); not part of make test"
 	@echo "make lint     ruff and mypy"
 	@echo "make paper    the paper's test runs on the shipped worlds: out/paper/ (and samples/paper/)"
@@ -46,6 +47,10 @@ test: $(VENV)/.installed-test
 
 bench: $(VENV)/.installed-test
 	$(BIN)/python tests/bench/bench.py
+
+DOOR_WORLDS := samples/worlds/laboratory.yaml samples/worlds/corridor.yaml
+bench-doors: $(VENV)/.installed
+	$(BIN)/sonarmap detect-doors bench $(DOOR_WORLDS) --unseen samples/worlds/office.yaml
 
 FUZZ_EXAMPLES ?= 10000
 fuzz: $(VENV)/.installed-test

@@ -29,6 +29,7 @@ doorway:
   max_angle_deg: 10.0  # max_angle: |α - 90°| and |β - α| below it (§5)
   max_dist_m: 0.15  # max_dist: |d| below it (§5)
   min_depth_m: 0.5  # d3 must reach this far beyond the wall (not in the paper)
+  min_sightings: 2  # a doorway needs this many recognitions (not in the paper)
 integrator:
   method: bayes  # bayes (§2.2) or addition (§2.1)
   max_confidence: 0.95  # c: one reading asserts P(R|Oc) in [1-c, c] (bayes), r_E, r_O <= c (addition)

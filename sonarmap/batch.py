@@ -216,7 +216,7 @@ def beams_in_context(part: InContext, ring: Ring, config: Config) -> BeamChunk:
         safe = np.full(len(log), np.inf)
     candidates = doorway_candidates(log.time_s, ring.positions(log.sensor, log.source), ring.count,
                                     sensor_x, sensor_y, sensor_yaw, log.range_m, max_range,
-                                    safety_circle.window_s, config.doorway.min_depth_m)
+                                    beam_width, safety_circle.window_s, config.doorway.min_depth_m)
     door = candidates.detected(config.doorway)
     door[:part.start] = door[part.stop:] = False  # the context's own doorways are its chunks'
     if config.doorway.exemption:  # §5: no safety circle where the scan is a doorway

@@ -169,6 +169,8 @@ class DoorwayConfig:
     max_dist_m: float = _key(0.15, "max_dist: |d| below it (§5)", gt=0, le=100)
     min_depth_m: float = _key(0.5, "d3 must reach this far beyond the wall (not in the paper)",
                               ge=0, le=100)
+    min_sightings: int = _key(2, "a doorway needs this many recognitions (not in the paper)",
+                              ge=1, le=1000000)
 
 
 @dataclass(frozen=True)

@@ -17,11 +17,30 @@ traced through the world's wall segments and obstacle edges:
 
 Edges are echoes too, as §4 assumes ("every visible edge (junction of two
 obstacle surfaces) is detectable"): a wall end or a corner where walls meet at
-an angle (concave corners are retroreflectors, convex ones diffract) returns an
-echo at its distance when it lies inside the lobe, nothing stands between it
-and the transducer, and the transducer looks into a corner or at an edge: seen
-between two walls that continue each other in a straight line (a change of
-surface along a wall, or the flat side of a T-junction) a point is no edge.
+an angle returns an echo at its distance when it lies inside the lobe, nothing
+stands between it and the transducer, and the transducer looks into a corner
+or at an edge: seen between two walls that continue each other in a straight
+line (a change of surface along a wall, or the flat side of a T-junction) a
+point is no edge.  How strong the echo is depends on the kind of edge (Kuc &
+Siegel 1987, "Physically based simulation model for acoustic sensor robot
+navigation", IEEE PAMI 9(6); Bozma & Kuc 1991, IEEE PAMI 13(12)):
+
+* a **concave** corner (the free space facing the transducer spans less than
+  180°) is a retroreflector: it sends the sound back as strongly as a plane
+  seen square, and is heard wherever it is in the lobe, like a wall;
+* a **convex** edge (a wall end, a door jamb, an obstacle's corner: the free
+  space facing it spans more than 180°) only diffracts: a point scatterer, its
+  echo falls with the two-way spherical spreading 1/r² (a plane's, an image
+  source's, with 1/2r) and with the two-way beam pattern b(θ)² of the
+  transducer, θ the edge's bearing off the axis.  It is heard where
+  b(θ)²/r² reaches the detection threshold, i.e. within r <= EDGE_RANGE_M ·
+  b(θ).  b is the circular piston's far field, b(θ) = |2 J1(x)/x| with
+  x = j₁₁ sin θ / sin(ω/2) (j₁₁ = 3.8317, the first zero of J1: the main
+  lobe's nulls at ±ω/2, which is how the ring's ω is read here; Kinsler et
+  al., Fundamentals of Acoustics, §7.5).  EDGE_RANGE_M, how far an edge on the
+  axis is heard, is a modelling choice, not a measurement: 3 m, under half the
+  range at which a plane is.  The edge 10° off the axis of the paper's 30°
+  lobe is then heard within 1.1 m, 13° off within 0.4 m.
 
 The reading is the shortest echo over the lobe's rays: the first echo to come
 back, which is what the Polaroid ranging module reports.  A path with
@@ -33,8 +52,9 @@ noise (``noise.range_sigma_m``), is rounded to a multiple of
 +inf (no echo, REP 117) at or beyond ``sensors.max_range_m`` or, with
 probability ``noise.dropout``, regardless.
 
-Not modelled: side lobes, attenuation (a diffuse echo from anywhere within max
-range is heard), the robot's body, edges seen through a mirror.
+Not modelled: side lobes, attenuation and the beam pattern for walls (a
+diffuse echo from anywhere in the lobe within max range is heard), the robot's
+body, edges seen through a mirror.
 
 Firing and motion (§6)
 ----------------------
@@ -81,6 +101,8 @@ MIN_HIT_M = 1e-9  # a ray leaving a surface must not hit it again at distance 0
 COS_TOLERANCE = 1e-12
 FLAT_RAD = math.radians(1.0)  # walls within 1° of a straight line make no edge
 EDGE_SIGHT_M = 1e-6  # an edge is in sight if nothing is hit this much before it
+EDGE_RANGE_M = 3.0  # a convex edge on the lobe's axis is heard up to here (module docstring)
+J1_FIRST_ZERO = 3.8317059702075125
 # Logged resolution: 1 ms, 1 mm, 1e-4 rad (0.7 mm at 7 m); the true poses are exact.
 TIME_DECIMALS, XY_DECIMALS, THETA_DECIMALS = 3, 3, 4
 RANGE_DECIMALS = 6  # strips float residue of the quantisation (0.1 * 3 -> 0.3)
@@ -237,15 +259,19 @@ class _Edge:
     y_m: float
     spokes_rad: FloatArray
 
-    def looks_like_edge(self, from_x: FloatArray, from_y: FloatArray) -> npt.NDArray[np.bool_]:
-        """Whether the wedge between walls that faces each point is not a straight wall."""
+    def wedge_rad(self, from_x: FloatArray, from_y: FloatArray) -> FloatArray:
+        """The angle of free space between the walls at the edge that faces each point."""
         if self.spokes_rad.size < 2:
-            return np.ones(from_x.shape, dtype=bool)
+            return np.full(from_x.shape, 2 * math.pi)
         towards = np.remainder(np.arctan2(from_y - self.y_m, from_x - self.x_m), 2 * math.pi)
         spokes = self.spokes_rad
         after = np.searchsorted(spokes, towards) % spokes.size
-        wedge = np.remainder(spokes[after] - spokes[after - 1], 2 * math.pi)
-        return np.abs(wedge - math.pi) > FLAT_RAD
+        wedge: FloatArray = np.remainder(spokes[after] - spokes[after - 1], 2 * math.pi)
+        return wedge
+
+    def looks_like_edge(self, from_x: FloatArray, from_y: FloatArray) -> npt.NDArray[np.bool_]:
+        """Whether the wedge between walls that faces each point is not a straight wall."""
+        return np.abs(self.wedge_rad(from_x, from_y) - math.pi) > FLAT_RAD
 
 
 def _edges(world: World) -> tuple[_Edge, ...]:
@@ -309,7 +335,10 @@ def _edge_echoes(edges: tuple[_Edge, ...], segments: _Segments, sx: FloatArray, 
         dist = np.hypot(vx, vy)
         off_axis = np.abs(np.remainder(np.arctan2(vy, vx) - yaw + math.pi, 2 * math.pi) - math.pi)
         row = np.flatnonzero((off_axis <= half_width_rad) & (dist < max_range_m) & (dist > MIN_HIT_M))
-        row = row[edge.looks_like_edge(sx[row], sy[row])]
+        wedge = edge.wedge_rad(sx[row], sy[row])
+        convex = wedge > math.pi + FLAT_RAD
+        heard = ~convex | (dist[row] <= EDGE_RANGE_M * beam_pattern(off_axis[row], half_width_rad))
+        row = row[(np.abs(wedge - math.pi) > FLAT_RAD) & heard]
         rows.append(row)
         dists.append(dist[row])
         ux.append(vx[row] / dist[row])
@@ -319,6 +348,22 @@ def _edge_echoes(edges: tuple[_Edge, ...], segments: _Segments, sx: FloatArray, 
     seen = t >= dist - EDGE_SIGHT_M
     np.minimum.at(out, row[seen], dist[seen])
     return out
+
+
+def beam_pattern(off_axis_rad: FloatArray, half_width_rad: float) -> FloatArray:
+    """|2 J1(x)/x|, x = j₁₁ sin θ / sin(ω/2): the piston's far field, nulls at ±ω/2 (docstring).
+
+    J1 by its power series, which at x <= j₁₁ has converged to 1e-16 in 12 terms.
+    """
+    x = J1_FIRST_ZERO * np.sin(np.abs(off_axis_rad)) / math.sin(half_width_rad)
+    half_x2 = -0.25 * x * x
+    term = np.ones_like(x)  # (x/2)^(2m) (-1)^m / (m! (m+1)!), m = 0
+    total = term.copy()
+    for m in range(1, 12):
+        term = term * half_x2 / (m * (m + 1))
+        total += term
+    pattern: FloatArray = np.abs(total)  # 2 J1(x)/x = Σ above
+    return pattern
 
 
 def _trace(segments: _Segments, sx: FloatArray, sy: FloatArray, dx: FloatArray, dy: FloatArray,

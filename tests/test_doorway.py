@@ -24,7 +24,38 @@ def features(ranges):
 
 
 def square_wall(distance, yaws=YAWS):
+    """The ranges along each axis to the wall x = distance (a pencil beam)."""
     return distance / np.cos(yaws)
+
+
+HALF = math.radians(15.0)  # the paper's 30° lobe
+
+
+def lobe_wall(distance, tilt_deg=0.0, yaws=YAWS):
+    """First-echo ranges of ±15° lobes from the origin to a wall ``distance`` away along the
+    normal at ``tilt_deg``: the nearest point of the wall inside each lobe."""
+    off = np.abs(yaws - math.radians(tilt_deg))
+    return distance / np.cos(np.maximum(off - HALF, 0.0))
+
+
+def test_echoes_placed_on_their_arcs_put_a_flat_wall_where_it_is() -> None:
+    """On the axis, the lobe's first echoes bend a square wall towards the robot (d = -0.086 ×
+    its distance); placed where the wall touches their arcs, they lie on it, at any tilt."""
+    n = 5
+    for distance, tilt in ((2.0, 0.0), (3.0, 0.0), (2.0, 8.0), (2.5, -12.0)):
+        ranges = lobe_wall(distance, tilt)
+        ranges[2] = 6.0  # d3 through a doorway
+        axis = doorway_candidates(np.zeros(n), np.arange(n), n, np.zeros(n), np.zeros(n), YAWS,
+                                  ranges, 7.0, 0.0, 1.0, 0.5)
+        arcs = doorway_candidates(np.zeros(n), np.arange(n), n, np.zeros(n), np.zeros(n), YAWS,
+                                  ranges, 7.0, 2 * HALF, 1.0, 0.5)
+        if tilt == 0.0:
+            assert axis.d_m[2] == pytest.approx(-0.0857 * distance, abs=0.001)
+        assert arcs.d_m[2] == pytest.approx(0.0, abs=1e-6)
+        assert arcs.alpha_deg[2] == pytest.approx(90.0 + tilt, abs=1e-6)
+        assert arcs.beta_deg[2] == pytest.approx(90.0 + tilt, abs=1e-6)
+        # B is where the wall crosses the main axis
+        assert arcs.point_x_m[2] == pytest.approx(distance / math.cos(math.radians(tilt)))
 
 
 def test_a_flat_wall_square_to_the_main_axis() -> None:
@@ -49,17 +80,17 @@ def test_a_doorway_and_the_depth_condition() -> None:
     assert (alpha, beta, d) == pytest.approx((90.0, 90.0, 0.0), abs=1e-9)
     n = 5
     found = doorway_candidates(np.zeros(n), np.arange(n), n, np.zeros(n), np.zeros(n), YAWS,
-                               ranges, 7.0, 1.0, 0.5)
+                               ranges, 7.0, 0.0, 1.0, 0.5)
     assert found.detected(DoorwayConfig()).tolist() == [False, False, True, False, False]
     assert (found.point_x_m[2], found.point_y_m[2]) == pytest.approx((2.0, 0.0))
     assert found.wall_yaw_rad[2] == pytest.approx(math.pi / 2)
     wall = doorway_candidates(np.zeros(n), np.arange(n), n, np.zeros(n), np.zeros(n), YAWS,
-                              square_wall(2.0), 7.0, 1.0, 0.5)
+                              square_wall(2.0), 7.0, 0.0, 1.0, 0.5)
     assert not wall.detected(DoorwayConfig()).any()  # a plain wall is no doorway
     no_echo = ranges.copy()
     no_echo[2] = math.inf
     open_door = doorway_candidates(np.zeros(n), np.arange(n), n, np.zeros(n), np.zeros(n), YAWS,
-                                   no_echo, 7.0, 1.0, 0.5)
+                                   no_echo, 7.0, 0.0, 1.0, 0.5)
     assert open_door.detected(DoorwayConfig())[2]
 
 
@@ -81,10 +112,10 @@ def test_the_scan_takes_each_neighbours_reading_nearest_in_time() -> None:
     ranges = square_wall(2.0)[order]
     ranges[1] = 4.0  # d3 (position 2) through a door
     found = doorway_candidates(time, order, 5, np.zeros(5), np.zeros(5), YAWS[order], ranges,
-                               7.0, 1.0, 0.5)
+                               7.0, 0.0, 1.0, 0.5)
     assert found.detected(DoorwayConfig()).tolist() == [False, True, False, False, False]
     stale = doorway_candidates(time * 10, order, 5, np.zeros(5), np.zeros(5), YAWS[order], ranges,
-                               7.0, 1.0, 0.5)
+                               7.0, 0.0, 1.0, 0.5)
     assert not stale.valid[1]  # d2 and d4 are 2 s away: not in d3's scan
 
 
@@ -93,7 +124,7 @@ def test_the_exemption_opens_a_recognised_doorway(tmp_path) -> None:
     from sonarmap.config import load_config
     from sonarmap.fuse import fuse
 
-    ranges = square_wall(2.0)
+    ranges = lobe_wall(2.0)
     ranges[2] = 4.0
     rows = ["time,x,y,theta,sensor,range,sensor_x,sensor_y,sensor_yaw"]
     for n in range(10):
@@ -221,9 +252,48 @@ def test_unevenly_spaced_transducers_are_not_consecutive() -> None:
     ranges[2] = 4.0
     gap = np.radians([-54.0, -18.0, 0.0, 18.0, 36.0])  # d1 is 36° from d2: one is missing
     found = doorway_candidates(np.zeros(5), np.arange(5), 5, np.zeros(5), np.zeros(5), gap,
-                               ranges, 7.0, 1.0, 0.5)
+                               ranges, 7.0, 0.0, 1.0, 0.5)
     assert not found.valid[2]
     wide = np.radians([-120.0, -60.0, 0.0, 60.0, 120.0])  # five spanning two thirds of a turn
     found = doorway_candidates(np.zeros(5), np.arange(5), 5, np.zeros(5), np.zeros(5), wide,
-                               ranges, 7.0, 1.0, 0.5)
+                               ranges, 7.0, 0.0, 1.0, 0.5)
     assert not found.valid.any()
+
+
+def test_the_labels_point_through_and_look_through_a_doorway() -> None:
+    from sonarmap.heuristics.doorway_training import crossing_m
+
+    door = ((2.0, -0.45), (2.0, 0.45))
+    sx, sy = np.zeros(4), np.array([0.0, 0.0, 0.3, 0.6])
+    ux, uy = np.ones(4), np.zeros(4)
+    t = crossing_m(sx, sy, ux, uy, door)
+    assert t[:3].tolist() == pytest.approx([2.0, 2.0, 2.0]) and t[3] == math.inf  # 0.6: beside it
+    assert crossing_m(sx[:1], sy[:1], -ux[:1], uy[:1], door)[0] == math.inf  # behind the sensor
+
+
+def test_bench_reports_trained_and_configured_thresholds_per_world(tmp_path) -> None:
+    """A small `detect-doors bench`: the laboratory, 3 seeds, 1 held out."""
+    import re
+    from pathlib import Path
+
+    from click.testing import CliRunner
+
+    from sonarmap.cli import main
+
+    world = Path(__file__).resolve().parents[1] / "samples" / "worlds" / "laboratory.yaml"
+    result = CliRunner().invoke(main, ["detect-doors", "bench", str(world), "--seeds", "3",
+                                       "--held-out", "1"])
+    assert result.exit_code == 0, result.output
+    rows = re.findall(r"held out, (\S+), (doorways|readings): precision (\S+), recall (\S+) "
+                      r"\((\d+) found, (\d+) false, (\d+) missed\)", result.output)
+    assert len(rows) == 8, result.output  # (laboratory, overall) x (doorways, readings) x 2
+    for _name, _unit, precision, recall, found, false, missed in rows:
+        found, false, missed = int(found), int(false), int(missed)
+        if found + false:
+            assert float(precision) == pytest.approx(found / (found + false), abs=5e-4)
+        if found + missed:
+            assert float(recall) == pytest.approx(found / (found + missed), abs=5e-4)
+    # the held-out laboratory run has two doorways to find; the shipped thresholds find both
+    configured = result.output.split("configured:")[1]
+    assert re.search(r"laboratory.yaml, doorways: precision 1.000, recall 1.000 \(2 found, 0 false",
+                     configured), result.output

@@ -112,13 +112,37 @@ def test_reflections_stop_after_three_mirrorings() -> None:
 
 
 def test_a_wall_end_inside_the_lobe_echoes_but_a_straight_junction_does_not() -> None:
-    # A smooth wall at 45° starting at (2, 0.3), 8.5° off the axis: its mirrored rays
+    # A smooth wall at 45° starting at (1, 0.15), 8.5° off the axis: its mirrored rays
     # never return, but its end is an edge (§4: every visible edge is detectable).
-    wall = ([(2.0, 0.3), (6.0, 4.3)], "smooth")
-    assert single_range(world([wall], stops=AT_ORIGIN)) == pytest.approx(math.hypot(2.0, 0.3))
+    wall = ([(1.0, 0.15), (5.0, 4.15)], "smooth")
+    assert single_range(world([wall], stops=AT_ORIGIN)) == pytest.approx(math.hypot(1.0, 0.15))
     # Two pieces of one straight wall (x + y = 2, meeting on the axis) make no edge.
     pieces = [([(1.0, 1.0), (2.0, 0.0)], "smooth"), ([(2.0, 0.0), (3.0, -1.0)], "smooth")]
     assert single_range(world(pieces, stops=AT_ORIGIN)) == math.inf
+
+
+def test_a_convex_edge_is_heard_within_a_range_falling_with_the_beam_pattern() -> None:
+    """A diffracting wall end: heard within 3 m on the axis, 3 m · b(θ) off it (1.52 m at
+    8.5°), while a concave corner (a retroreflector) is heard anywhere in the lobe."""
+    from sonarmap.simulate import EDGE_RANGE_M, beam_pattern
+
+    def end_at(distance: float, off_deg: float) -> World:
+        off = math.radians(off_deg)
+        x, y = distance * math.cos(off), distance * math.sin(off)
+        return world([([(x, y), (x + 4.0, y + 4.0)], "smooth")], stops=AT_ORIGIN)
+
+    reach = EDGE_RANGE_M * float(beam_pattern(np.radians([8.5]), math.radians(15.0))[0])
+    assert reach == pytest.approx(1.52, abs=0.01)
+    assert single_range(end_at(reach - 0.05, 8.5)) == pytest.approx(reach - 0.05, abs=1e-6)
+    assert single_range(end_at(reach + 0.05, 8.5)) == math.inf
+    assert single_range(end_at(2.9, 0.0)) == pytest.approx(2.9, abs=1e-6)
+    assert single_range(end_at(3.1, 0.0)) == math.inf
+    assert single_range(end_at(0.5, 14.0)) == math.inf  # near the lobe's null
+    # a concave corner of two smooth walls 5 m away, 12° off the axis, seen from inside
+    cx, cy = 5.0 * math.cos(math.radians(12.0)), 5.0 * math.sin(math.radians(12.0))
+    corner = world([([(cx - 3.0, cy + 3.0), (cx, cy), (cx - 3.0, cy - 3.0)], "smooth")],
+                   stops=AT_ORIGIN)
+    assert single_range(corner) == pytest.approx(5.0, abs=1e-6)
 
 
 def test_an_edge_behind_a_wall_is_not_seen() -> None:

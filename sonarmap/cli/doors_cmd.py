@@ -13,12 +13,13 @@ from PIL import ImageDraw
 
 from sonarmap.cli.errors import reports_errors
 from sonarmap.cli.options import config_options
-from sonarmap.config import load_config, thresholds_to_yaml
+from sonarmap.config import Config, DoorwayConfig, load_config, thresholds_to_yaml
 from sonarmap.doorways import Doorway, cluster_doorways
 from sonarmap.errors import InputError, OutputError
 from sonarmap.fuse import FuseResult, fuse
 from sonarmap.heuristics.doorway_training import (
     Counts,
+    Examples,
     evaluate,
     evaluate_doorways,
     examples,
@@ -151,11 +152,18 @@ def train_command(worlds: Sequence[Path], out_path: str, seeds: int, held_out: i
     """Learn doorway.max_angle_deg and doorway.max_dist_m from labelled scans.
 
     Each WORLD (a `sonarmap simulate` world file with doorways) is simulated
-    with --seeds seeds; every five-reading scan is labelled a doorway when d3's
-    beam crosses one of the world's doorway segments.  The thresholds with the
-    best F1 on the training runs are written to --out; precision and recall on
-    the held-out runs are printed per world and overall.  Give the file to
-    `fuse` or `detect-doors` with --thresholds.
+    with --seeds seeds; every five-reading scan is labelled: it points through
+    a doorway when d3's beam axis, up to its range, crosses one of the world's
+    doorway segments, and looks through it when its range reaches more than
+    sensors.max_error_m beyond.  A recognition is true when it looks through
+    a doorway, false when it does not point through one; a reading that looks
+    through one and is not recognised is missed.  Per doorway,
+    clusters of at least doorway.min_sightings recognitions within 0.5 m of a
+    doorway find it, others are false; a doorway some reading looks through
+    and no cluster found is missed.  The thresholds with the best F1 per
+    doorway on the training runs (then per reading) are written to --out;
+    precision and recall on the held-out runs are printed per world and
+    overall.  Give the file to `fuse` or `detect-doors` with --thresholds.
     """
     if held_out >= seeds:
         raise click.BadParameter("must be below --seeds", param_hint="'--held-out'")
@@ -163,24 +171,76 @@ def train_command(worlds: Sequence[Path], out_path: str, seeds: int, held_out: i
     if target.exists() and not overwrite:
         raise OutputError(f"--out {target}: exists; pass --overwrite to replace it")
     config = load_config(config_path, overrides, thresholds_path)
+    thresholds, lines = _train_and_report(worlds, (), seeds, held_out, config, None)
+    text = thresholds_to_yaml(thresholds, "\n".join(lines))
+    write_atomically(target, lambda handle: handle.write(text.encode("utf-8")))
+    click.echo("\n".join(lines))
+
+
+@detect_doors_group.command("bench")
+@click.argument("worlds", nargs=-1, required=True, type=click.Path(readable=False, path_type=Path))
+@click.option("--unseen", multiple=True, type=click.Path(readable=False, path_type=Path),
+              help="A world only tested on, never trained on (repeatable).")
+@click.option("--seeds", default=6, show_default=True, type=click.IntRange(2, 100),
+              help="Simulated runs of each world.")
+@click.option("--held-out", default=2, show_default=True, type=click.IntRange(1, 99),
+              help="Of those, how many test (the others train).")
+@config_options
+@reports_errors
+def bench_command(worlds: Sequence[Path], unseen: Sequence[Path], seeds: int, held_out: int,
+                  config_path: Path | None, thresholds_path: Path | None,
+                  overrides: Sequence[str]) -> None:
+    """Doorway detection precision and recall, trained and with the configured thresholds.
+
+    \b
+    Trains as `train` does on the first seeds of WORLDS, then prints, for the
+    held-out seeds of every world (and of every --unseen world, all its
+    seeds held out) and overall, precision and recall per doorway and per
+    reading, with the trained thresholds and with those of the configuration
+    (the shipped defaults unless --config, --thresholds or --set say
+    otherwise).  What counts as a true or false detection: see `sonarmap
+    detect-doors train --help` and the README (Doorway benchmark).
+    """
+    if held_out >= seeds:
+        raise click.BadParameter("must be below --seeds", param_hint="'--held-out'")
+    config = load_config(config_path, overrides, thresholds_path)
+    _, lines = _train_and_report(worlds, unseen, seeds, held_out, config, config.doorway)
+    click.echo("\n".join(lines))
+
+
+def _train_and_report(worlds: Sequence[Path], unseen: Sequence[Path], seeds: int, held_out: int,
+                      config: Config, configured: DoorwayConfig | None
+                      ) -> tuple[DoorwayConfig, list[str]]:
+    """Train on ``worlds``' first seeds; report lines of held-out precision and recall.
+
+    With ``configured``, the same figures for those thresholds follow the trained ones.
+    """
     runs = {path: [examples(load_world(path), config, load_world(path).seed + s)
                    for s in range(seeds)] for path in worlds}
     split = seeds - held_out
     training = [e for run in runs.values() for e in run[:split]]
-    if not any(e.door.any() for e in training):
+    if not any(e.through.any() for e in training):
         raise InputError("no labelled doorway in the training runs: give worlds whose trajectory "
                          "looks through one of their doorways")
-    thresholds = train(training, config.doorway)
+    trained = train(training, config.doorway)
     lines = [f"trained on {', '.join(str(p) for p in worlds)}: {split} of {seeds} seeds each",
-             f"max_angle_deg {thresholds.max_angle_deg:g}, max_dist_m {thresholds.max_dist_m:g}"]
+             f"max_angle_deg {trained.max_angle_deg:g}, max_dist_m {trained.max_dist_m:g}"]
     held = {str(path): run[split:] for path, run in runs.items()}
+    held.update({f"{path} (unseen)": [examples(load_world(path), config, load_world(path).seed + s)
+                                      for s in range(seeds)] for path in unseen})
     held["overall"] = [e for run in held.values() for e in run]
-    for name, tests in held.items():
-        lines.append(f"held out, {name}, readings: " + _rates(evaluate(tests, thresholds)))
-        lines.append(f"held out, {name}, doorways: " + _rates(evaluate_doorways(tests, thresholds)))
-    text = thresholds_to_yaml(thresholds, "\n".join(lines))
-    write_atomically(target, lambda handle: handle.write(text.encode("utf-8")))
-    click.echo("\n".join(lines))
+    lines += _report("held out", held, trained)
+    if configured is not None:
+        lines.append(f"configured: max_angle_deg {configured.max_angle_deg:g}, "
+                     f"max_dist_m {configured.max_dist_m:g}")
+        lines += _report("  held out", held, configured)
+    return trained, lines
+
+
+def _report(prefix: str, held: dict[str, list[Examples]], thresholds: DoorwayConfig) -> list[str]:
+    return [line for name, tests in held.items() for line in (
+        f"{prefix}, {name}, doorways: " + _rates(evaluate_doorways(tests, thresholds)),
+        f"{prefix}, {name}, readings: " + _rates(evaluate(tests, thresholds)))]
 
 
 def _rates(counts: Counts) -> str:

@@ -16,6 +16,20 @@ d3 longer than the distance from its transducer to B plus that depth, or no
 echo at all.  Without it every flat wall seen squarely would be a "doorway";
 the four neighbours must have echoes, since a line needs its points.
 
+Where the echo points lie (beyond the paper): a sonar reports the *first*
+echo anywhere in its lobe (ω wide), not the one on its axis, so a reading of
+R says the nearest surface is on the arc of radius R across the lobe.  A wall
+touches that arc where the arc reaches furthest along the wall's normal: at
+the normal's bearing when it lies inside the lobe, else at the lobe's edge
+nearest to it.  Placing each echo on the axis instead pulls the points of the
+outer transducers towards the robot (18° off a square wall, the axis point
+of a ±15° lobe is at cos 18°/cos 3° = 0.95 of the wall's distance, 36° off at
+cos 36°/cos 21° = 0.87), so that on a plain flat wall d was about -0.086 × its
+distance.  :func:`place_on_arcs` therefore places P2, P4 (and P1, P5) where
+the wall through them would touch their arcs, by fixed-point iteration from
+the axis points: a flat wall at any tilt is the fixed point, its points then
+exactly on it, so α, β and d are those of the wall itself.
+
 Angles are measured counter-clockwise from the main axis to the line drawn from
 the clockwise point to the counter-clockwise one (P2 to P4, P1 to P5), in
 [0°, 180°): a wall square to d3 gives α = β = 90°, and walls tilted opposite
@@ -57,6 +71,33 @@ def _axis_crossing(px: float, py: float, qx: float, qy: float, sx: float, sy: fl
     return ((px - sx) * vy - (py - sy) * vx) / denominator, angle
 
 
+ARC_ITERATIONS = 6  # the points move by less than a millimetre after 3 or 4 on the shipped worlds
+
+
+@register_jitable
+def place_on_arcs(px: FloatArray, py: FloatArray, sx: FloatArray, sy: FloatArray,
+                  yaw: FloatArray, range_m: FloatArray, half_width_rad: FloatArray, i: int,
+                  j: int) -> None:
+    """Move echo points i and j (in place) to where the wall through them touches their arcs.
+
+    Point k's arc: radius ``range_m[k]`` about (sx[k], sy[k]), across yaw[k] ± half_width_rad[k].
+    The wall's normal is taken facing away from the transducers; see the module docstring.
+    """
+    for _ in range(ARC_ITERATIONS):
+        nx, ny = py[i] - py[j], px[j] - px[i]  # perpendicular to the line i-j
+        length = math.sqrt(nx * nx + ny * ny)
+        if length < 1e-12:
+            return
+        if nx * (px[i] + px[j] - sx[i] - sx[j]) + ny * (py[i] + py[j] - sy[i] - sy[j]) < 0:
+            nx, ny = -nx, -ny
+        normal = math.atan2(ny, nx)
+        for k in (i, j):
+            off = (normal - yaw[k] + math.pi) % (2.0 * math.pi) - math.pi
+            bearing = yaw[k] + min(max(off, -half_width_rad[k]), half_width_rad[k])
+            px[k] = sx[k] + range_m[k] * math.cos(bearing)
+            py[k] = sy[k] + range_m[k] * math.sin(bearing)
+
+
 @register_jitable
 def doorway_features(px: FloatArray, py: FloatArray, sx: float, sy: float, ux: float, uy: float
                      ) -> tuple[float, float, float, float]:
@@ -70,11 +111,19 @@ def doorway_features(px: FloatArray, py: FloatArray, sx: float, sy: float, ux: f
 
 
 @numba.njit(cache=True, nogil=True)
-def _all_features(readings, rows, ex, ey, sensor_x_m, sensor_y_m, ux, uy, out):  # type: ignore[no-untyped-def]
-    """out[k] = :func:`doorway_features` of reading k's five points, for each k in ``readings``."""
+def _all_features(readings, rows, ex, ey, sensor_x_m, sensor_y_m, yaw, reach, half_width,  # type: ignore[no-untyped-def]
+                  out, wall_yaw):
+    """out[k] = :func:`doorway_features` of reading k's five points, each on its arc
+    (:func:`place_on_arcs`), for each k in ``readings``; wall_yaw[k] the direction P2-P4."""
     for k in readings:
-        out[k] = doorway_features(ex[rows[k]], ey[rows[k]], sensor_x_m[k], sensor_y_m[k],
-                                  ux[k], uy[k])
+        r = rows[k]
+        px, py = ex[r], ey[r]
+        sx, sy, yaws, sr, sh = sensor_x_m[r], sensor_y_m[r], yaw[r], reach[r], half_width[r]
+        place_on_arcs(px, py, sx, sy, yaws, sr, sh, 1, 3)
+        place_on_arcs(px, py, sx, sy, yaws, sr, sh, 0, 4)
+        out[k] = doorway_features(px, py, sensor_x_m[k], sensor_y_m[k], math.cos(yaw[k]),
+                                  math.sin(yaw[k]))
+        wall_yaw[k] = math.atan2(py[3] - py[1], px[3] - px[1])
 
 
 @numba.njit(cache=True, nogil=True)
@@ -126,13 +175,14 @@ class DoorwayCandidates:
 
 def doorway_candidates(time_s: FloatArray, ring_position: IntArray, count: int,
                        sensor_x_m: FloatArray, sensor_y_m: FloatArray, sensor_yaw_rad: FloatArray,
-                       range_m: FloatArray, max_range_m: float | FloatArray, window_s: float,
+                       range_m: FloatArray, max_range_m: float | FloatArray,
+                       beam_width_rad: float | FloatArray, window_s: float,
                        min_depth_m: float) -> DoorwayCandidates:
     """The §5 features of every reading of one log taken as d3 (world-frame transducer poses).
 
     ``ring_position`` is each reading's transducer's place in the ring's angular
     order (0..count-1, counter-clockwise); ``range_m`` the raw ranges;
-    ``max_range_m`` one for all readings or one per reading.
+    ``max_range_m`` and the beam width ω one for all readings or one per reading.
     """
     n = time_s.size
     echo = np.isfinite(range_m) & (range_m < max_range_m) & (range_m > 0)
@@ -149,15 +199,18 @@ def doorway_candidates(time_s: FloatArray, ring_position: IntArray, count: int,
               if n else valid)
     ux, uy = np.cos(sensor_yaw_rad), np.sin(sensor_yaw_rad)
     features = np.full((n, 4), np.nan)
-    _all_features(np.flatnonzero(valid), rows, ex, ey, sensor_x_m, sensor_y_m, ux, uy, features)
+    wall_yaw = np.full(n, np.nan)
+    half = np.ascontiguousarray(np.broadcast_to(0.5 * np.asarray(beam_width_rad, dtype=np.float64),
+                                                (n,)))
+    _all_features(np.flatnonzero(valid), rows, ex, ey, sensor_x_m, sensor_y_m, sensor_yaw_rad,
+                  reach, half, features, wall_yaw)
     alpha, beta, d, t_b = features.T
     no_echo = range_m >= max_range_m  # +inf included; -inf and NaN are neither echo nor this
     deeper = valid & (no_echo | (echo & (range_m > t_b + min_depth_m)))
-    p2, p4 = rows[:, 1], rows[:, 3]
     with np.errstate(invalid="ignore"):  # no B (NaN, or inf along the axis): NaN points, by design
         point_x, point_y = sensor_x_m + t_b * ux, sensor_y_m + t_b * uy
     return DoorwayCandidates(
         alpha_deg=alpha, beta_deg=beta, d_m=d, point_x_m=point_x, point_y_m=point_y,
-        wall_yaw_rad=np.arctan2(ey[p4] - ey[p2], ex[p4] - ex[p2]),
+        wall_yaw_rad=wall_yaw,
         deeper=deeper, valid=valid,
     )

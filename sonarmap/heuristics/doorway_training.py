@@ -6,15 +6,37 @@ and normal walls with door in it" (§5).  The labelled scans here are simulated:
 each world file (:mod:`sonarmap.world`) knows its walls, their surfaces and its
 doorways, and :func:`sonarmap.simulate.simulate` fires the ring along its
 trajectory with several seeds.  Every reading whose five-reading features exist
-is a labelled example: a doorway when d3's beam axis, up to its range (or the
-maximum range without an echo), crosses one of the world's doorway segments.
+is a labelled example.
+
+What counts (the benchmark's and the training's definitions):
+
+* a reading **points through** a doorway when d3's beam axis, up to its range
+  (or the maximum range without an echo), crosses one of the world's doorway
+  segments;
+* it **looks through** it when, besides, its range reaches beyond the doorway
+  segment by more than ε (``sensors.max_error_m``; no echo reaches beyond):
+  the reading is evidence of open space behind the door line, which is what
+  §5's test can recognise.  A reading that points through but stops within ε
+  of the line heard the wall beside the opening (the lobe is ω wide, a door
+  under a metre) and is evidence of a wall there;
+* per reading, a recognition is **true** when it looks through a doorway and
+  **false** when it does not even point through one (one that points through
+  but stops within ε of the line is neither: the §5 test's depth condition
+  makes it rare); a reading that looks through a doorway and is not
+  recognised is **missed**;
+* per doorway, recognitions are clustered as ``detect-doors`` does
+  (:mod:`sonarmap.doorways`); a cluster of at least ``doorway.min_sightings``
+  recognitions is a found doorway; one within :data:`MATCH_M` of a doorway
+  segment is **true** (finds that doorway), any other **false**; a doorway some
+  reading of the run looks through but no true cluster found is **missed**.
+  Each simulated run is one map: counts are summed over runs.
 
 Seeds ``0 .. n-1`` (added to each world's own seed) make the examples; the
 first ``n - held_out`` train, the last ``held_out`` test.  Training tries every
 max_angle in 1°..45° (1° steps) and max_dist in 0.02..1.00 m (0.02 m steps)
-and keeps the pair with the best F1 score (ties: the smaller thresholds, the
-stricter detector); the held-out seeds give its precision and recall, per
-reading and per doorway (recognitions clustered as ``detect-doors`` does).
+and keeps the pair with the best F1 score per doorway, ties broken by the F1
+per reading, then by the smaller thresholds (the stricter detector); the
+held-out seeds give its precision and recall, per reading and per doorway.
 """
 
 from __future__ import annotations
@@ -41,12 +63,13 @@ DISTS_M = np.round(np.arange(0.02, 1.0001, 0.02), 2)
 
 @dataclass(frozen=True)
 class Examples:
-    """Labelled five-reading scans: their features, and whether d3 looks through a doorway."""
+    """Labelled five-reading scans: their features, and where d3 points and looks through a doorway."""
 
     candidates: DoorwayCandidates
-    door: npt.NDArray[np.bool_]
+    door: npt.NDArray[np.bool_]  # points through a doorway (module docstring)
+    through: npt.NDArray[np.bool_]  # looks through one
     doorways_m: tuple[tuple[tuple[float, float], tuple[float, float]], ...]  # the world's
-    seen: npt.NDArray[np.bool_]  # which of those some labelled scan looks through
+    seen: npt.NDArray[np.bool_]  # which of those some reading of the run looks through
 
 
 @dataclass(frozen=True)
@@ -73,21 +96,19 @@ class Counts:
         return 2 * self.true_positives / both if both else 0.0
 
 
-def crosses(ax: npt.NDArray[np.float64], ay: npt.NDArray[np.float64],
-            bx: npt.NDArray[np.float64], by: npt.NDArray[np.float64],
-            segment: tuple[tuple[float, float], tuple[float, float]]) -> npt.NDArray[np.bool_]:
-    """Whether each segment a-b crosses ``segment`` (proper or touching intersection)."""
+def crossing_m(sx: npt.NDArray[np.float64], sy: npt.NDArray[np.float64],
+               ux: npt.NDArray[np.float64], uy: npt.NDArray[np.float64],
+               segment: tuple[tuple[float, float], tuple[float, float]]) -> npt.NDArray[np.float64]:
+    """Distance along each ray s + t·u (t >= 0, u a unit vector) to ``segment``; +inf if it misses."""
     (cx, cy), (dx, dy) = segment
-
-    def side(px: npt.NDArray[np.float64] | float, py: npt.NDArray[np.float64] | float,
-             qx: npt.NDArray[np.float64] | float, qy: npt.NDArray[np.float64] | float,
-             rx: npt.NDArray[np.float64] | float, ry: npt.NDArray[np.float64] | float
-             ) -> npt.NDArray[np.float64]:
-        return np.asarray((qx - px) * (ry - py) - (qy - py) * (rx - px), dtype=np.float64)
-
-    d1, d2 = side(cx, cy, dx, dy, ax, ay), side(cx, cy, dx, dy, bx, by)
-    d3, d4 = side(ax, ay, bx, by, cx, cy), side(ax, ay, bx, by, dx, dy)
-    return (d1 * d2 <= 0) & (d3 * d4 <= 0)
+    ex, ey = dx - cx, dy - cy
+    wx, wy = cx - sx, cy - sy
+    denominator = ux * ey - uy * ex
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (wx * ey - wy * ex) / denominator
+        s = (wx * uy - wy * ux) / denominator
+    hit = (denominator != 0) & (t >= 0) & (s >= 0) & (s <= 1)
+    return np.where(hit, t, np.inf)
 
 
 def examples(world: World, config: Config, seed: int) -> Examples:
@@ -96,52 +117,51 @@ def examples(world: World, config: Config, seed: int) -> Examples:
     x, y, yaw, position, count = transducer_poses(log, config.sensors)
     sensors = config.sensors
     candidates = doorway_candidates(log.time_s, position, count, x, y, yaw, log.range_m,
-                                    sensors.max_range_m, config.safety_circle.window_s,
-                                    config.doorway.min_depth_m)
+                                    sensors.max_range_m, sensors.beam_width_rad,
+                                    config.safety_circle.window_s, config.doorway.min_depth_m)
     reach = np.where(np.isfinite(log.range_m) & (log.range_m > 0),
                      np.minimum(log.range_m, sensors.max_range_m), sensors.max_range_m)
-    ends_x, ends_y = x + reach * np.cos(yaw), y + reach * np.sin(yaw)
+    ux, uy = np.cos(yaw), np.sin(yaw)
     door = np.zeros(len(log), dtype=bool)
+    through = np.zeros(len(log), dtype=bool)
     seen = []
     for segment in world.doorways_m:
-        through = crosses(x, y, ends_x, ends_y, segment) & candidates.valid
-        door |= through
-        seen.append(bool(through.any()))
-    return Examples(candidates, door, world.doorways_m, np.array(seen, dtype=bool))
+        t = crossing_m(x, y, ux, uy, segment)
+        door |= (t <= reach) & candidates.valid
+        looks = (t + sensors.max_error_m < reach) & candidates.valid
+        through |= looks
+        seen.append(bool(looks.any()))
+    return Examples(candidates, door, through, world.doorways_m, np.array(seen, dtype=bool))
 
 
-def count(found: npt.NDArray[np.bool_], door: npt.NDArray[np.bool_]) -> Counts:
-    return Counts(int(np.count_nonzero(found & door)), int(np.count_nonzero(found & ~door)),
-                  int(np.count_nonzero(~found & door)))
+def count(found: npt.NDArray[np.bool_], run: Examples) -> Counts:
+    """Reading-level counts (module docstring)."""
+    return Counts(int(np.count_nonzero(found & run.through)),
+                  int(np.count_nonzero(found & ~run.door)),
+                  int(np.count_nonzero(~found & run.through)))
 
 
 def train(train_set: Sequence[Examples], base: DoorwayConfig) -> DoorwayConfig:
     """The thresholds with the best F1 on ``train_set`` (see the module docstring)."""
-    best: tuple[float, DoorwayConfig] | None = None
+    best: tuple[tuple[float, float], DoorwayConfig] | None = None
     for angle in ANGLES_DEG:
         for dist in DISTS_M:
             trial = dataclasses.replace(base, max_angle_deg=float(angle), max_dist_m=float(dist))
-            f1 = evaluate(train_set, trial).f1
-            if best is None or f1 > best[0]:
-                best = (f1, trial)
+            score = (evaluate_doorways(train_set, trial).f1, evaluate(train_set, trial).f1)
+            if best is None or score > best[0]:
+                best = (score, trial)
     assert best is not None
     return best[1]
 
 
 def evaluate(test_set: Sequence[Examples], thresholds: DoorwayConfig) -> Counts:
     """Reading-level detections of ``thresholds`` on ``test_set``, summed."""
-    totals = [count(e.candidates.detected(thresholds), e.door) for e in test_set]
-    return _summed(totals)
+    return _summed([count(e.candidates.detected(thresholds), e) for e in test_set])
 
 
 def evaluate_doorways(test_set: Sequence[Examples], thresholds: DoorwayConfig,
                       match_m: float = MATCH_M) -> Counts:
-    """Doorway-level: recognitions clustered (:mod:`sonarmap.doorways`) against true doorways.
-
-    A cluster within ``match_m`` of a doorway segment finds it (true positive) and
-    any other cluster is false; a doorway some labelled scan looked through but no
-    cluster found is missed.
-    """
+    """Doorway-level counts: recognitions clustered (:mod:`sonarmap.doorways`), see the module docstring."""
     totals = []
     for run in test_set:
         c = run.candidates
@@ -154,10 +174,12 @@ def evaluate_doorways(test_set: Sequence[Examples], thresholds: DoorwayConfig,
         hit = np.zeros(len(run.doorways_m), dtype=bool)
         false = 0
         for cluster in clusters:
+            if cluster.count < thresholds.min_sightings:
+                continue
             near = [_distance(cluster.x_m, cluster.y_m, s) < match_m for s in run.doorways_m]
             hit |= np.array(near, dtype=bool)
             false += not any(near)
-        totals.append(Counts(int(np.count_nonzero(hit & run.seen)), false,
+        totals.append(Counts(int(np.count_nonzero(hit)), false,
                              int(np.count_nonzero(~hit & run.seen))))
     return _summed(totals)
 
