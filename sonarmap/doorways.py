@@ -5,7 +5,10 @@ point B on the wall line in front of the opening.  Points closer than
 ``radius_m`` to each other, directly or through a chain of such points, belong
 to one doorway (single linkage): its position is their mean, its count how
 many readings saw it, and its extent the span of the points along the mean
-wall direction.
+wall direction.  A cluster of fewer than ``min_sightings`` readings
+(``doorway.min_sightings``) is no doorway: a real doorway is recognised from
+consecutive positions and scans, a coincidence of five echoes (a wall's end
+beside an obstacle) seldom twice in the same place.
 """
 
 from __future__ import annotations
@@ -32,9 +35,10 @@ class Doorway:
     end_m: tuple[float, float]
 
 
-def cluster_doorways(readings: DoorwayReadings, radius_m: float = CLUSTER_RADIUS_M
-                     ) -> tuple[npt.NDArray[np.int64], list[Doorway]]:
-    """The doorway index of every reading, and the doorways, largest count first."""
+def cluster_doorways(readings: DoorwayReadings, radius_m: float = CLUSTER_RADIUS_M,
+                     min_sightings: int = 1) -> tuple[npt.NDArray[np.int64], list[Doorway]]:
+    """The doorway index of every reading (-1: too few sightings), and the doorways, largest
+    count first."""
     points = np.column_stack([readings.point_x_m, readings.point_y_m])
     parent = np.arange(len(points))
 
@@ -50,7 +54,8 @@ def cluster_doorways(readings: DoorwayReadings, radius_m: float = CLUSTER_RADIUS
             parent[root(int(j))] = root(k)
     roots = np.array([root(k) for k in range(len(points))], dtype=np.int64)
     groups = sorted(set(roots.tolist()), key=lambda r: -int(np.count_nonzero(roots == r)))
-    index = np.empty(len(points), dtype=np.int64)
+    groups = [g for g in groups if np.count_nonzero(roots == g) >= min_sightings]
+    index = np.full(len(points), -1, dtype=np.int64)
     doorways = []
     for number, group in enumerate(groups):
         members = roots == group

@@ -161,6 +161,8 @@ def test_recognitions_of_one_doorway_cluster_into_one() -> None:
     assert (doorways[0].x_m, doorways[0].y_m) == pytest.approx((2.2167, 6.0033), abs=1e-3)
     assert doorways[0].start_m[0] == pytest.approx(2.0, abs=0.01)
     assert doorways[0].end_m[0] == pytest.approx(2.45, abs=0.01)
+    index, doorways = cluster_doorways(readings, radius_m=0.3, min_sightings=2)
+    assert index.tolist() == [0, 0, 0, -1] and [d.count for d in doorways] == [3]
 
 
 def test_detect_doors_finds_the_laboratorys_two_doorways(tmp_path) -> None:
@@ -178,7 +180,8 @@ def test_detect_doors_finds_the_laboratorys_two_doorways(tmp_path) -> None:
     assert sorted(p.name for p in out.iterdir()) == ["doors.csv", "doors.png", "doorways.csv"]
     with open(out / "doorways.csv", newline="") as handle:
         found = [(float(row["x_m"]), float(row["y_m"])) for row in csv.DictReader(handle)]
-    # the world's doorways: north [1.6, 2.5] x {6}, east {8} x [2.6, 3.5]
+    # the world's doorways: north [1.6, 2.5] x {6}, east {8} x [2.6, 3.5]; nothing else
+    assert len(found) == 2, found
     for x, y in ((2.05, 6.0), (8.0, 3.05)):
         assert any(math.hypot(fx - x, fy - y) < 0.5 for fx, fy in found), (x, y, found)
     again = CliRunner().invoke(main, ["detect-doors", str(sample), "--out", str(out)])

@@ -78,9 +78,11 @@ def find_command(logs: Sequence[Path], out_dir: str, config_path: Path | None,
     Outputs:
       doors.csv      one row per recognition: time_s, sensor, x_m, y_m (B, the
                      doorway point on the wall line), alpha_deg, beta_deg, d_m,
-                     wall_yaw_rad, doorway (its index in doorways.csv)
-      doorways.csv   recognitions clustered into doorways: doorway, x_m, y_m,
-                     count, start/end of its extent along the wall
+                     wall_yaw_rad, doorway (its index in doorways.csv; -1
+                     if its cluster has fewer than doorway.min_sightings)
+      doorways.csv   recognitions clustered into doorways of at least
+                     doorway.min_sightings: doorway, x_m, y_m, count,
+                     start/end of its extent along the wall
       doors.png      the fused map with each doorway marked D, like Fig. 9
     """
     config = load_config(config_path, overrides, thresholds_path)
@@ -88,7 +90,8 @@ def find_command(logs: Sequence[Path], out_dir: str, config_path: Path | None,
         if staged.recovery:
             click.echo(f"note: {staged.recovery.describe(staged.out_dir)}", err=True)
         result = fuse(logs, config)
-        index, doorways = cluster_doorways(result.doorways)
+        index, doorways = cluster_doorways(result.doorways,
+                                           min_sightings=config.doorway.min_sightings)
 
         def outputs(stage: Path) -> None:
             _write_doors(stage / "doors.csv", result, index)

@@ -170,12 +170,10 @@ def evaluate_doorways(test_set: Sequence[Examples], thresholds: DoorwayConfig,
         readings = DoorwayReadings(np.zeros(n), np.zeros(n, dtype=np.int64), c.point_x_m[found],
                                    c.point_y_m[found], c.alpha_deg[found], c.beta_deg[found],
                                    c.d_m[found], c.wall_yaw_rad[found])
-        _, clusters = cluster_doorways(readings)
+        _, clusters = cluster_doorways(readings, min_sightings=thresholds.min_sightings)
         hit = np.zeros(len(run.doorways_m), dtype=bool)
         false = 0
         for cluster in clusters:
-            if cluster.count < thresholds.min_sightings:
-                continue
             near = [_distance(cluster.x_m, cluster.y_m, s) < match_m for s in run.doorways_m]
             hit |= np.array(near, dtype=bool)
             false += not any(near)
