@@ -8,7 +8,9 @@ baseline by more than its tolerance below; better is fine (``--update`` then
 records it).  Runs are deterministic on one machine; the tolerances allow for
 other machines and library versions, where a float rounding a hair differently
 can move a cell across a threshold.  A leak-free map must stay leak-free: where
-the baseline has no leaks, the tolerance is zero.
+the baseline has no leaks, the tolerance is zero.  Besides, the default config
+must hold the floors of :data:`FLOORS` on every world whatever the baseline
+says (issue #4: no leaks, at most 1 % of the empty cells behind walls).
 
 Usage: python tests/regress.py [--update] [--out DIR]
 """
@@ -35,6 +37,13 @@ TOLERANCE = {  # how much worse than the baseline a metric may get
     "false_free_rate": 0.01, "emptiness_behind_walls": 0.01, "leaks": 10,
     "wall_placement_error_m": 0.02, "cross_entropy_bits": 0.05,
 }
+
+
+FLOORS = {  # issue #4's floors for the default config on every world, held absolutely
+    "leaks": 0, "emptiness_behind_walls": 0.01,  # at most
+}
+"""Only the floors that hold: occupied recall and free coverage of at least 0.95 do not yet
+(0.62-0.86 and 0.51-0.73 on the shipped worlds), so they are not here."""
 
 
 def run(*args: str) -> str:
@@ -83,6 +92,20 @@ def regressions(baseline: dict[str, dict], now: dict[str, dict]) -> list[str]:
                                 f"  worse by {worse:.4f} (tolerance {allowed})")
     problems += [f"{name}: not in the baseline (make regress-update)" for name in sorted(now)
                  if name not in baseline]
+    return problems + below_floors(now)
+
+
+def below_floors(now: dict[str, dict]) -> list[str]:
+    """One line per default-config metric beyond its floor in :data:`FLOORS`."""
+    problems = []
+    for run_name, got in sorted(now.items()):
+        if not run_name.endswith("/default"):
+            continue
+        for metric, limit in FLOORS.items():
+            value = got.get(metric)
+            if value is not None and value > limit:
+                problems.append(f"{run_name:<28} {metric:<24} {value} beyond its floor (at most "
+                                f"{limit})")
     return problems
 
 

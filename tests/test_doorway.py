@@ -300,3 +300,25 @@ def test_bench_reports_trained_and_configured_thresholds_per_world(tmp_path) -> 
     configured = result.output.split("configured:")[1]
     assert re.search(r"laboratory.yaml, doorways: precision 1.000, recall 1.000 \(2 found, 0 false",
                      configured), result.output
+
+
+def test_the_exemption_empties_the_laboratorys_north_doorway_and_beyond() -> None:
+    """Labels in the north doorway's opening (0.15 m off each jamb): the row of cells just
+    inside the wall line y = 6 and the corridor 0.25 m beyond it.  (The row on the line itself
+    stays occupied: the arcs of the neighbours' echoes from beside the door cross it.)"""
+    from pathlib import Path
+
+    from sonarmap.config import load_config
+    from sonarmap.decision import Label
+    from sonarmap.fuse import fuse
+
+    sample = Path(__file__).resolve().parents[1] / "samples" / "laboratory.csv"
+
+    def empty_in_opening(overrides: list[str], y: float) -> int:
+        result = fuse([sample], load_config(None, overrides))
+        cells = {result.grid.cell_of(float(x), y) for x in np.linspace(1.75, 2.35, 40)}
+        return sum(int(result.labels[j, i] == Label.EMPTY) for j, i in cells)
+
+    for y in (5.95, 6.25):
+        opened, closed = empty_in_opening([], y), empty_in_opening(["doorway.exemption=false"], y)
+        assert opened >= 5 and closed <= 1, (y, opened, closed)  # of the 7 cells

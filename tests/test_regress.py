@@ -32,9 +32,20 @@ def test_a_worse_metric_beyond_tolerance_is_reported_and_a_better_one_is_not() -
     worse = {"room/default": {"leaks": 11, "occupied_recall": 0.87, "free_coverage": 0.5},
              "room/quadratic": {"leaks": 111}, "room/new": {}}
     problems = regress.regressions(baseline, worse)
-    assert len(problems) == 5
+    assert len(problems) == 6
     assert any("room/default" in p and "leaks" in p and "worse by 11" in p for p in problems)
     assert any("room/quadratic" in p and "leaks" in p for p in problems)
-    assert problems[-1] == "room/new: not in the baseline (make regress-update)"
+    assert problems[-2] == "room/new: not in the baseline (make regress-update)"
+    assert problems[-1].startswith("room/default") and "beyond its floor" in problems[-1]
     assert regress.regressions(baseline, {}) == ["room/default: not measured",
                                                   "room/quadratic: not measured"]
+
+
+def test_the_default_config_is_held_to_its_floors_whatever_the_baseline() -> None:
+    clean = {"room/default": {"leaks": 0, "emptiness_behind_walls": 0.01},
+             "room/quadratic": {"leaks": 500, "emptiness_behind_walls": 0.4}}
+    assert regress.below_floors(clean) == []
+    leaking = {"room/default": {"leaks": 3, "emptiness_behind_walls": 0.011}}
+    problems = regress.below_floors(leaking)
+    assert len(problems) == 2 and all(p.startswith("room/default") for p in problems)
+    assert regress.regressions(leaking, leaking) == problems  # a baseline that leaks too
