@@ -4,13 +4,14 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 DEMO_LOG := samples/square_room.csv
 
-.PHONY: help install demo test bench fuzz lint samples paper regress regress-update clean
+.PHONY: help install demo test bench bench-peers fuzz lint samples paper regress regress-update clean
 
 help:
 	@echo "make install  create .venv and install sonarmap into it"
 	@echo "make demo     fuse $(DEMO_LOG) into out/demo/ with the default config"
 	@echo "make test     install test extras and run the whole test suite"
 	@echo "make bench    kernel throughput vs a vectorised-numpy baseline"
+	@echo "make bench-peers  the same workload through MRPT (C++), OctoMap, numpy, numba; not in make test"
 	@echo "make fuzz     fuzz every parser, 10,000 inputs each (FUZZ_EXAMPLES=N); not part of make test"
 	@echo "make lint     ruff and mypy"
 	@echo "make paper    the paper's test runs on the shipped worlds: out/paper/ (and samples/paper/)"
@@ -46,6 +47,15 @@ test: $(VENV)/.installed-test
 
 bench: $(VENV)/.installed-test
 	$(BIN)/python tests/bench/bench.py
+
+# MRPT comes from Debian: installed here when apt-get is there and we are root, else the command is printed.
+MRPT_HEADER := /usr/include/mrpt/maps/include/mrpt/maps/COccupancyGridMap2D.h
+bench-peers: $(VENV)/.installed-test
+	$(BIN)/python -m pip install --quiet -e '.[test,bench-peers]'
+	@test -f $(MRPT_HEADER) || { command -v apt-get >/dev/null && [ "$$(id -u)" = 0 ] && \
+	  { apt-get update -qq; apt-get install -y libmrpt-maps-dev cmake g++; }; } || \
+	  echo "MRPT is missing: run 'sudo apt-get install -y libmrpt-maps-dev cmake g++' (Debian 12)" >&2
+	$(BIN)/python tests/bench/peers/run.py
 
 FUZZ_EXAMPLES ?= 10000
 fuzz: $(VENV)/.installed-test

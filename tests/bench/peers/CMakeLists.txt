@@ -1,0 +1,10 @@
+# Builds the MRPT harness of `make bench-peers` (out of tree: the Makefile points the build at out/).
+cmake_minimum_required(VERSION 3.16)
+project(sonarmap_bench_peers CXX)
+set(CMAKE_CXX_STANDARD 17)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+find_package(mrpt-maps REQUIRED)
+add_executable(mrpt_sonar mrpt_sonar.cpp)
+target_link_libraries(mrpt_sonar mrpt::maps)
