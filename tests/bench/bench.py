@@ -45,6 +45,8 @@ from pathlib import Path
 import numba
 import numpy as np
 from numpy_baseline import numpy_sweep
+from roof import measure_roof, report_roof
+from scale import FULL_SIZES, QUICK_SIZES, measure_scale, progress, report_scale
 
 from sonarmap.batch import BeamBatch, beams_from_logs
 from sonarmap.config import BeamModelName, Config, IntegratorName, SensorConfig, load_config
@@ -397,6 +399,8 @@ def report_jobs(rows: list[JobsRow], readings: int) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description="Kernel throughput against a numpy baseline.")
     parser.add_argument("--quick", action="store_true", help="a smoke run with tiny counts")
+    parser.add_argument("--scale-max", type=int, default=None, metavar="N",
+                        help="fuse site logs of at most N readings in the growth table (default: all)")
     args = parser.parse_args()
     plan = QUICK if args.quick else FULL
     # one core: the kernel is serial today; this keeps it so should it ever use prange
@@ -404,15 +408,21 @@ def main() -> None:
     config = load_config()
     plain = room_workload(plan.readings, config.sensors)
     circled = with_safety_circle(plain, config.sensors, config.safety_circle.window_s)
+    progress("kernel vs numpy, every model x integrator ...")
     rows = [measure(model, method, safety, resolution_m, circled if safety else plain, config, plan)
             for resolution_m in plan.numpy_readings
             for safety in (False, True)
             for model in BeamModelName for method in IntegratorName]
     report(rows, (config.beam.model, config.integrator.method, config.safety_circle.enabled))
+    report_roof(measure_roof(), rows)
+    progress("--jobs, I/O, memory ...")
     jobs_batch = circled[:min(len(circled), 40_000 if plan is FULL else 2_000)]
     report_jobs(measure_jobs(plan, config, jobs_batch), len(jobs_batch))
     report_io(measure_io(plan, config))
     report_memory(measure_memory(plan, config))
+    sizes = tuple(n for n in (QUICK_SIZES if args.quick else FULL_SIZES)
+                  if args.scale_max is None or n <= args.scale_max)
+    report_scale(measure_scale(sizes, config.sensors))
 
 
 if __name__ == "__main__":
