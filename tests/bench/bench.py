@@ -26,6 +26,12 @@ being fused and its context; map.mcap takes each chunk's beams as they are
 fused), so memory grows up to a few chunks' worth (10^5 readings are one chunk)
 and no further: from 3 x 10^5 to 10^6 the figure should stay near zero, and a
 growing one means something keeps every reading.
+
+Two more sections live in their own modules: after the kernel table, each row's
+cells/s as a fraction of the in-cache read-modify-write roof (:mod:`roof`); at
+the end, the growth table and the peak memory of a 10^7-reading log over a
+200 m × 200 m site (:mod:`scale`, on :mod:`site_log`'s synthetic drive;
+``--scale-max N`` leaves out the logs longer than N readings).
 """
 
 from __future__ import annotations

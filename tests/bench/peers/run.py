@@ -21,7 +21,6 @@ Not part of ``make test`` or CI.
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 import time
 from dataclasses import dataclass
@@ -35,6 +34,7 @@ import octomap_peer  # noqa: E402
 from bench import (  # noqa: E402
     FULL,
     QUICK,
+    Row,
     best_seconds,
     measure,
     room_grid,
@@ -87,17 +87,18 @@ def numba_bbox_row(batch: BeamBatch, config: Config, resolution_m: float, readin
                    f"{cells / readings:,.0f} cells/reading")
 
 
-def peer_rows(batch: BeamBatch, config: Config, counts: dict[str, dict[float, int]]) -> list[PeerRow]:
-    """MRPT, OctoMap and the numba loop at every resolution; unavailable peers as notes."""
+def peer_rows(batch: BeamBatch, config: Config, counts: dict[str, dict[float, int]], missing: list[str]
+              ) -> list[PeerRow]:
+    """MRPT, OctoMap and the numba loop at every resolution; why a peer cannot run goes to ``missing``."""
     rows: list[PeerRow] = []
     try:
         binary: Path | None = mrpt.build()
     except mrpt.Unavailable as err:
-        binary, missing = None, str(err)
-        print(f"MRPT: not run: {missing}", file=sys.stderr)
+        binary = None
+        missing.append(f"MRPT: {err}")
     octomap_missing = octomap_peer.available()
     if octomap_missing:
-        print(f"OctoMap: not run: {octomap_missing}", file=sys.stderr)
+        missing.append(f"OctoMap: {octomap_missing}")
     for resolution_m in RESOLUTIONS_M:
         print(f"  peers at {resolution_m} m ...", file=sys.stderr, flush=True)
         if binary is not None:
@@ -125,19 +126,20 @@ def main() -> None:
     plain = room_workload(plan.readings, config.sensors)
     circled = with_safety_circle(plain, config.sensors, config.safety_circle.window_s)
     default = (config.beam.model, config.integrator.method, config.safety_circle.enabled)
-    ours = {}
+    ours: dict[float, tuple[Row, Row]] = {}
     for resolution_m in RESOLUTIONS_M:
         print(f"  sonarmap at {resolution_m} m ...", file=sys.stderr, flush=True)
         ours[resolution_m] = (
             measure(*default, resolution_m, circled if default[2] else plain, config, plan),
             measure(BeamModelName.EXPONENTIAL, IntegratorName.BAYES, False, resolution_m, plain,
                     config, plan))
-    rows = peer_rows(plain, config, QUICK_READINGS if args.quick else READINGS)
-    report(ours, rows)
+    missing: list[str] = []
+    rows = peer_rows(plain, config, QUICK_READINGS if args.quick else READINGS, missing)
+    report(ours, rows, missing)
     print(f"\n(one core; {time.perf_counter() - started:.0f} s in all)")
 
 
-def report(ours: dict, rows: list[PeerRow]) -> None:
+def report(ours: dict[float, tuple[Row, Row]], rows: list[PeerRow], missing: list[str]) -> None:
     """Per resolution: sonarmap's two rows, then each peer with sonarmap's ratios to it."""
     print(f"\n{'res m':>5}  {'implementation':<46} {'readings':>8} {'readings/s':>11} "
           f"{'default/x':>9} {'exp+B/x':>8}  note")
@@ -159,8 +161,8 @@ def report(ours: dict, rows: list[PeerRow]) -> None:
                   f"{ours_default / rate:>8.2f}x {ours_exp / rate:>7.2f}x  {note}")
     print("default/x, exp+B/x: sonarmap's readings/s (default config; exponential + Bayes without "
           "heuristics) over that row's, same run")
-    if not math.isfinite(sum(row.rate for row in rows)):
-        print("(a peer took no measurable time: raise its readings)")
+    for reason in missing:
+        print(f"not run: {reason}")
 
 
 if __name__ == "__main__":
