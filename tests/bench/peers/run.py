@@ -87,10 +87,8 @@ def numba_bbox_row(batch: BeamBatch, config: Config, resolution_m: float, readin
                    f"{cells / readings:,.0f} cells/reading")
 
 
-def peer_rows(batch: BeamBatch, config: Config, counts: dict[str, dict[float, int]], missing: list[str]
-              ) -> list[PeerRow]:
-    """MRPT, OctoMap and the numba loop at every resolution; why a peer cannot run goes to ``missing``."""
-    rows: list[PeerRow] = []
+def peers_available(missing: list[str]) -> tuple[Path | None, bool]:
+    """The MRPT harness (built) and whether OctoMap imports; why a peer cannot run goes to ``missing``."""
     try:
         binary: Path | None = mrpt.build()
     except mrpt.Unavailable as err:
@@ -99,19 +97,24 @@ def peer_rows(batch: BeamBatch, config: Config, counts: dict[str, dict[float, in
     octomap_missing = octomap_peer.available()
     if octomap_missing:
         missing.append(f"OctoMap: {octomap_missing}")
-    for resolution_m in RESOLUTIONS_M:
-        print(f"  peers at {resolution_m} m ...", file=sys.stderr, flush=True)
-        if binary is not None:
-            done = mrpt.run(binary, batch[:counts["mrpt"][resolution_m]], config.sensors,
-                            resolution_m, REPEATS)
-            rows.append(PeerRow("MRPT 2.5 C++ (uniform cone)", resolution_m, done.readings,
-                                done.seconds, f"{done.changed_cells:,} cells changed"))
-        if octomap_missing is None:
-            done_o = octomap_peer.run(batch[:counts["octomap"][resolution_m]],
-                                      config.sensors.beam_width_rad, resolution_m, REPEATS)
-            rows.append(PeerRow("OctoMap Python (ray fans)", resolution_m, done_o.readings,
-                                done_o.seconds, f"{done_o.rays / done_o.readings:.0f} rays/reading"))
-        rows.append(numba_bbox_row(batch, config, resolution_m, counts["numba bbox"][resolution_m]))
+    return binary, octomap_missing is None
+
+
+def peer_rows(batch: BeamBatch, config: Config, resolution_m: float, counts: dict[str, dict[float, int]],
+              binary: Path | None, octomap: bool) -> list[PeerRow]:
+    """MRPT, OctoMap (those that can run) and the numba loop at one resolution."""
+    rows: list[PeerRow] = []
+    if binary is not None:
+        done = mrpt.run(binary, batch[:counts["mrpt"][resolution_m]], config.sensors, resolution_m,
+                        REPEATS)
+        rows.append(PeerRow("MRPT 2.5 C++ (uniform cone)", resolution_m, done.readings,
+                            done.seconds, f"{done.changed_cells:,} cells changed"))
+    if octomap:
+        done_o = octomap_peer.run(batch[:counts["octomap"][resolution_m]],
+                                  config.sensors.beam_width_rad, resolution_m, REPEATS)
+        rows.append(PeerRow("OctoMap Python (ray fans)", resolution_m, done_o.readings,
+                            done_o.seconds, f"{done_o.rays / done_o.readings:.0f} rays/reading"))
+    rows.append(numba_bbox_row(batch, config, resolution_m, counts["numba bbox"][resolution_m]))
     return rows
 
 
@@ -120,21 +123,24 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="a smoke run with tiny counts")
     args = parser.parse_args()
     plan = QUICK if args.quick else FULL
+    counts = QUICK_READINGS if args.quick else READINGS
     numba.set_num_threads(1)
     config = load_config()
     started = time.perf_counter()
+    missing: list[str] = []
+    binary, octomap = peers_available(missing)
     plain = room_workload(plan.readings, config.sensors)
     circled = with_safety_circle(plain, config.sensors, config.safety_circle.window_s)
     default = (config.beam.model, config.integrator.method, config.safety_circle.enabled)
     ours: dict[float, tuple[Row, Row]] = {}
-    for resolution_m in RESOLUTIONS_M:
-        print(f"  sonarmap at {resolution_m} m ...", file=sys.stderr, flush=True)
+    rows: list[PeerRow] = []
+    for resolution_m in RESOLUTIONS_M:  # sonarmap, then the peers, at each resolution: close in time
+        print(f"  {resolution_m} m ...", file=sys.stderr, flush=True)
         ours[resolution_m] = (
             measure(*default, resolution_m, circled if default[2] else plain, config, plan),
             measure(BeamModelName.EXPONENTIAL, IntegratorName.BAYES, False, resolution_m, plain,
                     config, plan))
-    missing: list[str] = []
-    rows = peer_rows(plain, config, QUICK_READINGS if args.quick else READINGS, missing)
+        rows += peer_rows(plain, config, resolution_m, counts, binary, octomap)
     report(ours, rows, missing)
     print(f"\n(one core; {time.perf_counter() - started:.0f} s in all)")
 
