@@ -137,13 +137,17 @@ def room_grid(batch: BeamBatch, config: Config, resolution_m: float) -> GridGeom
     return grid_for(grid_config, bounds)
 
 
+CLOCK: Callable[[], float] = time.perf_counter
+"""What :func:`best_seconds` reads: wall time (``make bench-peers`` sets the process's CPU time)."""
+
+
 def best_seconds(call: Callable[[], int], repeats: int = REPEATS) -> tuple[float, int]:
-    """The fastest of ``repeats`` calls, in seconds, and what the call returned."""
+    """The fastest of ``repeats`` calls, in seconds of :data:`CLOCK`, and what the call returned."""
     best, result = math.inf, 0
     for _ in range(repeats):
-        started = time.perf_counter()
+        started = CLOCK()
         result = call()
-        best = min(best, time.perf_counter() - started)
+        best = min(best, CLOCK() - started)
     return best, result
 
 

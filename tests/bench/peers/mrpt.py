@@ -33,7 +33,7 @@ class Unavailable(RuntimeError):
 @dataclass(frozen=True)
 class MrptRun:
     readings: int
-    seconds: float
+    seconds: float  # the process's CPU time
     changed_cells: int
 
 
@@ -55,7 +55,7 @@ def build() -> Path:
 
 def run(binary: Path, batch: BeamBatch, sensors: SensorConfig, resolution_m: float,
         repeats: int) -> MrptRun:
-    """Insert every reading of ``batch`` into a fresh MRPT grid ``repeats`` times; the fastest run."""
+    """Insert every reading of ``batch`` into a fresh MRPT grid ``repeats`` times; the fastest (CPU time)."""
     lo, hi = ROOM_BOUNDS_M
     with tempfile.TemporaryDirectory() as temp:
         readings = Path(temp) / "readings.f64"
@@ -68,4 +68,4 @@ def run(binary: Path, batch: BeamBatch, sensors: SensorConfig, resolution_m: flo
     if done.returncode != 0:
         raise RuntimeError(f"{' '.join(command)} failed: {done.stderr}")
     result = json.loads(done.stdout)
-    return MrptRun(result["readings"], result["seconds"], result["changed_cells"])
+    return MrptRun(result["readings"], result["cpu_seconds"], result["changed_cells"])

@@ -17,13 +17,14 @@
 // insertion resizes it (MRPT grows a grid whose beams come within 15 cells of an edge).
 // maxDistanceInsertion is a hair above the maximum range, so every reading (all are
 // echoes, clipped to [min, max]) is inserted as an echo like sonarmap's.
-// Prints one line of JSON: readings, the fastest repeat's seconds, the cells changed.
+// Prints one line of JSON: readings, the fastest repeat's CPU and wall seconds, the cells changed.
 #include <mrpt/maps/COccupancyGridMap2D.h>
 #include <mrpt/obs/CObservationRange.h>
 #include <mrpt/poses/CPose3D.h>
 
 #include <algorithm>
 #include <chrono>
+#include <ctime>
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
@@ -67,7 +68,7 @@ int main(int argc, char** argv)
 	obs.sensorConeApperture = aperture;
 	obs.sensedData.resize(1);
 
-	double best = std::numeric_limits<double>::infinity();
+	double best = std::numeric_limits<double>::infinity(), best_wall = best;
 	size_t changed = 0;
 	for (int repeat = 0; repeat < repeats; ++repeat)
 	{
@@ -75,6 +76,7 @@ int main(int argc, char** argv)
 		grid.insertionOptions.maxDistanceInsertion = max_range + 0.01f;
 		const unsigned size_x = grid.getSizeX(), size_y = grid.getSizeY();
 		const auto started = std::chrono::steady_clock::now();
+		const std::clock_t cpu_started = std::clock();
 		for (size_t k = 0; k < readings; ++k)
 		{
 			const double* r = &values[4 * k];
@@ -83,8 +85,10 @@ int main(int argc, char** argv)
 			m.sensedDistance = static_cast<float>(r[3]);
 			grid.insertObservation(obs);
 		}
-		const std::chrono::duration<double> took = std::chrono::steady_clock::now() - started;
-		best = std::min(best, took.count());
+		const double cpu = double(std::clock() - cpu_started) / CLOCKS_PER_SEC;
+		const std::chrono::duration<double> wall = std::chrono::steady_clock::now() - started;
+		best = std::min(best, cpu);
+		best_wall = std::min(best_wall, wall.count());
 		if (grid.getSizeX() != size_x || grid.getSizeY() != size_y)
 		{
 			std::cerr << "the grid was resized during insertion: make its bounds larger\n";
@@ -95,7 +99,8 @@ int main(int argc, char** argv)
 			for (unsigned x = 0; x < size_x; ++x)
 				changed += grid.getCell(x, y) != 0.5f;
 	}
-	std::printf("{\"readings\": %zu, \"seconds\": %.9g, \"changed_cells\": %zu}\n", readings, best,
-				changed);
+	std::printf(
+		"{\"readings\": %zu, \"cpu_seconds\": %.9g, \"wall_seconds\": %.9g, \"changed_cells\": %zu}\n",
+		readings, best, best_wall, changed);
 	return 0;
 }

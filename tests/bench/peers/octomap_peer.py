@@ -7,7 +7,8 @@ slab), as many rays as it takes for neighbouring end points to be at most one
 cell apart (⌈Rω/res⌉ + 1).  One call per reading lets OctoMap update each cell
 of the fan once (it collects the free and occupied cells of a cloud in key sets
 first); ``lazy_eval`` skips the inner nodes' update, done once at the end
-(inside the timing).  OpenMP is held to one thread, like every other row.
+(inside the timing).  OpenMP is held to one thread, like every other row; the
+time is the process's CPU time, as for every row of ``make bench-peers``.
 """
 
 from __future__ import annotations
@@ -61,10 +62,10 @@ def run(batch: BeamBatch, beam_width_rad: float, resolution_m: float, repeats: i
     best, leaves = math.inf, 0
     for _ in range(repeats):
         tree = octomap.OcTree(resolution_m)
-        started = time.perf_counter()
+        started = time.process_time()
         for points, origin in zip(fans, origins, strict=True):
             tree.insertPointCloud(points, origin, lazy_eval=True)
         tree.updateInnerOccupancy()
-        best = min(best, time.perf_counter() - started)
+        best = min(best, time.process_time() - started)
         leaves = tree.getNumLeafNodes()
     return OctomapRun(len(batch), best, sum(len(points) for points in fans), leaves)

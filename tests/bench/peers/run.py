@@ -4,7 +4,11 @@ The workload is ``make bench``'s (:func:`bench.room_workload`: a 10 m × 10 m ro
 the default ring of 20 sonars 18° apart, 30° beams, 0.2-7.0 m, random poses,
 every reading an echo), at 0.1, 0.05 and 0.02 m cells.  Every peer gets the same
 readings (a prefix, sized so that each takes about a second) and sonarmap's ratio
-to each is taken from the same run, so the machine's load shows in both sides:
+to each is taken from the same run, each resolution's rows one after another.
+Every row is timed in the process's CPU time (best of 3), not wall time: on a
+shared machine the time spent waiting for a core drops out, which wall-clock
+ratios of rows timed in turn do not survive; what a neighbour's load does to the
+caches stays in.
 
 - MRPT's C++ sonar insertion (:mod:`mrpt`), a uniform cone with integer
   log-odds: less work per cell than the paper's models, the speed to beat;
@@ -28,6 +32,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # tests/bench: bench, numpy_baseline
 
+import bench  # noqa: E402
 import mrpt  # noqa: E402
 import numba  # noqa: E402
 import octomap_peer  # noqa: E402
@@ -125,6 +130,7 @@ def main() -> None:
     plan = QUICK if args.quick else FULL
     counts = QUICK_READINGS if args.quick else READINGS
     numba.set_num_threads(1)
+    bench.CLOCK = time.process_time
     config = load_config()
     started = time.perf_counter()
     missing: list[str] = []
@@ -142,7 +148,7 @@ def main() -> None:
                     config, plan))
         rows += peer_rows(plain, config, resolution_m, counts, binary, octomap)
     report(ours, rows, missing)
-    print(f"\n(one core; {time.perf_counter() - started:.0f} s in all)")
+    print(f"\n(one core, CPU seconds, best of {REPEATS}; {time.perf_counter() - started:.0f} s in all)")
 
 
 def report(ours: dict[float, tuple[Row, Row]], rows: list[PeerRow], missing: list[str]) -> None:
