@@ -171,8 +171,8 @@ def test_damaged_data_decode_as_the_general_decoder_reads_them_or_not_at_all(
             encoded[at] = value
     damaged = bytes(encoded[:max(0, len(encoded) - cut)])
     fast = _fast(key)(damaged)
-    if fast is not None:  # then the general decoder reads it too, the same
-        assert _read(key, fast) == _read(key, _general(key)(damaged))
+    if fast is not None:  # then the general decoder reads it too, the same (NaN included)
+        assert repr(_read(key, fast)) == repr(_read(key, _general(key)(damaged)))
 
 
 def test_big_endian_data() -> None:
