@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 DEMO_LOG := samples/square_room.csv
 
-.PHONY: help install demo test bench bench-doors fuzz lint samples paper regress regress-update clean
+.PHONY: help install demo test bench bench-doors fuzz lint samples paper regress regress-update diagnose-floors clean
 
 help:
 	@echo "make install  create .venv and install sonarmap into it"
@@ -17,6 +17,7 @@ help:
 	@echo "make paper    the paper's test runs on the shipped worlds: out/paper/ (and samples/paper/)"
 	@echo "make regress  score every sample log with every config against samples/baseline.json"
 	@echo "make regress-update  rewrite samples/baseline.json (after a deliberate change)"
+	@echo "make diagnose-floors  why the default config misses observed walls and free space, per world"
 	@echo "make samples  regenerate the sample logs in samples/ (square room, simulated worlds; CSV and MCAP)"
 	@echo "make clean    remove .venv, out/ and caches"
 
@@ -65,6 +66,9 @@ regress: $(VENV)/.installed-test
 
 regress-update: $(VENV)/.installed-test
 	$(BIN)/python tests/regress.py --update
+
+diagnose-floors: $(VENV)/.installed
+	$(BIN)/python tests/diagnose_floors.py
 
 lint: $(VENV)/.installed-dev
 	$(BIN)/ruff check sonarmap tests samples
