@@ -1,7 +1,8 @@
 # sonarmap's default: the paper's final choice (§6): Bayesian integration (§2.2) with the
-# exponential model (§3.2) and the safety circle that removes multiple reflections (§4).
-# These values are the built-in defaults; `sonarmap config show` prints them with the meaning
-# of every key.  Readings recognised as doorways are exempt from the circle (§5).
+# exponential model (§3.2) and the safety circle that removes multiple reflections (§4),
+# each reading's circle bounded by the smooth planes its scan allows across its beam (beyond
+# the paper).  These values are the built-in defaults; `sonarmap config show` prints them with
+# the meaning of every key.  Readings recognised as doorways are exempt from the circle (§5).
 grid:
   resolution_m: 0.1  # cell size Δ; the paper used 0.1 m (§6)
   extent: fit  # fit: grow to cover every beam in the logs; fixed: origin_m, size_m
@@ -27,6 +28,8 @@ safety_circle:
   enabled: true  # replace E_r by e^(-δ/M), M the half-scan's minimum range (§4)
   window_s: 1.0  # the current scan: each transducer's latest reading at most this old
   confine: true  # end emptiness at the circle, δ <= min(R, M) - ε (beyond the paper)
+  bound: surfaces  # circle: M the half-scan's nearest echo (§4); surfaces: the nearest smooth plane of the scan that could mirror the beam (beyond the paper)
+  critical_angle_deg: 10.0  # surfaces: γ, no larger than the smallest critical angle of smooth surfaces
 doorway:
   exemption: true  # no safety circle for readings recognised as doorways (§5)
   max_angle_deg: 10.0  # max_angle: |α - 90°| and |β - α| below it (§5)

@@ -24,6 +24,8 @@ safety_circle:
   enabled: false  # replace E_r by e^(-δ/M), M the half-scan's minimum range (§4)
   window_s: 1.0  # the current scan: each transducer's latest reading at most this old
   confine: true  # end emptiness at the circle, δ <= min(R, M) - ε (beyond the paper)
+  bound: surfaces  # circle: M the half-scan's nearest echo (§4); surfaces: the nearest smooth plane of the scan that could mirror the beam (beyond the paper)
+  critical_angle_deg: 10.0  # surfaces: γ, no larger than the smallest critical angle of smooth surfaces
 doorway:
   exemption: false  # no safety circle for readings recognised as doorways (§5)
   max_angle_deg: 10.0  # max_angle: |α - 90°| and |β - α| below it (§5)

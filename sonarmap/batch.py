@@ -20,10 +20,11 @@ import numpy as np
 import numpy.typing as npt
 
 from sonarmap.chunks import InContext
-from sonarmap.config import Config, NoEcho, SensorConfig
+from sonarmap.config import Config, NoEcho, SafetyBound, SensorConfig
 from sonarmap.errors import InputError
 from sonarmap.heuristics.doorway import doorway_candidates
 from sonarmap.heuristics.safety_circle import safe_radii
+from sonarmap.heuristics.surfaces import surface_safe_radii
 from sonarmap.readings import RangeKind, SonarLog, classify_ranges, concat_logs
 from sonarmap.ring import ring_mounts
 from sonarmap.scans import ScanGrouper
@@ -210,12 +211,18 @@ def beams_in_context(part: InContext, ring: Ring, config: Config) -> BeamChunk:
     log, sensors, safety_circle = part.log, config.sensors, config.safety_circle
     kernel, (sensor_x, sensor_y, sensor_yaw), kinds, use = _kernel_readings(log, config)
     min_range, max_range, beam_width = reading_limits(log, sensors)
-    if safety_circle.enabled:
+    ring_position = ring.positions(log.sensor, log.source)
+    if not safety_circle.enabled:
+        safe = np.full(len(log), np.inf)
+    elif safety_circle.bound is SafetyBound.CIRCLE:
         safe = safe_radii(log.time_s, log.sensor, sensor_x, sensor_y, sensor_yaw, log.range_m,
                           min_range, max_range, beam_width, safety_circle.window_s)
     else:
-        safe = np.full(len(log), np.inf)
-    candidates = doorway_candidates(log.time_s, ring.positions(log.sensor, log.source), ring.count,
+        safe = surface_safe_radii(log.time_s, ring_position, ring.count, sensor_x, sensor_y,
+                                  sensor_yaw, log.range_m, min_range, max_range, beam_width,
+                                  safety_circle.window_s, safety_circle.critical_angle_rad,
+                                  sensors.max_error_m)
+    candidates = doorway_candidates(log.time_s, ring_position, ring.count,
                                     sensor_x, sensor_y, sensor_yaw, log.range_m, max_range,
                                     beam_width, safety_circle.window_s, config.doorway.min_depth_m)
     door = candidates.detected(config.doorway)

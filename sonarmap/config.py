@@ -58,6 +58,13 @@ class BeamModelName(enum.StrEnum):
     EXPONENTIAL_SIMPLIFIED = "exponential_simplified"
 
 
+class SafetyBound(enum.StrEnum):
+    """What bounds a reading's emptiness under the safety circle."""
+
+    CIRCLE = "circle"
+    SURFACES = "surfaces"
+
+
 class IntegratorName(enum.StrEnum):
     """The integration methods of §2."""
 
@@ -158,6 +165,16 @@ class SafetyCircleConfig:
         1.0, "the current scan: each transducer's latest reading at most this old", gt=0, le=1e6
     )
     confine: bool = _key(True, "end emptiness at the circle, δ <= min(R, M) - ε (beyond the paper)")
+    bound: SafetyBound = _key(
+        SafetyBound.SURFACES, "circle: M the half-scan's nearest echo (§4); surfaces: the nearest "
+        "smooth plane of the scan that could mirror the beam (beyond the paper)")
+    critical_angle_deg: float = _key(
+        10.0, "surfaces: γ, no larger than the smallest critical angle of smooth surfaces",
+        gt=0, lt=90)
+
+    @property
+    def critical_angle_rad(self) -> float:
+        return math.radians(self.critical_angle_deg)
 
 
 @dataclass(frozen=True)

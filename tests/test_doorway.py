@@ -319,6 +319,14 @@ def test_the_exemption_empties_the_laboratorys_north_doorway_and_beyond() -> Non
         cells = {result.grid.cell_of(float(x), y) for x in np.linspace(1.75, 2.35, 40)}
         return sum(int(result.labels[j, i] == Label.EMPTY) for j, i in cells)
 
+    # against the paper's plain circle (§4: M the half-scan's nearest echo), which the issue's
+    # "plain safety circle leaves them unknown" means
+    plain = ["doorway.exemption=false", "safety_circle.bound=circle"]
     for y in (5.95, 6.25):
-        opened, closed = empty_in_opening([], y), empty_in_opening(["doorway.exemption=false"], y)
+        opened, closed = empty_in_opening([], y), empty_in_opening(plain, y)
         assert opened >= 5 and closed <= 1, (y, opened, closed)  # of the 7 cells
+        assert empty_in_opening(["safety_circle.bound=circle"], y) >= 5  # the exemption does it
+    # the default's surface bound (beyond the paper) empties the opening without the exemption
+    # too, but not the corridor beyond: that is the exemption's
+    assert empty_in_opening(["doorway.exemption=false"], 5.95) >= 5
+    assert empty_in_opening(["doorway.exemption=false"], 6.25) <= 1
