@@ -30,11 +30,11 @@ def bounds(yaw_deg: list[float], ranges: list[float]) -> np.ndarray:
 
 
 def test_a_lobe_meets_a_plane_beyond_the_critical_angle_at_its_ray_nearest_the_normal() -> None:
-    def bound(axis_deg: float) -> float:
+    def bound(axis_deg: float, eps: float = 0.0) -> float:
         # the plane 2 m along 0° that reading 0 saw square; reading 1 looks along axis_deg
         yaw = np.radians([0.0, axis_deg])
         return family_bound(0, 0.0, 0.0, 1, np.zeros(2), np.zeros(2), yaw, np.array([2.0, 7.0]),
-                            np.full(2, HALF), CRITICAL)
+                            np.full(2, HALF), CRITICAL, eps)
 
     assert bound(0.0) == math.inf  # square to the plane: it would have echoed
     assert bound(29.0) == math.inf  # its nearest ray at 14°, within the critical angle
@@ -42,9 +42,16 @@ def test_a_lobe_meets_a_plane_beyond_the_critical_angle_at_its_ray_nearest_the_n
     assert bound(-45.0) == pytest.approx(2.0 / math.cos(math.radians(30.0)))
     assert bound(100.0) == pytest.approx(2.0 / math.cos(math.radians(85.0)))
     assert bound(106.0) == math.inf  # every ray runs away from the plane
+    # known to within ε: the plane brought ε nearer, so emptiness (to M - ε) stops ε short of it
+    assert bound(45.0, 0.1) == pytest.approx(1.9 / math.cos(math.radians(30.0)) + 0.1)
 
 
 RING = [18.0 * k for k in range(20)]
+
+
+def near(distance_m: float, incidence_rad: float, eps: float = 0.1) -> float:
+    """The bound of a plane distance_m away met at incidence_rad: (h - ε) / cos φ + ε."""
+    return (distance_m - eps) / math.cos(incidence_rad) + eps
 
 
 def test_a_mirrored_reading_is_bounded_where_its_lobe_crosses_the_wall_seen_square() -> None:
@@ -56,8 +63,8 @@ def test_a_mirrored_reading_is_bounded_where_its_lobe_crosses_the_wall_seen_squa
     # the 72° and 90° echoes come from one plane whose normal lies inside one of their lobes
     # (57°..105°) and is known to within ε of range; the worst of those planes for the
     # mirrored reading has its normal just beyond ω/2 + γ = 30° from its axis (66°), where its
-    # ray nearest that normal meets it just beyond γ: R_72 / cos γ away
-    assert w[2] == pytest.approx(ranges[4] / math.cos(CRITICAL))
+    # ray nearest that normal meets it just beyond γ: near R_72 / cos γ
+    assert w[2] == pytest.approx(near(ranges[4], CRITICAL))
     circle = safe_radii(np.zeros(20), np.arange(20, dtype=np.int64), np.zeros(20), np.zeros(20),
                         np.radians(RING), np.asarray(ranges), 0.2, 7.0, 2 * HALF, 1.0)
     assert 1.0 - 1e-9 <= circle[2] < w[2]  # the circle's M: the nearest arc, 1 m
@@ -75,9 +82,9 @@ def test_a_wall_along_the_beam_bounds_it_far_less_than_the_circle_does() -> None
     assert circle[north] < 2.2  # the side wall's echoes 72° away bound it to ~2.1 m
     # The 144° echo (2.14 m) may be a smooth plane with its normal anywhere in its lobe but in
     # the 126° lobe, which reads further (2.57 m): 141°..159°.  The worst for the north lobe,
-    # normal 141° (51° off its axis), meets its nearest ray at 36°: 2.14 / cos 36° away.
-    assert bounds(RING, ranges)[north] == pytest.approx(ranges[RING.index(144.0)]
-                                                        / math.cos(math.radians(36.0)))
+    # normal 141° (51° off its axis), meets its nearest ray at 36°: near 2.14 / cos 36°.
+    assert bounds(RING, ranges)[north] == pytest.approx(near(ranges[RING.index(144.0)],
+                                                             math.radians(36.0)))
 
 def test_a_smooth_plane_is_only_where_its_echo_reaches_no_further_neighbour() -> None:
     yaw, half = np.radians([72.0, 90.0, 108.0]), np.full(3, HALF)
@@ -93,9 +100,9 @@ def test_a_smooth_plane_is_only_where_its_echo_reaches_no_further_neighbour() ->
 
 def test_a_lone_echo_bounds_its_neighbours_by_its_worst_plane() -> None:
     # two readings, too few for a plane: the echo at 0° is some plane touching its arc; the
-    # worst one for the reading at 36° is met just beyond the critical angle, at 1/cos 15°
+    # worst one for the reading at 36° is met just beyond the critical angle, near 1/cos 15°
     w = bounds([0.0, 36.0], [1.0, 5.0])
-    assert w[1] == pytest.approx(1.0 / math.cos(CRITICAL))
+    assert w[1] == pytest.approx(near(1.0, CRITICAL))
     assert w[0] == 1.0  # the 5 m echo bounds the 1 m reading only far beyond its own range
 
 
@@ -103,5 +110,5 @@ def test_no_echo_bounds_nothing_and_the_other_half_of_the_scan_is_ignored() -> N
     assert bounds([0.0, 36.0], [math.inf, 5.0])[1] == 5.0  # its own range
     assert bounds([0.0, 180.0], [1.0, 5.0])[1] == 5.0
     assert bounds([0.0, 180.0], [math.inf, 5.0])[0] == 7.0  # the maximum range
-    assert bounds([0.0, 18.0], [2.0, -math.inf])[0] == pytest.approx(0.2 / math.cos(CRITICAL))
+    assert bounds([0.0, 18.0], [2.0, -math.inf])[0] == pytest.approx(near(0.2, CRITICAL))
 

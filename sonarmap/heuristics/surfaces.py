@@ -28,11 +28,13 @@ The bound.  For reading k and each echo j of its half-scan (the readings of the
 safety circle's current scan, :mod:`sonarmap.heuristics.safety_circle`, each
 placed where it was taken), of the allowed planes that k's lobe meets with every
 ray beyond γ (normal more than ω/2 + γ from k's axis), the nearest meeting:
-h / cos φ, h the plane's distance from k's transducer and φ the incidence of
-k's ray nearest the normal.  W_k is the least over j, and the safety radius
-M = min(R_k, W_k): the emptiness e^{-δ/M} of §4 on [0, M - ε] with
-``safety_circle.confine``.  Where j's allowed planes are its whole lobe, the
-worst is met just beyond γ, R_j / cos γ away: the circle again, 1/cos γ wider;
+(h - ε) / cos φ + ε, h the plane's distance from k's transducer and φ the
+incidence of k's ray nearest the normal (the plane brought ε nearer along its
+normal, as it is known to within ε; the kernel's emptiness ends ε short of M).
+W_k is the least over j, and the safety radius M = min(R_k, W_k): the
+emptiness e^{-δ/M} of §4 on [0, M - ε] with ``safety_circle.confine``.
+Where j's allowed planes are its whole lobe, the worst is met just beyond γ,
+about R_j / cos γ away: the circle again, 1/cos γ wider;
 where j's neighbours read further, its planes face j's own axis and the
 bound recedes (R_j / cos(Δ - ω/2 - 3°) for a reading Δ away on the paper's ring).
 ``critical_angle_deg`` is the γ assumed: a smaller γ only confines more, so it
@@ -85,7 +87,7 @@ def echo_normals(j: int, before: int, after: int, yaw: Any, bound_m: Any, half: 
 
 @register_jitable
 def family_bound(j: int, lo: float, hi: float, k: int, sensor_x: Any, sensor_y: Any, yaw: Any,
-                 bound_m: Any, half: Any, critical: float) -> float:
+                 bound_m: Any, half: Any, critical: float, max_error: float) -> float:
     """The nearest that reading k's lobe meets, every ray beyond ``critical``, a smooth plane
     giving j's echo with its normal in [lo, hi] (inside j's lobe; world angles, lo <= hi).
 
@@ -93,6 +95,9 @@ def family_bound(j: int, lo: float, hi: float, k: int, sensor_x: Any, sensor_y: 
     the critical angle when ψ is more than ω/2 + γ from k's axis, first by the ray nearest ψ.
     The bound falls as ψ turns towards k's axis, so it is taken at the normals of [lo, hi]
     nearest the axis that k meets so: an end of the interval, or ω/2 + γ off the axis.
+    The plane is known to within ε of range, along its normal: the bound is where k's ray
+    meets it brought ε nearer, plus ε (the kernel's emptiness ends ε short of M), so that
+    emptiness stops ε short of the plane however obliquely the ray meets it.
     """
     reach = half[k] + critical
     first, last = _wrap(lo - yaw[k]), _wrap(lo - yaw[k]) + (hi - lo)  # off k's axis, signed
@@ -104,7 +109,7 @@ def family_bound(j: int, lo: float, hi: float, k: int, sensor_x: Any, sensor_y: 
         nx, ny = math.cos(normal), math.sin(normal)
         h = bound_m[j] + (sensor_x[j] - sensor_x[k]) * nx + (sensor_y[j] - sensor_y[k]) * ny
         if h > 0.0:
-            best = min(best, h / math.cos(abs(off) - half[k]))
+            best = min(best, max(h - max_error, 0.0) / math.cos(abs(off) - half[k]) + max_error)
     return best
 
 
@@ -145,7 +150,7 @@ def _safe_radii(time_s, ring_position, count, sensor_x, sensor_y, yaw, bound_m, 
                 lo, hi = echo_normals(j, before, after, yaw, bound_m, half, max_error)
                 if lo <= hi:
                     out[k] = min(out[k], family_bound(j, lo, hi, k, sensor_x, sensor_y, yaw,
-                                                      bound_m, half, critical))
+                                                      bound_m, half, critical, max_error))
     return out
 
 
