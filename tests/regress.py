@@ -42,8 +42,9 @@ TOLERANCE = {  # how much worse than the baseline a metric may get
 FLOORS = {  # issue #4's floors for the default config on every world, held absolutely
     "leaks": 0, "emptiness_behind_walls": 0.01,  # at most
 }
-"""Only the floors that hold: occupied recall and free coverage of at least 0.95 do not yet
-(0.62-0.86 and 0.51-0.73 on the shipped worlds), so they are not here."""
+"""Only the floors that hold: occupied recall and free coverage of at least 0.95 do not
+(0.62-0.86 and 0.57-0.77 on the shipped worlds; ``make diagnose-floors`` says why), so they
+are not here."""
 
 
 def run(*args: str) -> str:
