@@ -27,6 +27,14 @@ Missed free cells (observed truly free, not labelled empty):
 ``weak``              in a confined empty region, occupancy in [empty_threshold, 0.5]
 ``contradicted``      in a confined empty region, occupancy in (0.5, occupied_threshold]
 
+Beside the scores it prints the same two ratios over *sonar-observable* cells, a
+denominator under evaluation, not a metric of ``sonarmap score``: from every reading the run
+fires, from its true transducer pose, rays 0.5° apart across the lobe run to the first wall;
+D is the nearest hit.  Free cells with their centre in the lobe within D - ε are observable
+(what the reading's first echo lets any map clear); so are the wall cells within one cell of a
+hit no further than D_e + ε, D_e the nearest hit that echoes directly (a rough surface, or a
+smooth one met within its critical angle): where a first echo can come from.
+
 Usage: python tests/diagnose_floors.py [--world W ...] [--config FILE] [--set KEY=VALUE ...]
 (``make diagnose-floors``; the paper's circle: ``--set safety_circle.bound=circle``)
 """
@@ -48,8 +56,9 @@ from sonarmap.fuse import fuse_logs
 from sonarmap.grid import grid_for
 from sonarmap.io import log_options, read_log
 from sonarmap.readings import RangeKind, classify_ranges
+from sonarmap.ring import ring_mounts
 from sonarmap.score import Raster, score, truth_on_map_grid, within_one_cell
-from sonarmap.simulate import simulate
+from sonarmap.simulate import Simulation, simulate
 from sonarmap.truth import TruthLabel, truth_raster, visible_cells
 from sonarmap.world import World, load_world
 
@@ -136,6 +145,55 @@ def smallest_incidence(world: World, log_path: Path, config: Config, cells_xy: n
     return crit_out, best
 
 
+LOBE_RAYS = 61  # 0.5° apart across the paper's 30° lobe
+
+
+def sonar_observable(world: World, sim: Simulation, config: Config, shape: tuple[int, int],
+                     origin: tuple[float, float]) -> tuple[BoolGrid, BoolGrid]:
+    """(free, wall) cells a first-echo sonar on the true path can observe (module docstring)."""
+    sensors, res = config.sensors, config.grid.resolution_m
+    rounds = np.searchsorted(np.round(sim.true_poses.time_s, 3), sim.log.time_s)
+    theta = sim.true_poses.theta_rad[rounds]
+    mx, my, myaw = ring_mounts(sensors)
+    m = sim.log.sensor
+    sx = sim.true_poses.x_m[rounds] + np.cos(theta) * mx[m] - np.sin(theta) * my[m]
+    sy = sim.true_poses.y_m[rounds] + np.sin(theta) * mx[m] + np.cos(theta) * my[m]
+    yaw = theta + myaw[m]
+    segs, critical = _segment_geometry(world)
+    ax, ay = segs[:, 0][None, :], segs[:, 1][None, :]
+    ex, ey = (segs[:, 2] - segs[:, 0])[None, :], (segs[:, 3] - segs[:, 1])[None, :]
+    length = np.hypot(ex, ey)
+    cx = origin[0] + (np.arange(shape[1]) + 0.5)[None, :] * res
+    cy = origin[1] + (np.arange(shape[0]) + 0.5)[:, None] * res
+    half, eps = sensors.beam_width_rad / 2, sensors.max_error_m
+    free, hits = np.zeros(shape, dtype=bool), np.zeros(shape, dtype=bool)
+    fan = np.linspace(-half, half, LOBE_RAYS)
+    for k in range(len(sx)):
+        dx, dy = np.cos(yaw[k] + fan)[:, None], np.sin(yaw[k] + fan)[:, None]
+        denominator = dx * ey - dy * ex
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = ((ax - sx[k]) * ey - (ay - sy[k]) * ex) / denominator
+            u = ((ax - sx[k]) * dy - (ay - sy[k]) * dx) / denominator
+        t = np.where((np.abs(denominator) > 1e-12) & (t > 1e-9) & (u >= 0) & (u <= 1), t, np.inf)
+        seg = np.argmin(t, axis=1)
+        dist = t[np.arange(LOBE_RAYS), seg]
+        if not np.isfinite(dist).any():
+            continue
+        incidence = np.arccos(np.clip(np.abs(dx[:, 0] * ey[0, seg] - dy[:, 0] * ex[0, seg])
+                                      / length[0, seg], 0.0, 1.0))
+        reach = min(float(dist.min()), sensors.max_range_m)
+        delta, inside = _lobe(cx, cy, sx[k], sy[k], yaw[k], half)
+        free |= inside & (delta <= reach - eps)
+        echoing = np.isfinite(dist) & (incidence <= critical[seg] + 1e-9) & (dist < sensors.max_range_m)
+        if echoing.any():
+            near = echoing & (dist <= dist[echoing].min() + eps)
+            col = np.floor((sx[k] + dist[near] * dx[near, 0] - origin[0]) / res).astype(np.int64)
+            row = np.floor((sy[k] + dist[near] * dy[near, 0] - origin[1]) / res).astype(np.int64)
+            ok = (row >= 0) & (row < shape[0]) & (col >= 0) & (col < shape[1])
+            hits[row[ok], col[ok]] = True
+    return free, within_one_cell(hits)
+
+
 def diagnose(world_name: str, config: Config) -> dict[str, object]:
     """Scores and the breakdown of missed cells for one world."""
     world = load_world(ROOT / "samples" / "worlds" / f"{world_name}.yaml")
@@ -187,8 +245,21 @@ def diagnose(world_name: str, config: Config) -> dict[str, object]:
     free["labelled_occupied"] = int(np.count_nonzero(inner & occupied))
     free["weak"] = int(np.count_nonzero(inner & ~occupied & (p <= 0.5)))
     free["contradicted"] = int(np.count_nonzero(inner & ~occupied & (p > 0.5)))
+    sonar_free, sonar_walls = sonar_observable(world, sim, config, grid.shape,
+                                               (grid.origin_x_m, grid.origin_y_m))
+    sonar_walls &= t == TruthLabel.OCCUPIED
+    sonar_free &= t == TruthLabel.FREE
+    metrics = {**metrics,
+               "sonar_occupied_recall": _share(sonar_walls & within_one_cell(occupied), sonar_walls),
+               "sonar_free_coverage": _share(sonar_free & empty, sonar_free),
+               "sonar_walls_of_seen": _share(sonar_walls & seen_walls, seen_walls),
+               "sonar_free_of_seen": _share(sonar_free & seen_free, seen_free)}
     return {"metrics": metrics, "walls": walls, "walls_total": int(np.count_nonzero(seen_walls)),
             "free": free, "free_total": int(np.count_nonzero(seen_free))}
+
+
+def _share(part: BoolGrid, whole: BoolGrid) -> float:
+    return int(np.count_nonzero(part)) / max(int(np.count_nonzero(whole)), 1)
 
 
 def _max_near(values: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
@@ -213,6 +284,9 @@ def main() -> int:
         print(f"== {name}: occupied_recall {m['occupied_recall']:.3f}  free_coverage "
               f"{m['free_coverage']:.3f}  leaks {m['leaks']}  behind "
               f"{m['emptiness_behind_walls']:.4f}")
+        print(f"   sonar-observable: occupied_recall {m['sonar_occupied_recall']:.3f}  "
+              f"free_coverage {m['sonar_free_coverage']:.3f}  (of the line-of-sight observed: "
+              f"walls {m['sonar_walls_of_seen']:.3f}, free {m['sonar_free_of_seen']:.3f})")
         for part in ("walls", "free"):
             total = found[f"{part}_total"]
             assert isinstance(total, int)
