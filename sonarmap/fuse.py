@@ -31,7 +31,7 @@ from sonarmap.config import Config, config_to_dict
 from sonarmap.decision import Label, label_cells
 from sonarmap.errors import InputError
 from sonarmap.grid import GridGeometry, grid_for
-from sonarmap.integrate import Integration
+from sonarmap.integrate import Fusing, Integration
 from sonarmap.integrators import INTEGRATORS, State
 from sonarmap.io import iter_log, log_options
 from sonarmap.readings import SonarLog
@@ -76,6 +76,10 @@ class FuseResult:
 LogSource = Callable[[], Iterable[SonarLog]]
 """Gives a log's readings in consecutive chunks, afresh each time it is called."""
 
+IntegrationFactory = Callable[[GridGeometry, Config], Fusing]
+"""``factory(grid, config)``: what runs the kernel over the grid, e.g. on a Dask cluster
+(:class:`sonarmap.cluster.ClusterIntegration`); by default this process, ``jobs`` threads."""
+
 
 def fuse(
     logs: Sequence[str | Path],
@@ -85,6 +89,7 @@ def fuse(
     progress: Progress | None = None,
     jobs: int = 1,
     beam_sink: BeamSink | None = None,
+    integration: IntegrationFactory | None = None,
 ) -> FuseResult:
     """Fuse every reading of ``logs``, in order, into one certainty grid.
 
@@ -101,7 +106,7 @@ def fuse(
     """
     options = log_options(config, skip_bad=skip_bad)
     return fuse_sources([functools.partial(iter_log, path, options) for path in logs], config,
-                        progress=progress, jobs=jobs, beam_sink=beam_sink)
+                        progress=progress, jobs=jobs, beam_sink=beam_sink, integration=integration)
 
 
 def fuse_logs(sonar_logs: Sequence[SonarLog], config: Config, *,
@@ -114,13 +119,14 @@ def fuse_logs(sonar_logs: Sequence[SonarLog], config: Config, *,
 
 def fuse_sources(sources: Sequence[LogSource], config: Config, *,
                  progress: Progress | None = None, jobs: int = 1,
-                 beam_sink: BeamSink | None = None) -> FuseResult:
+                 beam_sink: BeamSink | None = None,
+                 integration: IntegrationFactory | None = None) -> FuseResult:
     """Fuse the logs that ``sources`` give, in order: the pipeline of :func:`fuse`.
 
     ``jobs`` threads share the kernel's work; the map is the same bit for bit
-    whatever their number (see :mod:`sonarmap.integrate`).  ``beam_sink`` is
-    told the logs' time span after the first pass and given every chunk's beams
-    after the kernel has taken them.
+    whatever their number (see :mod:`sonarmap.integrate`), or on whatever
+    ``integration`` runs it.  ``beam_sink`` is told the logs' time span after
+    the first pass and given every chunk's beams after the kernel has taken them.
     """
     if not sources:
         raise InputError("no logs to fuse")
@@ -130,11 +136,10 @@ def fuse_sources(sources: Sequence[LogSource], config: Config, *,
     if beam_sink is not None:
         beam_sink.begin(time_span_s)
     integrator = INTEGRATORS[config.integrator.method]
-    state = integrator.create(grid.height, grid.width)
     # readings the readers gave (rows dropped as malformed never reach the kernel)
     total = sum(f.read - f.skipped["malformed_row"] - f.skipped["malformed_message"] for f in facts)
     done = used = 0
-    kernel = Integration(state, grid, config, jobs)
+    kernel = (integration or functools.partial(_in_process, jobs=jobs))(grid, config)
     doorways = []
     try:
         for source, log_facts in zip(sources, facts, strict=True):
@@ -148,6 +153,7 @@ def fuse_sources(sources: Sequence[LogSource], config: Config, *,
                 done += part.stop - part.start
                 if progress is not None:
                     progress(min(done, total), total)
+        state = kernel.finish()
     finally:
         kernel.close()
     doors = join_doorways(doorways)
@@ -156,6 +162,11 @@ def fuse_sources(sources: Sequence[LogSource], config: Config, *,
     summary = _summary(facts, used, len(doors), grid, labels, config, kernel)
     return FuseResult(config, grid, state, integrator.layers, occupancy, labels,
                       tuple(f.path_m for f in facts), summary, doors, time_span_s)
+
+
+def _in_process(grid: GridGeometry, config: Config, jobs: int) -> Integration:
+    state = INTEGRATORS[config.integrator.method].create(grid.height, grid.width)
+    return Integration(state, grid, config, jobs)
 
 
 def _survey(source: LogSource, config: Config) -> LogFacts:
@@ -179,7 +190,7 @@ def _time_span(facts: Sequence[LogFacts]) -> tuple[float, float]:
 
 
 def _summary(facts: Sequence[LogFacts], used: int, doorways: int, grid: GridGeometry,
-             labels: npt.NDArray[np.int8], config: Config, kernel: Integration) -> dict[str, Any]:
+             labels: npt.NDArray[np.int8], config: Config, kernel: Fusing) -> dict[str, Any]:
     logs = [f.accounting for f in facts]
     skipped = sum((f.skipped for f in facts), Counter())
     return {

@@ -18,6 +18,7 @@ from __future__ import annotations
 import os
 import time
 from concurrent.futures import ThreadPoolExecutor
+from typing import Protocol
 
 import numpy as np
 
@@ -46,16 +47,17 @@ def kernel_constants(config: Config, beam_width_rad: float | None = None,
             float(config.safety_circle.confine), *rows)
 
 
-def row_bands(batch: BeamBatch, grid: GridGeometry, max_error_m: float, jobs: int
-              ) -> list[tuple[int, int]]:
-    """At most ``jobs`` bands of rows [lo, hi) covering the grid, with about equal work.
+def row_bands(batch: BeamBatch, grid: GridGeometry, max_error_m: float, jobs: int,
+              rows: tuple[int, int] | None = None) -> list[tuple[int, int]]:
+    """At most ``jobs`` bands of rows [lo, hi) covering ``rows`` (the grid), with about equal work.
 
     A beam's cells are estimated as its sector's area spread evenly over the rows
     its circle of radius R + ε spans; only the balance depends on this estimate.
     """
     height, res = grid.height, grid.resolution_m
-    if jobs <= 1 or height < 2 or len(batch) == 0:
-        return [(0, height)]
+    lo, hi = (0, height) if rows is None else rows
+    if jobs <= 1 or hi - lo < 2 or len(batch) == 0:
+        return [(lo, hi)]
     reach = batch.range_m + max_error_m
     first = np.clip(np.floor((batch.sensor_y_m - reach - grid.origin_y_m) / res), 0, height - 1)
     last = np.clip(np.floor((batch.sensor_y_m + reach - grid.origin_y_m) / res), 0, height - 1)
@@ -64,19 +66,44 @@ def row_bands(batch: BeamBatch, grid: GridGeometry, max_error_m: float, jobs: in
     density = np.zeros(height + 1)
     np.add.at(density, first, per_row)
     np.add.at(density, last + 1, -per_row)
-    row_work = np.cumsum(density[:height])
-    done = np.cumsum(row_work)  # work in rows 0..j
-    cuts = np.searchsorted(done, done[-1] * np.arange(1, jobs) / jobs, side="right")
-    edges = np.unique(np.concatenate([[0], cuts, [height]]))
+    row_work = np.cumsum(density[:height])[lo:hi]
+    done = np.cumsum(row_work)  # work in rows lo..j
+    cuts = lo + np.searchsorted(done, done[-1] * np.arange(1, jobs) / jobs, side="right")
+    edges = np.unique(np.concatenate([[lo], cuts, [hi]]))
     return [(int(lo), int(hi)) for lo, hi in zip(edges[:-1], edges[1:], strict=True) if hi > lo]
 
 
-class Integration:
-    """Fuses chunks of beams into ``state``, in order, keeping the kernel's time and counts."""
+class Fusing(Protocol):
+    """What :func:`sonarmap.fuse.fuse_sources` runs the kernel through: one process's
+    :class:`Integration`, or a cluster's (:class:`sonarmap.cluster.ClusterIntegration`)."""
 
-    def __init__(self, state: State, grid: GridGeometry, config: Config, jobs: int = 1) -> None:
+    cells: int  # cell updates made
+    kernel_s: float
+    compile_s: float
+
+    def integrate(self, chunk: BeamChunk) -> None:
+        """Fuse the beams of ``chunk``, after those of the chunks before it."""
+
+    def finish(self) -> State:
+        """The fused state, once every chunk is in."""
+
+    def close(self) -> None:
+        """Release what the fusion holds (also after a failure)."""
+
+
+class Integration:
+    """Fuses chunks of beams into ``state``, in order, keeping the kernel's time and counts.
+
+    ``rows`` = (lo, hi) updates only the rows lo <= j < hi, exactly as they are in
+    a fusion of the whole grid (one band of :mod:`sonarmap.cluster`'s); the others
+    stay as they are.
+    """
+
+    def __init__(self, state: State, grid: GridGeometry, config: Config, jobs: int = 1,
+                 rows: tuple[int, int] | None = None) -> None:
         self.state, self.grid, self.config = state, grid, config
         self.jobs = max(1, jobs)
+        self.rows = rows
         self.place = (grid.origin_x_m, grid.origin_y_m, grid.resolution_m)
         self.sweep = build_sweep(config.beam.model, config.integrator.method,
                                  config.safety_circle.enabled)
@@ -104,10 +131,13 @@ class Integration:
             self.kernel_s += time.perf_counter() - began
 
     def _call(self, part: BeamBatch, beam_width_rad: float) -> int:
-        bands = row_bands(part, self.grid, self.config.sensors.max_error_m, self.jobs)
+        bands = row_bands(part, self.grid, self.config.sensors.max_error_m, self.jobs, self.rows)
         if self.pool is None or len(bands) == 1:
             return self._run(part, beam_width_rad, bands[0])
         return sum(self.pool.map(lambda rows: self._run(part, beam_width_rad, rows), bands))
+
+    def finish(self) -> State:
+        return self.state
 
     def close(self) -> None:
         if self.pool is not None:
@@ -121,4 +151,4 @@ def default_jobs() -> int:
     return os.cpu_count() or 1
 
 
-__all__ = ["KERNEL_CALL", "Integration", "default_jobs", "kernel_constants", "row_bands"]
+__all__ = ["KERNEL_CALL", "Fusing", "Integration", "default_jobs", "kernel_constants", "row_bands"]
