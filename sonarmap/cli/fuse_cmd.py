@@ -6,16 +6,22 @@ import contextlib
 import sys
 from collections.abc import Iterator, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import click
 
 from sonarmap.cli.errors import reports_errors
 from sonarmap.cli.options import config_options
-from sonarmap.config import load_config
+from sonarmap.cluster import INSTALL_HINT, LOCAL, ClusterIntegration, dask_client
+from sonarmap.config import Config, load_config
+from sonarmap.each import EACH_INDEX, fuse_each
+from sonarmap.errors import InputError
 from sonarmap.fuse import FuseResult, Progress, fuse
 from sonarmap.integrate import default_jobs
 from sonarmap.io.export import OUTPUT_FILES, StagedOutput
+
+if TYPE_CHECKING:
+    from distributed import Client
 
 
 @click.command("fuse")
@@ -28,13 +34,21 @@ from sonarmap.io.export import OUTPUT_FILES, StagedOutput
 @click.option("--skip-bad", is_flag=True,
               help="Skip malformed rows, counting them in summary.json, instead of stopping.")
 @click.option("--jobs", "-j", type=click.IntRange(min=1), default=default_jobs, show_default="all cores",
-              help="Threads sharing the kernel's work; the map is the same whatever their number.")
+              help="Threads sharing the kernel's work (the map is the same whatever their number); "
+                   "with --each, logs fused at once; with --scheduler local, worker processes.")
+@click.option("--scheduler", metavar="ADDRESS",
+              help="Fuse on the Dask cluster whose scheduler is at ADDRESS (tcp://HOST:PORT), or on "
+                   "a LocalCluster of --jobs processes with 'local'; the map is the same.  Needs "
+                   f"{INSTALL_HINT}.")
+@click.option("--each", is_flag=True,
+              help=f"One map per log, each in --out/NAME/ (NAME: the log's stem), indexed in "
+                   f"--out/{EACH_INDEX}; a log that fails does not stop the others.")
 @click.option("--overwrite", is_flag=True, help="Replace the outputs of an earlier run in --out.")
 @click.option("--quiet", "-q", is_flag=True, help="No progress bar and no report on stderr.")
 @reports_errors
 def fuse_command(logs: Sequence[Path], out_dir: str, config_path: Path | None,
                  thresholds_path: Path | None, overrides: Sequence[str], skip_bad: bool,
-                 jobs: int, overwrite: bool, quiet: bool) -> None:
+                 jobs: int, scheduler: str | None, each: bool, overwrite: bool, quiet: bool) -> None:
     """Fuse sonar LOGS into one certainty grid and write the maps to --out.
 
     \b
@@ -64,23 +78,83 @@ def fuse_command(logs: Sequence[Path], out_dir: str, config_path: Path | None,
       summary.json     readings read/used/skipped by reason, grid, timings
 
     \b
+    Many logs, many machines:
+      --each           one map per log, independently: --out/NAME/ holds that
+                       log's outputs (all or none), NAME its stem (logs sharing
+                       a stem: the file name, then -1, -2, ...); --out/each.json
+                       lists every log's directory, status ("ok" or "failed"
+                       with the error) and counts.  Up to --jobs logs at once,
+                       in processes of their own.  Exit 1 if any log failed
+                       (the others' maps are written).
+      --scheduler ADDRESS  run on a Dask cluster (`dask scheduler`, `dask worker
+                       ADDRESS`); `--scheduler local` starts one here with
+                       --jobs worker processes.  Without --each the client reads
+                       the logs and the workers fuse bands of grid rows: the map
+                       is the one of a single process, bit for bit.  With
+                       --each every log is one task, and the workers must see
+                       the logs and --out at the same paths.
+
+    \b
     Exit status: 0 done; 1 bad log or unwritable --out; 2 bad usage or config.
     """
     config = load_config(config_path, overrides, thresholds_path)
-    with StagedOutput(out_dir, overwrite=overwrite) as staged:
-        if staged.recovery and not quiet:
-            click.echo(f"note: {staged.recovery.describe(staged.out_dir)}", err=True)
-        with _progress_bar(enabled=not quiet) as progress:
-            result = fuse(logs, config, skip_bad=skip_bad, progress=progress, jobs=jobs,
-                          beam_sink=staged.beam_sink())
-        staged.write(result)
+    if scheduler not in (None, LOCAL) and _given("jobs"):
+        raise click.UsageError("--jobs sets the workers of --scheduler local; a remote cluster "
+                               "has its own (drop --jobs)")
+    with _cluster(scheduler, jobs) as client:
+        if each:
+            _fuse_each(logs, out_dir, config, skip_bad=skip_bad, overwrite=overwrite, jobs=jobs,
+                       client=client, quiet=quiet)
+            return
+        integration = None if client is None else ClusterIntegration.on(client)
+        with StagedOutput(out_dir, overwrite=overwrite) as staged:
+            if staged.recovery and not quiet:
+                click.echo(f"note: {staged.recovery.describe(staged.out_dir)}", err=True)
+            with _progress_bar(enabled=not quiet, label="fusing readings") as progress:
+                result = fuse(logs, config, skip_bad=skip_bad, progress=progress, jobs=jobs,
+                              beam_sink=staged.beam_sink(), integration=integration)
+            staged.write(result)
     if not quiet:
         _report(result, out_dir)
     click.echo(f"map: {staged.path_of('map.png')}")
 
 
+def _given(parameter: str) -> bool:
+    source = click.get_current_context().get_parameter_source(parameter)
+    return source is click.core.ParameterSource.COMMANDLINE
+
+
 @contextlib.contextmanager
-def _progress_bar(enabled: bool) -> Iterator[Progress | None]:
+def _cluster(scheduler: str | None, jobs: int) -> Iterator[Client | None]:
+    if scheduler is None:
+        yield None
+        return
+    with dask_client(scheduler, workers=jobs) as client:
+        yield client
+
+
+def _fuse_each(logs: Sequence[Path], out_dir: str, config: Config, *, skip_bad: bool, overwrite: bool,
+               jobs: int, client: Client | None, quiet: bool) -> None:
+    with _progress_bar(enabled=not quiet, label="fusing logs") as progress:
+        outcomes = fuse_each(logs, out_dir, config, skip_bad=skip_bad, overwrite=overwrite, jobs=jobs,
+                             client=client, progress=progress)
+    failed = [outcome for outcome in outcomes if not outcome.ok]
+    if not quiet:
+        click.echo(f"wrote {len(outcomes) - len(failed)} of {len(outcomes)} maps into {out_dir}",
+                   err=True)
+    click.echo(f"index: {Path(out_dir) / EACH_INDEX}")
+    if failed:
+        raise InputError(f"{len(failed)} of {len(outcomes)} logs failed (their maps are not written):\n"
+                         + "\n".join(f"  {_naming(outcome.log, outcome.error)}" for outcome in failed))
+
+
+def _naming(log: str, error: str | None) -> str:
+    """The error, with the log's name in front unless it names the log already."""
+    return str(error) if log in str(error) else f"{log}: {error}"
+
+
+@contextlib.contextmanager
+def _progress_bar(enabled: bool, label: str) -> Iterator[Progress | None]:
     """click's progress bar on stderr, when stderr is a terminal."""
     if not enabled or not sys.stderr.isatty():
         yield None
@@ -89,7 +163,7 @@ def _progress_bar(enabled: bool) -> Iterator[Progress | None]:
 
     def progress(done: int, total: int) -> None:
         if not bars:
-            bars.append(click.progressbar(length=total, label="fusing readings", file=sys.stderr))
+            bars.append(click.progressbar(length=total, label=label, file=sys.stderr))
             bars[0].__enter__()
         bars[0].update(done - bars[0].pos)
 
