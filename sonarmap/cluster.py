@@ -151,7 +151,8 @@ class ClusterIntegration:
             return
         if not self.bands:
             self._start(chunk)
-        beams = self.client.scatter(chunk, workers=sorted(set(self.workers)), broadcast=True)
+        beams = self.client.scatter(chunk, workers=sorted(set(self.workers)), broadcast=True,
+                                    hash=False)  # a fresh key: no hashing of the arrays
         self.bands = [self.client.submit(_fused_band, band, beams, self.grid, self.config,
                                          workers=[worker], allow_other_workers=True, pure=False)
                       for band, worker in zip(self.bands, self.workers, strict=True)]

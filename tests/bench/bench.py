@@ -413,6 +413,8 @@ def main() -> None:
     report_jobs(measure_jobs(plan, config, jobs_batch), len(jobs_batch))
     report_io(measure_io(plan, config))
     report_memory(measure_memory(plan, config))
+    from dask_bench import measure_dask, report_dask  # Dask LocalCluster vs one process
+    report_dask(*measure_dask(plan is QUICK, room_log))
 
 
 if __name__ == "__main__":

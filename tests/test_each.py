@@ -1,0 +1,102 @@
+"""fuse --each: one map per log, each its own output set, indexed in each.json (without Dask;
+the cluster's executor is tested in test_cluster.py)."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from sonarmap.cli import main
+from sonarmap.config import load_config
+from sonarmap.each import EACH_INDEX, fuse_each, map_dirs
+from sonarmap.errors import InputError, OutputError
+from sonarmap.fuse import fuse
+from sonarmap.io.export import OUTPUT_FILES
+
+ROOT = Path(__file__).resolve().parents[1]
+LAB = ROOT / "samples" / "laboratory.csv"
+OFFICE = ROOT / "samples" / "office.csv"
+
+
+def test_map_dirs_are_stems_unless_logs_share_them() -> None:
+    assert map_dirs([Path("a/run.csv"), Path("b/other.mcap")]) == ["run", "other"]
+    assert map_dirs([Path("a/run.csv"), Path("a/run.mcap"), Path("x.csv")]) == [
+        "run.csv", "run.mcap", "x"]
+    assert map_dirs([Path("a/run.csv"), Path("b/run.csv"), Path("b/run.mcap")]) == [
+        "run.csv-1", "run.csv-2", "run.mcap"]
+
+
+def test_a_log_given_twice_is_an_error(tmp_path: Path) -> None:
+    with pytest.raises(InputError, match="given more than once"):
+        map_dirs([LAB, ROOT / "samples" / ".." / "samples" / "laboratory.csv"])
+
+
+def _bad_log(directory: Path, name: str = "bad.csv") -> Path:
+    bad = directory / name
+    bad.write_text("time,x,y,theta,sensor,range\n0,1,1,0,0,1.5\n0.1,1,1,0,1,n/a\n")
+    return bad
+
+
+def test_each_log_gets_its_own_map_and_a_failing_one_does_not_stop_the_others(tmp_path: Path) -> None:
+    config = load_config()
+    out = tmp_path / "maps"
+    outcomes = fuse_each([LAB, _bad_log(tmp_path), OFFICE], out, config)
+    assert [o.ok for o in outcomes] == [True, False, True]
+    assert "bad.csv:3: column 'range' = 'n/a'" in str(outcomes[1].error)
+    for log, name in ((LAB, "laboratory"), (OFFICE, "office")):
+        assert sorted(p.name for p in (out / name).iterdir()) == sorted(OUTPUT_FILES)
+        alone = fuse([log], config)
+        with np.load(out / name / "grid.npz") as written:
+            assert np.array_equal(written["log_odds"], alone.state[0])
+            assert np.array_equal(written["labels"], alone.labels)
+    assert not (out / "bad").exists()  # all outputs or none
+    index = json.loads((out / EACH_INDEX).read_text())
+    assert (index["ok"], index["failed"]) == (2, 1)
+    lab, bad, office = index["logs"]
+    assert (lab["log"], lab["out_dir"], lab["status"]) == (str(LAB), "laboratory", "ok")
+    assert lab["readings"]["read"] == json.loads((out / "laboratory" / "summary.json").read_text())[
+        "readings"]["read"]
+    assert sum(lab["labels"].values()) == lab["grid"]["width"] * lab["grid"]["height"]
+    assert bad["status"] == "failed" and "n/a" in bad["error"] and bad["out_dir"] == "bad"
+    assert office["out_dir"] == "office"
+
+
+def test_a_second_run_needs_overwrite(tmp_path: Path) -> None:
+    config = load_config()
+    fuse_each([LAB], tmp_path, config)
+    with pytest.raises(OutputError, match="would overwrite each.json"):
+        fuse_each([LAB], tmp_path, config)
+    assert [o.ok for o in fuse_each([LAB], tmp_path, config, overwrite=True)] == [True]
+
+
+def test_each_on_the_command_line_in_two_processes_with_logs_of_one_stem(tmp_path: Path) -> None:
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    first, second = tmp_path / "a" / "run.csv", tmp_path / "b" / "run.csv"
+    shutil.copy(LAB, first)
+    shutil.copy(OFFICE, second)
+    bad = _bad_log(tmp_path)
+    out = tmp_path / "maps"
+    result = CliRunner().invoke(main, ["fuse", "--each", str(first), str(second), str(bad),
+                                       "-o", str(out), "-j", "2"])
+    assert result.exit_code == 1
+    assert f"1 of 3 logs failed (their maps are not written):\n  {bad}:3: column 'range'" in result.output
+    assert f"index: {out / EACH_INDEX}" in result.output
+    index = json.loads((out / EACH_INDEX).read_text())
+    assert [(e["out_dir"], e["status"]) for e in index["logs"]] == [
+        ("run.csv-1", "ok"), ("run.csv-2", "ok"), ("bad", "failed")]
+    with np.load(out / "run.csv-2" / "grid.npz") as written:
+        assert np.array_equal(written["labels"], fuse([OFFICE], load_config()).labels)
+
+
+def test_fuse_help_explains_each_and_scheduler() -> None:
+    result = CliRunner().invoke(main, ["fuse", "--help"])
+    assert result.exit_code == 0
+    for text in ("--each", "each.json", "--scheduler ADDRESS", "LocalCluster",
+                 "pip install 'sonarmap[distributed]'", "bit for bit"):
+        assert text in result.output, text
