@@ -30,6 +30,7 @@ one per worker thread.
 from __future__ import annotations
 
 import contextlib
+import logging
 from collections import deque
 from collections.abc import Iterator
 from dataclasses import dataclass, replace
@@ -73,7 +74,7 @@ def dask_client(scheduler: str, *, workers: int | None = None, timeout_s: float 
         if scheduler == LOCAL:
             cluster = stack.enter_context(LocalCluster(
                 n_workers=workers or default_jobs(), threads_per_worker=1, processes=True,
-                dashboard_address=None))
+                dashboard_address=None, silence_logs=logging.ERROR))  # not its chatter on stderr
             client = stack.enter_context(Client(cluster))
         else:
             try:

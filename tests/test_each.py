@@ -68,10 +68,12 @@ def test_each_log_gets_its_own_map_and_a_failing_one_does_not_stop_the_others(tm
 
 def test_a_second_run_needs_overwrite(tmp_path: Path) -> None:
     config = load_config()
-    fuse_each([LAB], tmp_path, config)
+    calls: list[tuple[int, int]] = []
+    fuse_each([LAB, OFFICE], tmp_path, config, progress=lambda done, total: calls.append((done, total)))
+    assert calls == [(1, 2), (2, 2)]
     with pytest.raises(OutputError, match="would overwrite each.json"):
         fuse_each([LAB], tmp_path, config)
-    assert [o.ok for o in fuse_each([LAB], tmp_path, config, overwrite=True)] == [True]
+    assert [o.ok for o in fuse_each([LAB, OFFICE], tmp_path, config, overwrite=True)] == [True, True]
 
 
 def test_each_on_the_command_line_in_two_processes_with_logs_of_one_stem(tmp_path: Path) -> None:

@@ -110,7 +110,7 @@ def fuse_command(logs: Sequence[Path], out_dir: str, config_path: Path | None,
         with StagedOutput(out_dir, overwrite=overwrite) as staged:
             if staged.recovery and not quiet:
                 click.echo(f"note: {staged.recovery.describe(staged.out_dir)}", err=True)
-            with _progress_bar(enabled=not quiet, label="fusing readings") as progress:
+            with _progress_bar(enabled=not quiet) as progress:
                 result = fuse(logs, config, skip_bad=skip_bad, progress=progress, jobs=jobs,
                               beam_sink=staged.beam_sink(), integration=integration)
             staged.write(result)
@@ -154,7 +154,7 @@ def _naming(log: str, error: str | None) -> str:
 
 
 @contextlib.contextmanager
-def _progress_bar(enabled: bool, label: str) -> Iterator[Progress | None]:
+def _progress_bar(enabled: bool, label: str = "fusing readings") -> Iterator[Progress | None]:
     """click's progress bar on stderr, when stderr is a terminal."""
     if not enabled or not sys.stderr.isatty():
         yield None
