@@ -38,7 +38,7 @@ from typing import TYPE_CHECKING, Any
 
 from sonarmap.batch import BeamChunk
 from sonarmap.config import Config
-from sonarmap.errors import InputError
+from sonarmap.errors import ClusterError
 from sonarmap.grid import GridGeometry
 from sonarmap.integrate import Integration, default_jobs, row_bands
 from sonarmap.integrators import INTEGRATORS, State
@@ -63,24 +63,24 @@ def dask_client(scheduler: str, *, workers: int | None = None, timeout_s: float 
     or of a LocalCluster of ``workers`` processes, one thread each (default: one per core),
     for ``scheduler`` = ``"local"``; closed (and the LocalCluster stopped) on leaving.
 
-    Raises :class:`InputError` when Dask is not installed or the scheduler does not answer.
+    Raises :class:`ClusterError` when Dask is not installed or the scheduler does not answer.
     """
     try:
         from distributed import Client, LocalCluster
     except ImportError as err:
-        raise InputError(f"--scheduler needs Dask's distributed scheduler, which is not installed; "
+        raise ClusterError(f"--scheduler needs Dask's distributed scheduler, which is not installed; "
                          f"install it with: {INSTALL_HINT}") from err
     with contextlib.ExitStack() as stack:
         if scheduler == LOCAL:
             cluster = stack.enter_context(LocalCluster(
                 n_workers=workers or default_jobs(), threads_per_worker=1, processes=True,
-                dashboard_address=None, silence_logs=logging.ERROR))  # not its chatter on stderr
+                dashboard_address=":0", silence_logs=logging.ERROR))  # any free port; no chatter
             client = stack.enter_context(Client(cluster))
         else:
             try:
                 client = stack.enter_context(Client(scheduler, timeout=timeout_s))
             except (OSError, ValueError) as err:
-                raise InputError(f"--scheduler {scheduler}: no Dask scheduler answered there "
+                raise ClusterError(f"--scheduler {scheduler}: no Dask scheduler answered there "
                                  f"({err}); give its address as tcp://HOST:PORT, or "
                                  f"'{LOCAL}' for a cluster on this machine") from err
         yield client
@@ -91,7 +91,7 @@ def worker_slots(client: Client) -> list[str]:
     workers = client.scheduler_info()["workers"]
     slots = [address for address, info in sorted(workers.items()) for _ in range(info["nthreads"])]
     if not slots:
-        raise InputError("the Dask cluster has no workers; start some (dask worker SCHEDULER) "
+        raise ClusterError("the Dask cluster has no workers; start some (dask worker SCHEDULER) "
                          "and run again")
     return slots
 
@@ -125,6 +125,18 @@ def _fused_band(band: Band, chunk: BeamChunk, grid: GridGeometry, config: Config
 def _rows_only(band: Band) -> Band:
     lo, hi = band.rows
     return replace(band, state=band.state[:, lo:hi].copy())
+
+
+def _result(future: Future) -> Band:
+    """The band ``future`` computes; a lost worker is a :class:`ClusterError`."""
+    from distributed import KilledWorker
+
+    try:
+        band: Band = future.result()
+    except KilledWorker as err:
+        raise ClusterError(f"the Dask cluster lost the workers of a task ({err}); "
+                           f"check the workers' memory and logs, and run again") from err
+    return band
 
 
 class ClusterIntegration:
@@ -175,14 +187,13 @@ class ClusterIntegration:
         wait(futures)
         for future in futures:
             if future.status == "error":
-                future.result()
+                _result(future)
 
     def finish(self) -> State:
         state = INTEGRATORS[self.config.integrator.method].create(self.grid.height, self.grid.width)
         if not self.bands:
             return state
-        bands: list[Band] = self.client.gather([self.client.submit(_rows_only, band, pure=False)
-                                                for band in self.bands])
+        bands = [_result(self.client.submit(_rows_only, band, pure=False)) for band in self.bands]
         for band in bands:
             lo, hi = band.rows
             state[:, lo:hi] = band.state

@@ -47,3 +47,8 @@ class InputError(SonarmapError):
 
 class OutputError(SonarmapError):
     """Raised when the output directory cannot be created or written, or would be overwritten."""
+
+
+class ClusterError(SonarmapError):
+    """Raised when a Dask cluster cannot do the work: Dask missing, no scheduler at the
+    address, no workers, or a worker lost during the run."""

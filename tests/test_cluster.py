@@ -18,7 +18,7 @@ from sonarmap.cli import main
 from sonarmap.cluster import ClusterIntegration, dask_client, worker_slots
 from sonarmap.config import load_config
 from sonarmap.each import EACH_INDEX, fuse_each
-from sonarmap.errors import InputError
+from sonarmap.errors import ClusterError
 from sonarmap.fuse import fuse, fuse_logs, fuse_sources
 from sonarmap.integrate import Integration
 from sonarmap.integrators import INTEGRATORS
@@ -146,7 +146,7 @@ def test_each_with_scheduler_on_the_command_line(address: str, tmp_path: Path) -
 def test_without_dask_scheduler_says_how_to_install_it(monkeypatch: pytest.MonkeyPatch,
                                                        tmp_path: Path) -> None:
     monkeypatch.setitem(sys.modules, "distributed", None)  # import distributed now fails
-    with pytest.raises(InputError, match=r"pip install 'sonarmap\[distributed\]'"), \
+    with pytest.raises(ClusterError, match=r"pip install 'sonarmap\[distributed\]'"), \
             dask_client("local"):
         pass
     result = CliRunner().invoke(main, ["fuse", str(LAB), "-o", str(tmp_path / "out"),
@@ -157,6 +157,13 @@ def test_without_dask_scheduler_says_how_to_install_it(monkeypatch: pytest.Monke
 
 
 def test_a_scheduler_that_does_not_answer_is_named() -> None:
-    with pytest.raises(InputError, match=r"--scheduler tcp://127\.0\.0\.1:9: no Dask scheduler"), \
+    with pytest.raises(ClusterError, match=r"--scheduler tcp://127\.0\.0\.1:9: no Dask scheduler"), \
             dask_client("tcp://127.0.0.1:9", timeout_s=1.0):
         pass
+
+
+def test_a_cluster_without_workers_is_named() -> None:
+    with distributed.LocalCluster(n_workers=0, processes=False, dashboard_address=":0") as cluster, \
+            distributed.Client(cluster) as empty, \
+            pytest.raises(ClusterError, match="the Dask cluster has no workers"):
+        worker_slots(empty)
