@@ -32,9 +32,9 @@ from __future__ import annotations
 import contextlib
 import logging
 from collections import deque
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, replace
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from sonarmap.batch import BeamChunk
 from sonarmap.config import Config
@@ -68,8 +68,8 @@ def dask_client(scheduler: str, *, workers: int | None = None, timeout_s: float 
     try:
         from distributed import Client, LocalCluster
     except ImportError as err:
-        raise ClusterError(f"--scheduler needs Dask's distributed scheduler, which is not installed; "
-                         f"install it with: {INSTALL_HINT}") from err
+        raise ClusterError(f"--scheduler needs Dask's distributed scheduler, which is not "
+                           f"installed; install it with: {INSTALL_HINT}") from err
     with contextlib.ExitStack() as stack:
         if scheduler == LOCAL:
             cluster = stack.enter_context(LocalCluster(
@@ -155,7 +155,7 @@ class ClusterIntegration:
         self.kernel_s = self.compile_s = 0.0
 
     @classmethod
-    def on(cls, client: Client) -> Any:
+    def on(cls, client: Client) -> Callable[[GridGeometry, Config], ClusterIntegration]:
         """The factory :func:`sonarmap.fuse.fuse` takes as ``integration``."""
         return lambda grid, config: cls(client, grid, config)
 
@@ -193,7 +193,8 @@ class ClusterIntegration:
         state = INTEGRATORS[self.config.integrator.method].create(self.grid.height, self.grid.width)
         if not self.bands:
             return state
-        bands = [_result(self.client.submit(_rows_only, band, pure=False)) for band in self.bands]
+        rows = [self.client.submit(_rows_only, band, pure=False) for band in self.bands]
+        bands = [_result(future) for future in rows]
         for band in bands:
             lo, hi = band.rows
             state[:, lo:hi] = band.state
