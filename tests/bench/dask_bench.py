@@ -4,8 +4,9 @@
 :data:`sonarmap.io.CHUNK_READINGS`) at 0.1 and 0.02 m: in this process with one
 thread, in this process with every core (``--jobs``), and on a LocalCluster of one
 single-threaded worker process per core (:mod:`sonarmap.cluster`), whose start is
-not timed.  Ratios are to the one-thread run of the same resolution, timed in the
-same run.  The maps are checked equal to the one-thread map (they are, bit for bit).
+not timed; each the best of :data:`REPEATS` runs.  Ratios are to the one-thread run
+of the same resolution, timed in the same run.  The maps are checked equal to the
+one-thread map (they are, bit for bit).
 
 A last row fuses with a kernel that does nothing: reading the log twice and making
 the beams, the client's serial share of a cluster run, which bounds its speedup
@@ -14,6 +15,7 @@ the beams, the client's serial share of a cluster run, which bounds its speedup
 
 from __future__ import annotations
 
+import math
 import tempfile
 import time
 from collections.abc import Callable
@@ -32,6 +34,7 @@ from sonarmap.io.native_mcap import write_native_mcap
 from sonarmap.readings import SonarLog
 
 RoomLog = Callable[[int, SensorConfig], SonarLog]
+REPEATS = 2
 
 
 @dataclass(frozen=True)
@@ -61,13 +64,14 @@ class _NoKernel:
 
 def measure_dask(quick: bool, room_log: RoomLog) -> tuple[int, list[DaskRow]]:
     """(readings, rows): see the module docstring."""
-    readings = 4_000 if quick else 300_000
+    readings = 4_000 if quick else 200_000
     workers = default_jobs()
     rows = []
     with tempfile.TemporaryDirectory() as temp, dask_client("local", workers=workers) as client:
         config = load_config()
         log = write_native_mcap(f"{temp}/room.mcap", room_log(readings, config.sensors))
-        fuse([log], config, integration=ClusterIntegration.on(client))  # workers compile / load
+        for warm_up in ({}, {"integration": ClusterIntegration.on(client)}):
+            fuse([log], config, **warm_up)  # compiles, or loads the kernel from numba's cache
         for resolution_m in (0.1, 0.02):
             config = load_config(None, [f"grid.resolution_m={resolution_m}"])
             runs = {"one process, 1 thread": {},
@@ -77,9 +81,11 @@ def measure_dask(quick: bool, room_log: RoomLog) -> tuple[int, list[DaskRow]]:
                     "reading + beams alone (no kernel)": {"integration": _NoKernel}}
             first: tuple[float, np.ndarray] | None = None
             for how, options in runs.items():
-                began = time.perf_counter()
-                result = fuse([log], config, **options)
-                seconds = time.perf_counter() - began
+                seconds = math.inf
+                for _ in range(REPEATS):
+                    began = time.perf_counter()
+                    result = fuse([log], config, **options)
+                    seconds = min(seconds, time.perf_counter() - began)
                 if first is None:
                     first = (seconds, result.state)
                 elif options.get("integration") is not _NoKernel:
