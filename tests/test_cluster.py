@@ -9,6 +9,7 @@ import sys
 from collections.abc import Iterator
 from pathlib import Path
 
+import distributed  # the test extra installs it: CI tests on a real LocalCluster
 import numpy as np
 import pytest
 from click.testing import CliRunner
@@ -23,8 +24,6 @@ from sonarmap.fuse import fuse, fuse_logs, fuse_sources
 from sonarmap.integrate import Integration
 from sonarmap.integrators import INTEGRATORS
 from sonarmap.io import iter_log, log_options, read_log
-
-distributed = pytest.importorskip("distributed")
 
 ROOT = Path(__file__).resolve().parents[1]
 LAB = ROOT / "samples" / "laboratory.csv"

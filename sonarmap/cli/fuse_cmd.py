@@ -95,7 +95,8 @@ def fuse_command(logs: Sequence[Path], out_dir: str, config_path: Path | None,
                        the logs and --out at the same paths.
 
     \b
-    Exit status: 0 done; 1 bad log or unwritable --out; 2 bad usage or config.
+    Exit status: 0 done; 1 bad log, unwritable --out, a failed --each log or an
+    unusable Dask cluster; 2 bad usage or config.
     """
     config = load_config(config_path, overrides, thresholds_path)
     if scheduler not in (None, LOCAL) and _given("jobs"):
