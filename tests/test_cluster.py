@@ -3,6 +3,7 @@ the map is the one of a single process, bit for bit, on a real LocalCluster."""
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
 import sys
@@ -166,3 +167,22 @@ def test_a_cluster_without_workers_is_named() -> None:
             distributed.Client(cluster) as empty, \
             pytest.raises(ClusterError, match="the Dask cluster has no workers"):
         worker_slots(empty)
+
+
+def test_an_error_in_a_task_stops_the_fusion_where_it_happened(client: distributed.Client) -> None:
+    """A task that raises on a worker raises in the client, at the latest when the bands are
+    collected, and closing cancels what is still queued."""
+    config = load_config()
+    log = read_log(LAB, log_options(config))
+    grid = fuse_logs([log], config).grid
+    chunk = beams_from_logs([log], config)[1]
+    broken = dataclasses.replace(chunk, beam_width_rad=np.empty(0))  # the task indexes past it
+    kernel = ClusterIntegration(client, grid, config)
+    try:
+        with pytest.raises(IndexError):
+            kernel.integrate(chunk)
+            kernel.integrate(broken)
+            kernel.finish()
+    finally:
+        kernel.close()
+    assert kernel.bands == [] and not kernel.in_flight
