@@ -8,30 +8,41 @@ not timed; each the best of :data:`REPEATS` runs.  Ratios are to the one-thread 
 of the same resolution, timed in the same run.  The maps are checked equal to the
 one-thread map (they are, bit for bit).
 
-A last row fuses with a kernel that does nothing: reading the log twice and making
-the beams, the client's serial share of a cluster run, which bounds its speedup
-(the workers' share, the kernel, shrinks with their number; this does not).
+Then the scheme :mod:`sonarmap.cluster` did not choose, on the same cluster: each
+worker reads the log and makes every beam itself, for its band of rows (no beams
+sent; the reading and the beams done once per band).  A last row fuses with a
+kernel that does nothing: reading the log twice and making the beams, the client's
+serial share of a cluster run, which bounds its speedup (the workers' share, the
+kernel, shrinks with their number; this does not).
 """
 
 from __future__ import annotations
 
 import math
+import sys
 import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
 
+import cloudpickle
 import numpy as np
 
-from sonarmap.batch import BeamChunk
+from sonarmap.batch import BeamChunk, beams_from_logs
 from sonarmap.cluster import ClusterIntegration, dask_client
 from sonarmap.config import Config, SensorConfig, load_config
 from sonarmap.fuse import fuse
 from sonarmap.grid import GridGeometry
-from sonarmap.integrate import default_jobs
+from sonarmap.integrate import Integration, default_jobs, row_bands
 from sonarmap.integrators import INTEGRATORS, State
+from sonarmap.io import log_options, read_log
 from sonarmap.io.native_mcap import write_native_mcap
 from sonarmap.readings import SonarLog
+
+if TYPE_CHECKING:
+    from distributed import Client
 
 RoomLog = Callable[[int, SensorConfig], SonarLog]
 REPEATS = 2
@@ -66,32 +77,67 @@ def measure_dask(quick: bool, room_log: RoomLog) -> tuple[int, list[DaskRow]]:
     """(readings, rows): see the module docstring."""
     readings = 4_000 if quick else 200_000
     workers = default_jobs()
-    rows = []
+    rows: list[DaskRow] = []
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])  # workers cannot import this file
     with tempfile.TemporaryDirectory() as temp, dask_client("local", workers=workers) as client:
         config = load_config()
         log = write_native_mcap(f"{temp}/room.mcap", room_log(readings, config.sensors))
-        for warm_up in ({}, {"integration": ClusterIntegration.on(client)}):
-            fuse([log], config, **warm_up)  # compiles, or loads the kernel from numba's cache
+        for integration in (None, ClusterIntegration.on(client)):
+            fuse([log], config, integration=integration)  # compiles, or loads numba's cached kernel
         for resolution_m in (0.1, 0.02):
             config = load_config(None, [f"grid.resolution_m={resolution_m}"])
-            runs = {"one process, 1 thread": {},
-                    f"one process, --jobs {workers}": {"jobs": workers},
-                    f"LocalCluster, {workers} x 1 thread": {
-                        "integration": ClusterIntegration.on(client)},
-                    "reading + beams alone (no kernel)": {"integration": _NoKernel}}
-            first: tuple[float, np.ndarray] | None = None
-            for how, options in runs.items():
+            one = fuse([log], config).state
+            first: float | None = None
+            for how, run in _runs(log, config, client, workers).items():
                 seconds = math.inf
                 for _ in range(REPEATS):
                     began = time.perf_counter()
-                    result = fuse([log], config, **options)
+                    state = run()
                     seconds = min(seconds, time.perf_counter() - began)
-                if first is None:
-                    first = (seconds, result.state)
-                elif options.get("integration") is not _NoKernel:
-                    assert np.array_equal(result.state, first[1]), f"{how} changed the map"
-                rows.append(DaskRow(resolution_m, how, seconds, first[0] / seconds))
+                    assert state is None or np.array_equal(state, one), f"{how} changed the map"
+                first = first or seconds
+                rows.append(DaskRow(resolution_m, how, seconds, first / seconds))
     return readings, rows
+
+
+def _runs(log: Path, config: Config, client: Client, workers: int
+          ) -> dict[str, Callable[[], State | None]]:
+    """What to time: each gives the map's state (None: no map)."""
+    batch = beams_from_logs([read_log(log, log_options(config))], config)[1].batch
+    grid = fuse([log], config, integration=_NoKernel).grid
+    bands = row_bands(batch, grid, config.sensors.max_error_m, workers)
+
+    def workers_read() -> State:
+        return _placed(grid, config, client.gather(
+            [client.submit(_band_read_by_worker, log, config, band, pure=False) for band in bands]))
+
+    def no_kernel() -> None:
+        fuse([log], config, integration=_NoKernel)
+
+    return {"one process, 1 thread": lambda: fuse([log], config).state,
+            f"one process, --jobs {workers}": lambda: fuse([log], config, jobs=workers).state,
+            f"LocalCluster, {workers} x 1 thread": lambda: fuse(
+                [log], config, integration=ClusterIntegration.on(client)).state,
+            "LocalCluster, workers read the log": workers_read,
+            "reading + beams alone (no kernel)": no_kernel}
+
+
+def _band_read_by_worker(log: Path, config: Config, rows: tuple[int, int]
+                         ) -> tuple[tuple[int, int], State]:
+    """The other scheme: a worker reads the log and makes every beam itself, for its band."""
+    def integration(grid: GridGeometry, config: Config) -> Integration:
+        state = INTEGRATORS[config.integrator.method].create(grid.height, grid.width)
+        return Integration(state, grid, config, rows=rows)
+
+    state = fuse([log], config, integration=integration).state
+    return rows, state[:, rows[0]:rows[1]].copy()
+
+
+def _placed(grid: GridGeometry, config: Config, bands: list[tuple[tuple[int, int], State]]) -> State:
+    state = INTEGRATORS[config.integrator.method].create(grid.height, grid.width)
+    for (lo, hi), band in bands:
+        state[:, lo:hi] = band
+    return state
 
 
 def report_dask(readings: int, rows: list[DaskRow]) -> None:
