@@ -59,7 +59,7 @@ class EachOutcome:
 def map_dirs(logs: Sequence[Path]) -> list[str]:
     """A directory name for each log's map: its stem; logs sharing a stem get their file
     name, and logs sharing that too (``a/run.csv``, ``b/run.csv``) ``-1``, ``-2``, ... after
-    it in the order given.
+    it in the order given.  ``log-`` goes before a name sonarmap uses in ``DIR`` itself.
 
     Raises :class:`InputError` for a log given twice.
     """
@@ -72,12 +72,14 @@ def map_dirs(logs: Sequence[Path]) -> list[str]:
     dirs = []
     for log in logs:
         if stems[log.stem] == 1:
-            dirs.append(log.stem)
+            name = log.stem
         elif names[log.name] == 1:
-            dirs.append(log.name)
+            name = log.name
         else:
             numbered[log.name] += 1
-            dirs.append(f"{log.name}-{numbered[log.name]}")
+            name = f"{log.name}-{numbered[log.name]}"
+        # not the index, nor a name the output set's recovery would take for its own and remove
+        dirs.append(f"log-{name}" if name == EACH_INDEX or name.startswith(".sonarmap-") else name)
     return dirs
 
 

@@ -29,6 +29,8 @@ def test_map_dirs_are_stems_unless_logs_share_them() -> None:
         "run.csv", "run.mcap", "x"]
     assert map_dirs([Path("a/run.csv"), Path("b/run.csv"), Path("b/run.mcap")]) == [
         "run.csv-1", "run.csv-2", "run.mcap"]
+    assert map_dirs([Path("each.json.csv"), Path(".sonarmap-staging-x.csv")]) == [
+        "log-each.json", "log-.sonarmap-staging-x"]
 
 
 def test_a_log_given_twice_is_an_error(tmp_path: Path) -> None:

@@ -8,6 +8,11 @@ not timed; each the best of :data:`REPEATS` runs.  Ratios are to the one-thread 
 of the same resolution, timed in the same run.  The maps are checked equal to the
 one-thread map (they are, bit for bit).
 
+Wall times move with the machine's load, so each row also gives the CPU time of
+this process and of the busiest worker process, and *bound*: one thread's CPU time
+over the busier of the two, the speedup the run would have with a core for each
+(the kernel's threads in one process count in this process's time).
+
 Then the scheme :mod:`sonarmap.cluster` did not choose, on the same cluster: each
 worker reads the log and makes every beam itself, for its band of rows (no beams
 sent; the reading and the beams done once per band).  A last row fuses with a
@@ -29,6 +34,7 @@ from typing import TYPE_CHECKING
 
 import cloudpickle
 import numpy as np
+import psutil
 
 from sonarmap.batch import BeamChunk, beams_from_logs
 from sonarmap.cluster import ClusterIntegration, dask_client
@@ -54,6 +60,9 @@ class DaskRow:
     how: str
     seconds: float
     ratio: float  # one thread's seconds / these
+    client_cpu_s: float  # this process's CPU time (all its threads)
+    worker_cpu_s: float  # the busiest worker process's
+    bound: float  # one thread's CPU time / the busier of these two
 
 
 class _NoKernel:
@@ -87,17 +96,27 @@ def measure_dask(quick: bool, room_log: RoomLog) -> tuple[int, list[DaskRow]]:
         for resolution_m in (0.1, 0.02):
             config = load_config(None, [f"grid.resolution_m={resolution_m}"])
             one = fuse([log], config).state
-            first: float | None = None
+            first: tuple[float, float] | None = None
             for how, run in _runs(log, config, client, workers).items():
-                seconds = math.inf
+                best = (math.inf, math.inf, math.inf)
                 for _ in range(REPEATS):
-                    began = time.perf_counter()
+                    workers_before, began, cpu = client.run(_cpu_s), time.perf_counter(), time.process_time()
                     state = run()
-                    seconds = min(seconds, time.perf_counter() - began)
+                    seconds, cpu = time.perf_counter() - began, time.process_time() - cpu
+                    worker_cpu = max(after - workers_before[worker]
+                                     for worker, after in client.run(_cpu_s).items())
+                    best = min(best, (seconds, cpu, worker_cpu))
                     assert state is None or np.array_equal(state, one), f"{how} changed the map"
-                first = first or seconds
-                rows.append(DaskRow(resolution_m, how, seconds, first / seconds))
+                first = first or (best[0], best[1])
+                rows.append(DaskRow(resolution_m, how, best[0], first[0] / best[0], best[1], best[2],
+                                    first[1] / max(best[1], best[2])))
     return readings, rows
+
+
+def _cpu_s() -> float:
+    """This process's CPU seconds (run on each worker)."""
+    times = psutil.Process().cpu_times()
+    return float(times.user + times.system)
 
 
 def _runs(log: Path, config: Config, client: Client, workers: int
@@ -143,7 +162,11 @@ def _placed(grid: GridGeometry, config: Config, bands: list[tuple[tuple[int, int
 def report_dask(readings: int, rows: list[DaskRow]) -> None:
     print(f"\nfuse on Dask (default config, one native MCAP log of {readings:,} readings; "
           f"maps identical to one thread's)")
-    print(f"{'res m':>5} {'how':<36} {'seconds':>8} {'rd/s':>9} {'vs 1 thread':>11}")
+    print(f"{'res m':>5} {'how':<36} {'seconds':>8} {'rd/s':>9} {'vs 1 thread':>11}  "
+          f"{'CPU s: client':>13} {'worker':>6} {'bound':>6}")
     for row in rows:
         print(f"{row.resolution_m:5.2f} {row.how:<36} {row.seconds:8.2f} "
-              f"{readings / row.seconds:9,.0f} {row.ratio:10.2f}x")
+              f"{readings / row.seconds:9,.0f} {row.ratio:10.2f}x  {row.client_cpu_s:13.2f} "
+              f"{row.worker_cpu_s:6.2f} {row.bound:5.2f}x")
+    print("bound: one thread's CPU time / that of the busier of the client and a worker, the "
+          "speedup with a core for each (wall times move with the machine's load; CPU times less)")
