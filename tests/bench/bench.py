@@ -433,6 +433,8 @@ def main() -> None:
     sizes = tuple(n for n in (QUICK_SIZES if args.quick else FULL_SIZES)
                   if args.scale_max is None or n <= args.scale_max)
     report_scale(measure_scale(sizes, config.sensors))
+    from dask_bench import measure_dask, report_dask  # Dask LocalCluster vs one process
+    report_dask(*measure_dask(plan is QUICK, room_log))
 
 
 if __name__ == "__main__":
