@@ -41,6 +41,11 @@ if TYPE_CHECKING:
     from sonarmap.batch import BeamBatch
 
 F32 = np.float32
+LANES = 8
+"""Cells per SIMD vector of the walker's loops (8 float64 in AVX-512, 8 float32 in AVX): the
+geometry of each row and the evidence of each beam are computed for a whole number of
+vectors, into padding at the end of the work array, so no loop ends in scalar iterations
+(at 0.1 m a row has about 20 cells: its last few, one at a time, cost as much as the rest)."""
 
 
 @register_jitable
@@ -164,9 +169,11 @@ def fill_geometry(geometry: Any, spans: Any, j0: int, j1: int, sx: float, sy: fl
         x0 = origin_x_m + (spans[j, 0] + 0.5) * resolution_m - sx
         dy = origin_y_m + (j + 0.5) * resolution_m - sy
         # a view indexed from 0: the compiler then knows no index is negative (numba wraps
-        # negative indices), which lets it vectorise the row
-        cell = geometry[:, q:q + n]
-        for t in range(n):
+        # negative indices), which lets it vectorise the row; a whole number of vectors
+        # long, its cells past the row's end overwritten by the next row's
+        padded = padded_count(n)
+        cell = geometry[:, q:q + padded]
+        for t in range(padded):
             dx = x0 + t * resolution_m
             dist_sq = dx * dx + dy * dy
             cell[0, t] = dist_sq
@@ -175,6 +182,12 @@ def fill_geometry(geometry: Any, spans: Any, j0: int, j1: int, sx: float, sy: fl
             cell[3, t] = dist_sq - range_m * range_m
             cell[4, t] = weight if dist_sq <= end_sq else np.float32(0.0)
         q += n
+
+
+@register_jitable(inline='always')
+def padded_count(cells: int) -> int:
+    """``cells`` rounded up to a whole number of :data:`LANES`."""
+    return (cells + LANES - 1) // LANES * LANES
 
 
 Sweep = Callable[..., int]
@@ -261,8 +274,10 @@ def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: boo
             longest = max(longest, reach_m(range_m[k], max_error_m, occ_weight[k]))
         # per beam cell: the geometry of fill_geometry, then evidence 0 and 1; allocated
         # once, so the loop over a beam's cells stays free of allocation (and vectorises)
-        work = np.empty((7, min(max_sector_cells(longest, beam_width_rad, resolution_m),
-                                height * width)), dtype=np.float32)
+        # (zeros, not garbage: the padding past a beam's last row is computed too, and a
+        # subnormal there would slow the vector units)
+        work = np.zeros((7, min(max_sector_cells(longest, beam_width_rad, resolution_m),
+                                height * width) + LANES), dtype=np.float32)
         cells = 0
         for k in range(range_m.size):
             sx, sy, yaw, r = sensor_x_m[k], sensor_y_m[k], sensor_yaw_rad[k], range_m[k]
@@ -277,14 +292,14 @@ def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: boo
             fill_geometry(work, spans, j0, j1, sx, sy, ux, uy, r, end, empty_weight[k],
                           origin_x_m, origin_y_m, resolution_m)
             r32, m32, wo32 = F32(r), F32(safe_radius_m[k]), F32(occ_weight[k])
-            for q in range(count):  # the vectorised loops: float32, no state, no branches that stay
+            for q in range(padded_count(count)):  # the vectorised loops: float32, no state, no branches
                 delta = math.sqrt(work[0, q])
                 an = angular32(bearing32(work[1, q], work[2, q], delta), width32)
                 work[5, q] = work[4, q] * an * emptiness(delta, r32, error32, m32)
                 work[6, q] = wo32 * an * occupancy(work[3, q] / (delta + r32), r32, error32)
             # a loop of its own: one chain of dependent divisions and polynomials per cell is
             # too long for the processor to overlap enough cells
-            for q in range(count):
+            for q in range(padded_count(count)):
                 work[5, q], work[6, q] = evidence(work[5, q], work[6, q], confidence32)
             q = 0
             for j in range(j0, j1 + 1):
