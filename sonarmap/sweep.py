@@ -34,6 +34,7 @@ from numba.extending import register_jitable
 from sonarmap.beams import BEAM_MODELS, angular32, empty_region_end_m, safety_emptiness32
 from sonarmap.config import BeamModelName, IntegratorName
 from sonarmap.decay import decay_multiplier
+from sonarmap.gap import LANES, gap_cuts, gap_pays, padded_count, place_row_evidence
 from sonarmap.integrators import INTEGRATORS
 from sonarmap.vecmath import bearing32
 
@@ -41,11 +42,7 @@ if TYPE_CHECKING:
     from sonarmap.batch import BeamBatch
 
 F32 = np.float32
-LANES = 8
-"""Cells per SIMD vector of the walker's loops (8 float64 in AVX-512, 8 float32 in AVX): the
-geometry of each row and the evidence of each beam are computed for a whole number of
-vectors, into padding at the end of the work array, so no loop ends in scalar iterations
-(at 0.1 m a row has about 20 cells: its last few, one at a time, cost as much as the rest)."""
+
 
 
 @register_jitable
@@ -150,44 +147,50 @@ def sector_spans(spans: Any, sx: float, sy: float, r_max: float, uy: float, lx: 
     return j0, j1, cells
 
 
-@register_jitable
-def fill_geometry(geometry: Any, spans: Any, j0: int, j1: int, sx: float, sy: float, ux: float,
-                  uy: float, range_m: float, empty_end_m: float, empty_weight: float,
-                  origin_x_m: float, origin_y_m: float, resolution_m: float) -> None:
-    """Per beam cell q, row by row, the float32 inputs of the evidence, from float64 geometry.
+@register_jitable(inline='always')
+def fill_geometry(geometry: Any, spans: Any, cuts: Any, j0: int, j1: int, sx: float, sy: float,
+                  ux: float, uy: float, range_m: float, empty_end_m: float, gap_end_m: float,
+                  empty_weight: float, origin_x_m: float, origin_y_m: float, resolution_m: float
+                  ) -> int:
+    """Per beam cell q outside the gap, row by row, the float32 inputs of the evidence, from float64.
 
     geometry[0..4, q]: δ², cross and dot of the axis with the offset v from the transducer
     (|v| sin θ, |v| cos θ), δ² - R² (from which δ - R follows without cancellation), and
     the empty-region weight (``empty_weight`` if δ <= ``empty_end_m``, else 0; decided on
-    the exact δ², so a cell on the region's edge is where float64 puts it).
+    the exact δ², so a cell on the region's edge is where float64 puts it).  The gap
+    (:mod:`sonarmap.gap`) lies between ``empty_end_m`` and ``gap_end_m`` (none if
+    ``gap_end_m`` is no larger); each row's cuts go to ``cuts[j]``.  Returns the number
+    of cells written.
     """
     end_sq = empty_end_m * empty_end_m if empty_end_m >= 0.0 else -1.0
+    range_sq = range_m * range_m
     weight = np.float32(empty_weight)
     q = 0
     for j in range(j0, j1 + 1):
         n = max(spans[j, 1] - spans[j, 0] + 1, 0)
         x0 = origin_x_m + (spans[j, 0] + 0.5) * resolution_m - sx
         dy = origin_y_m + (j + 0.5) * resolution_m - sy
-        # a view indexed from 0: the compiler then knows no index is negative (numba wraps
-        # negative indices), which lets it vectorise the row; a whole number of vectors
-        # long, its cells past the row's end overwritten by the next row's
-        padded = padded_count(n)
-        cell = geometry[:, q:q + padded]
-        for t in range(padded):
-            dx = x0 + t * resolution_m
-            dist_sq = dx * dx + dy * dy
-            cell[0, t] = dist_sq
-            cell[1, t] = ux * dy - uy * dx
-            cell[2, t] = ux * dx + uy * dy
-            cell[3, t] = dist_sq - range_m * range_m
-            cell[4, t] = weight if dist_sq <= end_sq else np.float32(0.0)
-        q += n
-
-
-@register_jitable(inline='always')
-def padded_count(cells: int) -> int:
-    """``cells`` rounded up to a whole number of :data:`LANES`."""
-    return (cells + LANES - 1) // LANES * LANES
+        c0, c1, c2, c3 = gap_cuts(x0, dy, resolution_m, n, empty_end_m, gap_end_m)
+        cuts[j, 0], cuts[j, 1], cuts[j, 2], cuts[j, 3] = c0, c1, c2, c3
+        starts, stops = (0, c1, c3), (c0, c2, n)
+        for run in range(3):  # the row's cells outside the gap: [0, c0), [c1, c2), [c3, n)
+            t0, cells = starts[run], stops[run] - starts[run]
+            # a view indexed from 0: the compiler then knows no index is negative (numba
+            # wraps negative indices), which lets it vectorise the run; a whole number of
+            # vectors long, its cells past the run's end overwritten by the next run's
+            padded = padded_count(cells)
+            cell = geometry[:, q:q + padded]
+            x_first = x0 + t0 * resolution_m
+            for t in range(padded):
+                dx = x_first + t * resolution_m
+                dist_sq = dx * dx + dy * dy
+                cell[0, t] = dist_sq
+                cell[1, t] = ux * dy - uy * dx
+                cell[2, t] = ux * dx + uy * dy
+                cell[3, t] = dist_sq - range_sq
+                cell[4, t] = weight if dist_sq <= end_sq else np.float32(0.0)
+            q += cells
+    return q
 
 
 Sweep = Callable[..., int]
@@ -269,14 +272,17 @@ def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: boo
         cos_half, sin_half = math.cos(0.5 * beam_width_rad), math.sin(0.5 * beam_width_rad)
         width32, error32, confidence32 = F32(beam_width_rad), F32(max_error_m), F32(max_confidence)
         spans = np.zeros((height, 2), dtype=np.int64)
+        cuts = np.zeros((height, 4), dtype=np.int64)
+        gap_evidence = evidence(F32(0.0), F32(0.0), confidence32)
         longest = 0.0
         for k in range(range_m.size):
             longest = max(longest, reach_m(range_m[k], max_error_m, occ_weight[k]))
-        # per beam cell: the geometry of fill_geometry, then evidence 0 and 1; allocated
+        # per beam cell: the geometry of fill_geometry, then evidence 0 and 1 in row order,
+        # then (for a beam with a gap) evidence 0 and 1 of the cells outside it; allocated
         # once, so the loop over a beam's cells stays free of allocation (and vectorises)
         # (zeros, not garbage: the padding past a beam's last row is computed too, and a
         # subnormal there would slow the vector units)
-        work = np.zeros((7, min(max_sector_cells(longest, beam_width_rad, resolution_m),
+        work = np.zeros((9, min(max_sector_cells(longest, beam_width_rad, resolution_m),
                                 height * width) + LANES), dtype=np.float32)
         cells = 0
         for k in range(range_m.size):
@@ -289,18 +295,28 @@ def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: boo
                                          resolution_m, width, height, row_lo, row_hi)
             end = empty_region_end_m(r, max_error_m, safe_radius_m[k],
                                      safety_circle and confine_to_safety_circle != 0.0)
-            fill_geometry(work, spans, j0, j1, sx, sy, ux, uy, r, end, empty_weight[k],
-                          origin_x_m, origin_y_m, resolution_m)
+            gap_end = r - max_error_m
+            if not gap_pays(end, gap_end, beam_width_rad, resolution_m, j1 - j0 + 1):
+                gap_end = -1.0  # fill_geometry then takes every cell
+            kept = fill_geometry(work, spans, cuts, j0, j1, sx, sy, ux, uy, r, end, gap_end,
+                                 empty_weight[k], origin_x_m, origin_y_m, resolution_m)
+            ev0, ev1 = (5, 6) if kept == count else (7, 8)
             r32, m32, wo32 = F32(r), F32(safe_radius_m[k]), F32(occ_weight[k])
-            for q in range(padded_count(count)):  # the vectorised loops: float32, no state, no branches
+            for q in range(padded_count(kept)):  # the vectorised loops: float32, no state, no branches
                 delta = math.sqrt(work[0, q])
                 an = angular32(bearing32(work[1, q], work[2, q], delta), width32)
-                work[5, q] = work[4, q] * an * emptiness(delta, r32, error32, m32)
-                work[6, q] = wo32 * an * occupancy(work[3, q] / (delta + r32), r32, error32)
+                work[ev0, q] = work[4, q] * an * emptiness(delta, r32, error32, m32)
+                work[ev1, q] = wo32 * an * occupancy(work[3, q] / (delta + r32), r32, error32)
             # a loop of its own: one chain of dependent divisions and polynomials per cell is
             # too long for the processor to overlap enough cells
-            for q in range(padded_count(count)):
-                work[5, q], work[6, q] = evidence(work[5, q], work[6, q], confidence32)
+            for q in range(padded_count(kept)):
+                work[ev0, q], work[ev1, q] = evidence(work[ev0, q], work[ev1, q], confidence32)
+            if kept < count:
+                p, q = 0, 0
+                for j in range(j0, j1 + 1):
+                    n = max(spans[j, 1] - spans[j, 0] + 1, 0)
+                    p = place_row_evidence(work, (7, 8), (5, 6), p, q, n, cuts, j, gap_evidence)
+                    q += n
             q = 0
             for j in range(j0, j1 + 1):
                 n = max(spans[j, 1] - spans[j, 0] + 1, 0)

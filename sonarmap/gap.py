@@ -1,0 +1,128 @@
+"""The gap of a beam: the cells a reading gives no evidence, found per row so the walker skips them.
+
+With the confined safety circle (§4 and beyond), emptiness ends at min(R, M) - ε and
+occupancy starts at R - ε: the cells whose centres lie between the two circles get
+f_E = f_O = 0, so their evidence is the integrator's evidence of (0, 0) whatever their
+bearing.  On the reference workload two thirds of a beam's cells lie there.  The walker
+computes the geometry and evidence of the other cells only (in one flat run, as
+before), then lays the evidence out row by row with the gap's constant in between
+(:func:`place_row_evidence`), so the update sees every cell of the beam as before.
+
+A row of the beam meets the gap in at most two runs of cells, described by four cuts
+c0 <= c1 <= c2 <= c3 (offsets into the row's n cells): cells [c0, c1) and [c2, c3) are
+in the gap, [0, c0), [c1, c2) and [c3, n) are not.  The cuts are conservative: a cell
+is put in the gap only if its squared distance lies beyond the empty region's end and
+within R - ε by a relative margin (:data:`MARGIN`) far wider than any rounding, so a
+cell on either edge keeps the walker's own exact float64 decision.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numba.extending import register_jitable
+
+MARGIN = 1e-9
+"""Relative margin on squared distances: rounding of the cuts' arithmetic is below 1e-15."""
+
+LANES = 8
+"""Cells per SIMD vector of the walker's loops (8 float64 in AVX-512, 8 float32 in AVX): the
+geometry of each run of cells and the evidence of each beam are computed for a whole number
+of vectors, into padding at the end of the work array, so no loop ends in scalar iterations
+(at 0.1 m a row has about 20 cells: its last few, one at a time, cost as much as the rest)."""
+
+
+GAP_CELLS_PER_ROW = 24.0
+"""Skip a beam's gap only if it holds at least this many cells per row of the beam: cutting a
+row and placing its evidence costs about as much as the geometry and evidence of 24 cells
+(measured on the reference workload: at 0.1 m, with about 14 gap cells a row, skipping the
+gap of every beam made the walker 1.25x slower; at 0.02 m, about 70, 1.67x faster)."""
+
+
+@register_jitable
+def gap_pays(empty_end_m: float, gap_end_m: float, beam_width_rad: float, resolution_m: float,
+             rows: int) -> bool:
+    """Whether the gap between the circles of radius ``empty_end_m`` and ``gap_end_m`` holds
+    enough cells (its area over Δ², with ω) for skipping it to pay (:data:`GAP_CELLS_PER_ROW`)."""
+    if gap_end_m <= 0.0 or gap_end_m <= empty_end_m:
+        return False
+    inner = max(empty_end_m, 0.0)
+    cells = 0.5 * beam_width_rad * (gap_end_m * gap_end_m - inner * inner) / (resolution_m * resolution_m)
+    return cells >= GAP_CELLS_PER_ROW * rows
+
+
+@register_jitable(inline='always')
+def padded_count(cells: int) -> int:
+    """``cells`` rounded up to a whole number of :data:`LANES`."""
+    return (cells + LANES - 1) // LANES * LANES
+
+
+@register_jitable
+def disk_run(x0: float, dy: float, resolution_m: float, n: int, radius_sq: float
+             ) -> tuple[int, int]:
+    """Offsets [a, b) of the row's cells x0 + t·Δ (t < n, at height dy) with x² + dy² <= radius_sq.
+
+    An empty run is returned as a = b (anywhere in [0, n]).
+    """
+    room = radius_sq - dy * dy
+    if room < 0.0:
+        return 0, 0
+    half = math.sqrt(room)
+    a = max(math.ceil((-half - x0) / resolution_m), 0)
+    b = min(math.floor((half - x0) / resolution_m) + 1, n)
+    return (a, b) if a < b else (0, 0)
+
+
+@register_jitable
+def gap_cuts(x0: float, dy: float, resolution_m: float, n: int, empty_end_m: float,
+             gap_end_m: float) -> tuple[int, int, int, int]:
+    """The cuts (c0, c1, c2, c3) of the gap between the circles of radius ``empty_end_m``
+    and ``gap_end_m`` in one row (see the module's docstring); (n, n, n, n) if none."""
+    if gap_end_m <= 0.0 or gap_end_m <= empty_end_m:
+        return n, n, n, n
+    ia, ib = disk_run(x0, dy, resolution_m, n, gap_end_m * gap_end_m * (1.0 - MARGIN))
+    if ia == ib:
+        return n, n, n, n
+    ea, eb = ia, ia  # no cell can be in the empty region
+    if empty_end_m >= 0.0:
+        ea, eb = disk_run(x0, dy, resolution_m, n, empty_end_m * empty_end_m * (1.0 + MARGIN))
+    if ea == eb:
+        return ia, ib, ib, ib
+    c1 = min(max(ea, ia), ib)
+    c2 = min(max(eb, c1), ib)
+    return ia, c1, c2, ib
+
+
+@register_jitable(inline='always')
+def place_row_evidence(work: Any, sources: tuple[int, int], targets: tuple[int, int], p: int,
+                       q: int, n: int, cuts: Any, j: int, gap_evidence: tuple[Any, Any]) -> int:
+    """Lay one row's evidence out in row order: its cells outside the gap from the flat run
+    at ``p`` of rows ``sources``, the gap's constant inside, into rows ``targets`` at ``q``;
+    ``cuts[j]`` are the row's cuts.  Returns the flat run's offset after the row.
+
+    Indexed with unsigned integers, not through views (whose reference counts, atomic
+    operations, the compiler keeps in these loops): numba then knows no index is negative.
+    """
+    c0, c1, c2, c3 = cuts[j, 0], cuts[j, 1], cuts[j, 2], cuts[j, 3]
+    bounds = (0, c0, c1, c2, c3, n)
+    for piece in range(5):  # outside, gap, outside, gap, outside
+        cells = bounds[piece + 1] - bounds[piece]
+        padded = padded_count(cells)
+        to, start = np.uint64(q), np.uint64(p)
+        for layer in range(2):
+            # each a whole number of vectors long; the next piece overwrites the excess
+            target = targets[layer]
+            if piece % 2 == 1:
+                value = gap_evidence[layer]
+                for t in range(padded):
+                    work[target, to + np.uint64(t)] = value
+            else:
+                source = sources[layer]
+                for t in range(padded):
+                    work[target, to + np.uint64(t)] = work[source, start + np.uint64(t)]
+        q += cells
+        if piece % 2 == 0:
+            p += cells
+    return p
