@@ -32,6 +32,7 @@ import numpy as np
 from sonarmap.config import RosConfig, SensorConfig
 from sonarmap.errors import InputError, LogFormatError
 from sonarmap.io.atomic import open_input
+from sonarmap.io.csv_blocks import BLOCK_BYTES, Floats, parse_block
 from sonarmap.readings import SonarLog
 
 POSE_COLUMNS = ("time", "x", "y", "theta")
@@ -64,29 +65,42 @@ class LogOptions:
         return self.sensors if self.sensors is not None else SensorConfig(count=self.sensor_count)
 
 
-def iter_csv_log(path: Path, options: LogOptions, chunk_readings: int) -> Iterator[SonarLog]:
+def iter_csv_log(path: Path, options: LogOptions, chunk_readings: int, *,
+                 by_blocks: bool = True) -> Iterator[SonarLog]:
     """Read a CSV log in chunks of ``chunk_readings`` readings (the last one carries the rest).
 
     Raises :class:`LogFormatError` naming the line, column and value, or
-    :class:`InputError` for a log without readings.
+    :class:`InputError` for a log without readings.  ``by_blocks=False`` reads
+    it row by row only (the reference the block parser, :mod:`csv_blocks`, is
+    tested against); the result is the same.
     """
-    lines = _numbered_lines(path)
-    header = next(lines, None)
-    if header is None:
+    units = _units(path) if by_blocks else _reference_units(path)
+    first = next(units, None)  # the header row alone
+    if first is None:
         raise InputError(f"{path}: empty log (no header row, no readings)")
+    header = first[0]
     columns = _parse_header(path, *header, options)
     parser = _RowParser(str(path), columns, options)
     readings = 0
-    for number, text in lines:
-        try:
-            parser.parse(number, text)
-        except LogFormatError as err:
-            if not options.skip_bad:
-                raise
-            parser.skip(err)
-        if len(parser.rows["time"]) >= chunk_readings:
-            readings += chunk_readings
-            yield parser.take()
+    for unit in units:
+        if isinstance(unit, _Block):
+            values = parser.parse_block(unit.data)
+            if values is not None:
+                for chunk in parser.extend(values, unit.number, chunk_readings):
+                    readings += len(chunk)
+                    yield chunk
+                continue
+            unit = _text_lines(path, unit.data, unit.number, "utf-8")
+        for number, text in unit:
+            try:
+                parser.parse(number, text)
+            except LogFormatError as err:
+                if not options.skip_bad:
+                    raise
+                parser.skip(err)
+            if len(parser.rows["time"]) >= chunk_readings:
+                readings += chunk_readings
+                yield parser.take()
     if not readings and not parser.rows["time"]:
         if parser.problems:
             raise InputError(f"{path}: no usable readings: all {parser.skipped.total()} rows "
@@ -95,19 +109,100 @@ def iter_csv_log(path: Path, options: LogOptions, chunk_readings: int) -> Iterat
     yield parser.take()
 
 
+def _reference_units(path: Path) -> Iterator[list[tuple[int, str]] | Iterator[tuple[int, str]]]:
+    """The header row, then the other rows, read row by row by :func:`_numbered_lines`."""
+    lines = _numbered_lines(path)
+    header = next(lines, None)
+    if header is not None:
+        yield [header]
+        yield lines
+
+
 def _numbered_lines(path: Path) -> Iterator[tuple[int, str]]:
-    """(line number, text) of each non-blank, non-comment line.
+    """(line number, text) of each non-blank, non-comment line, read row by row (the reference).
 
     Any line ending (LF, CRLF, CR) is accepted; bytes that are not UTF-8 are kept
     as surrogates by the decoder so the error can name their line.
     """
     with open_input(path, encoding="utf-8-sig", errors="surrogateescape", newline=None) as handle:
         for number, raw in enumerate(handle, start=1):
-            text = raw.strip()
-            if _UNDECODABLE.search(text):
-                raise LogFormatError(str(path), number, "not UTF-8 text")
-            if text and not text.startswith("#"):
-                yield number, text
+            yield from _line(path, number, raw)
+
+
+def _line(path: Path, number: int, raw: str) -> Iterator[tuple[int, str]]:
+    """The line, unless it is blank or a comment; an error if it holds undecodable bytes."""
+    text = raw.strip()
+    if _UNDECODABLE.search(text):
+        raise LogFormatError(str(path), number, "not UTF-8 text")
+    if text and not text.startswith("#"):
+        yield number, text
+
+
+@dataclass(frozen=True)
+class _Block:
+    """Whole lines of the file from line ``number`` on, ending in ``\\n``, with no ``\\r``."""
+
+    number: int
+    data: bytes
+
+
+def _units(path: Path) -> Iterator[list[tuple[int, str]] | Iterator[tuple[int, str]] | _Block]:
+    """The file's header row, then its other rows as :func:`_numbered_lines` reads them, in blocks.
+
+    A block holding a ``\\r`` (a CR ends a line too) comes as its lines, and so
+    do the blocks up to the header row; the rest of the header's block is a block.
+    """
+    number = 1
+    header = None
+    for data in _blocks(path):
+        if header is not None and b"\r" not in data:
+            yield _Block(number, data)
+            number += data.count(b"\n")
+            continue
+        encoding = "utf-8" if number > 1 else "utf-8-sig"
+        lines = _text_lines(path, data, number, encoding)
+        if header is None:
+            header = next(lines, None)
+            if header is None:
+                number += len(_translated(data, encoding))
+                continue
+            yield [header]
+            if b"\r" not in data:
+                cut = 0
+                for _ in range(header[0] - number + 1):
+                    cut = data.index(b"\n", cut) + 1
+                if cut < len(data):
+                    yield _Block(header[0] + 1, data[cut:])
+                number += data.count(b"\n")
+                continue
+        yield lines
+        number += len(_translated(data, encoding))
+
+
+def _blocks(path: Path) -> Iterator[bytes]:
+    """The file in blocks of whole lines, about :data:`BLOCK_BYTES` each; each ends in ``\\n``."""
+    with open_input(path, "rb") as handle:
+        rest = b""
+        while data := handle.read(BLOCK_BYTES):
+            data = rest + data
+            cut = data.rfind(b"\n") + 1
+            if cut:
+                yield data[:cut]
+            rest = data[cut:]
+        if rest:
+            yield rest + b"\n"  # the same lines: a line end at the end of the file adds none
+
+
+def _translated(data: bytes, encoding: str) -> list[str]:
+    """The block's lines as text, line ends (LF, CRLF, CR) dropped."""
+    text = data.decode(encoding, "surrogateescape").replace("\r\n", "\n").replace("\r", "\n")
+    return text.split("\n")[:-1]  # data ends in a line end
+
+
+def _text_lines(path: Path, data: bytes, number: int, encoding: str) -> Iterator[tuple[int, str]]:
+    """:func:`_numbered_lines` of a block whose first line is line ``number``."""
+    for offset, raw in enumerate(_translated(data, encoding)):
+        yield from _line(path, number + offset, raw)
 
 
 def _parse_header(path: Path, number: int, text: str, options: LogOptions) -> list[str | None]:
@@ -223,6 +318,28 @@ class _RowParser:
                 name, raw,
             )
         return value
+
+    def parse_block(self, data: bytes) -> dict[str, Floats] | None:
+        """:func:`~sonarmap.io.csv_blocks.parse_block` of rows following those parsed so far."""
+        count = self.options.sensor_count
+        return parse_block(data, self.columns, MAX_INDEX + 1 if self.has_mounts else count,
+                           MAX_INDEX + 1, self.last_time, self.last_scan)
+
+    def extend(self, values: dict[str, Floats], number: int,
+               chunk_readings: int) -> Iterator[SonarLog]:
+        """Append a block's rows (lines ``number`` on), yielding a chunk each time one fills up."""
+        times = values["time"]
+        done = 0
+        while done < len(times):
+            part = slice(done, done + chunk_readings - len(self.rows["time"]))
+            for name, column in values.items():
+                self.rows[name].frombytes(column[part].tobytes())
+            done = min(part.stop, len(times))
+            if len(self.rows["time"]) >= chunk_readings:
+                yield self.take()
+        self.last_time, self.last_time_line = float(times[-1]), number + len(times) - 1
+        if SCAN_COLUMN in values:
+            self.last_scan = float(values[SCAN_COLUMN][-1])
 
     def skip(self, err: LogFormatError) -> None:
         self.skipped["malformed_row"] += 1

@@ -1,0 +1,160 @@
+"""The CSV log reader's fast path: a block of whole lines parsed at once with numpy.
+
+:func:`parse_block` takes a few hundred kilobytes of rows (cut at a line end,
+ending in ``\\n``) and splits, converts and checks every field with vectorised
+operations.  It only answers when its answer is certainly the per-row
+reference's (:class:`sonarmap.io.csv_log._RowParser`); for anything else it
+returns ``None`` and the caller parses the block row by row, so errors, skips
+and values stay the reference's.  It declines a block with
+
+- a byte outside ``0-9 . - + , \\n`` and ASCII letters (whitespace, ``\\r``,
+  ``#`` comments, ``_``, quotes, non-ASCII or undecodable bytes), or a line
+  whose field count is wrong (blank lines included);
+- a known column's field that Python's ``float()`` rejects, a non-finite pose
+  or mount, a negative range other than ``-inf``, an empty field outside
+  ``range``;
+- a ``sensor`` or ``scan`` field that is not plain digits (``int()`` accepts
+  ``+3`` and ``3_0``; declining is exact for those), beyond
+  :data:`~sonarmap.io.csv_log.MAX_INDEX`, or a sensor outside the configured
+  ring when no mounts are given;
+- time or scan numbers that decrease, within the block or from the last row
+  before it.
+
+Numbers are converted exactly as ``float()`` does.  A plain decimal
+``[-]digits[.digits]`` whose digits, read as one integer *m*, satisfy
+*m* <= 2**53, with *f* digits after the point, is ``m / 10**f``: both are
+exact doubles (*f* <= 18 < 23), so the one IEEE division is the correctly
+rounded value, which is what ``float()`` returns (Clinger's fast path, "How to
+read floating point numbers accurately", PLDI 1990).  Every other field
+(exponents, ``inf``, ``nan``, 17-digit ``repr`` output beyond 2**53) goes
+through ``float()`` itself.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+Floats = npt.NDArray[np.float64]
+Ints = npt.NDArray[np.int64]
+
+BLOCK_BYTES = 1 << 19  # ~14,000 rows of a typical log
+_EXACT_MANTISSA = 2**53
+_MAX_DIGITS = 18  # 10**18 < 2**63: a field's digits read as one int64
+_WIDEST = 24  # a longer field is not plain (float() reads it)
+
+_ALLOWED = np.zeros(256, dtype=np.bool_)  # the bytes a block may hold; any other: the reference
+for _first, _last in (("0", "9"), ("a", "z"), ("A", "Z")):
+    _ALLOWED[ord(_first):ord(_last) + 1] = True
+_ALLOWED[[ord(c) for c in ".-+,\n"]] = True
+_POW10 = 10.0 ** np.arange(_MAX_DIGITS + 1)  # exact: 10**k is 5**k * 2**k and 5**18 < 2**53
+
+
+class _Column:
+    """One column's fields in a block, read digit by digit across all rows at once."""
+
+    def __init__(self, block: bytes, data: npt.NDArray[np.uint8], starts: Ints, ends: Ints) -> None:
+        self.block, self.starts, self.ends = block, starts, ends
+        lengths = ends - starts
+        self.blank = lengths == 0
+        self.negative = data[starts] == ord("-")  # a blank field's start is its separator
+        mantissa = np.zeros(len(starts), dtype=np.int64)
+        digits = np.zeros(len(starts), dtype=np.int64)
+        fraction = np.zeros(len(starts), dtype=np.int64)
+        point = np.zeros(len(starts), dtype=np.bool_)
+        odd = lengths > _WIDEST
+        for offset in range(min(int(lengths.max(initial=0)), _WIDEST)):
+            inside = offset < lengths
+            byte = data[starts + offset]  # data is padded: no field's offset runs off its end
+            digit = byte - np.uint8(ord("0"))
+            is_digit = (digit < 10) & inside
+            is_point = (byte == ord(".")) & inside
+            mantissa = np.where(is_digit, mantissa * 10 + digit, mantissa)
+            digits += is_digit
+            fraction += is_digit & point
+            odd |= is_point & point
+            point |= is_point
+            sign = self.negative & (offset == 0)
+            odd |= inside & ~is_digit & ~is_point & ~sign
+        self.mantissa, self.fraction, self.point = mantissa, fraction, point
+        # [-]digits[.digits] (at least one digit) whose digits, as one integer, are an exact double
+        self.plain = ~odd & (digits >= 1) & (digits <= _MAX_DIGITS) & (mantissa <= _EXACT_MANTISSA)
+
+    def floats(self, empty: float | None) -> Floats | None:
+        """The fields as ``float()`` reads them (module doc); ``None`` if one is not a number.
+
+        An empty field is ``empty``, or not a number when that is ``None``.
+        """
+        values = self.mantissa / _POW10[np.where(self.plain, self.fraction, 0)]
+        values = np.where(self.negative, -values, values)
+        if self.blank.any():
+            if empty is None:
+                return None
+            values[self.blank] = empty
+        others = np.flatnonzero(~self.plain & ~self.blank)
+        if len(others):
+            spans = zip(self.starts[others].tolist(), self.ends[others].tolist(), strict=True)
+            try:
+                values[others] = [float(self.block[start:end]) for start, end in spans]
+            except ValueError:
+                return None
+        return values
+
+    def indices(self, limit: int) -> Floats | None:
+        """The fields as integers in [0, ``limit``); ``None`` unless all are plain digits."""
+        if not (self.plain & ~self.point & ~self.negative).all() or (self.mantissa >= limit).any():
+            return None
+        return self.mantissa.astype(np.float64)
+
+
+def parse_block(block: bytes, columns: list[str | None], sensor_limit: int, index_limit: int,
+                last_time: float, last_scan: float) -> dict[str, Floats] | None:
+    """Each known column's values (float64, as the reference stores them), or ``None``: see the module.
+
+    ``sensor_limit`` is one past the largest sensor index allowed, ``index_limit``
+    one past the largest scan number; ``last_time`` and ``last_scan`` are the
+    previous row's (``-inf`` before the first).
+    """
+    data = np.frombuffer(block + b"\n" * _WIDEST, dtype=np.uint8)
+    if not _ALLOWED[data].all():
+        return None
+    separators = np.flatnonzero((data[:len(block)] == ord(",")) | (data[:len(block)] == ord("\n")))
+    rows = block.count(b"\n")
+    width = len(columns)
+    if not rows or len(separators) != rows * width:
+        return None
+    ends = separators.reshape(rows, width)
+    if not (data[ends[:, -1]] == ord("\n")).all():
+        return None  # then every row has width - 1 commas and ends at its own line end
+    starts = np.empty_like(ends)
+    starts[:, 0] = np.concatenate(([0], ends[:-1, -1] + 1))
+    starts[:, 1:] = ends[:, :-1] + 1
+    values: dict[str, Floats] = {}
+    for position, name in enumerate(columns):
+        if name is None:
+            continue
+        fields = _Column(block, data, starts[:, position], ends[:, position])
+        if name == "sensor":
+            column = fields.indices(sensor_limit)
+        elif name == "scan":
+            column = fields.indices(index_limit)
+        elif name == "range":
+            column = fields.floats(np.inf)
+            if column is not None and ((column < 0) & (column != -np.inf)).any():
+                return None
+        else:
+            column = fields.floats(None)
+            if column is not None and not np.isfinite(column).all():
+                return None
+        if column is None:
+            return None
+        values[name] = column
+    if not _non_decreasing(values["time"], last_time):
+        return None
+    if "scan" in values and not _non_decreasing(values["scan"], last_scan):
+        return None
+    return values
+
+
+def _non_decreasing(values: Floats, last: float) -> bool:
+    return bool(values[0] >= last and (values[1:] >= values[:-1]).all())
