@@ -75,9 +75,10 @@ def iter_csv_log(path: Path, options: LogOptions, chunk_readings: int, *,
     tested against); the result is the same.
     """
     units = _units(path) if by_blocks else _reference_units(path)
-    first = next(units, None)  # the header row alone
+    first = next(units, None)
     if first is None:
         raise InputError(f"{path}: empty log (no header row, no readings)")
+    assert isinstance(first, list)  # both start with the header row alone
     header = first[0]
     columns = _parse_header(path, *header, options)
     parser = _RowParser(str(path), columns, options)
