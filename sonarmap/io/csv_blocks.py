@@ -43,10 +43,10 @@ _EXACT_MANTISSA = 2**53
 _MAX_DIGITS = 18  # 10**18 < 2**63: a field's digits read as one int64
 _WIDEST = 24  # a longer field is not plain (float() reads it)
 
-_ALLOWED = np.zeros(256, dtype=np.bool_)  # the bytes a block may hold; any other: the reference
-for _first, _last in (("0", "9"), ("a", "z"), ("A", "Z")):
-    _ALLOWED[ord(_first):ord(_last) + 1] = True
-_ALLOWED[[ord(c) for c in ".-+,\n"]] = True
+_ALLOWED = b"0123456789.-+,\n" + bytes(range(ord("a"), ord("z") + 1)) \
+    + bytes(range(ord("A"), ord("Z") + 1))  # the bytes a block may hold; any other: the reference
+_COMMA_TO_LINE_END = bytes.maketrans(b",", b"\n")
+_WORDS = ((b"inf", np.inf), (b"-inf", -np.inf), (b"nan", np.nan))  # float() of each
 _POW10 = 10.0 ** np.arange(_MAX_DIGITS + 1)  # exact: 10**k is 5**k * 2**k and 5**18 < 2**53
 
 
@@ -54,31 +54,29 @@ class _Column:
     """One column's fields in a block, read digit by digit across all rows at once."""
 
     def __init__(self, block: bytes, data: npt.NDArray[np.uint8], starts: Ints, ends: Ints) -> None:
-        self.block, self.starts, self.ends = block, starts, ends
-        lengths = ends - starts
+        self.block, self.data, self.starts = block, data, starts
+        self.lengths = lengths = ends - starts
         self.blank = lengths == 0
         self.negative = data[starts] == ord("-")  # a blank field's start is its separator
         mantissa = np.zeros(len(starts), dtype=np.int64)
-        digits = np.zeros(len(starts), dtype=np.int64)
-        fraction = np.zeros(len(starts), dtype=np.int64)
-        point = np.zeros(len(starts), dtype=np.bool_)
-        odd = lengths > _WIDEST
+        digits = np.zeros(len(starts), dtype=np.uint8)
+        points = np.zeros(len(starts), dtype=np.uint8)
+        fraction = np.zeros(len(starts), dtype=np.uint8)
+        at = starts.copy()
         for offset in range(min(int(lengths.max(initial=0)), _WIDEST)):
             inside = offset < lengths
-            byte = data[starts + offset]  # data is padded: no field's offset runs off its end
+            byte = data[at]  # data is padded: no field's offset runs off its end
+            at += 1
             digit = byte - np.uint8(ord("0"))
             is_digit = (digit < 10) & inside
-            is_point = (byte == ord(".")) & inside
             mantissa = np.where(is_digit, mantissa * 10 + digit, mantissa)
             digits += is_digit
-            fraction += is_digit & point
-            odd |= is_point & point
-            point |= is_point
-            sign = self.negative & (offset == 0)
-            odd |= inside & ~is_digit & ~is_point & ~sign
-        self.mantissa, self.fraction, self.point = mantissa, fraction, point
+            fraction += is_digit & (points > 0)
+            points += (byte == ord(".")) & inside
+        self.mantissa, self.fraction, self.point = mantissa, fraction, points > 0
         # [-]digits[.digits] (at least one digit) whose digits, as one integer, are an exact double
-        self.plain = ~odd & (digits >= 1) & (digits <= _MAX_DIGITS) & (mantissa <= _EXACT_MANTISSA)
+        self.plain = ((digits + points + self.negative == lengths) & (points <= 1) & (digits >= 1)
+                      & (digits <= _MAX_DIGITS) & (mantissa <= _EXACT_MANTISSA))
 
     def floats(self, empty: float | None) -> Floats | None:
         """The fields as ``float()`` reads them (module doc); ``None`` if one is not a number.
@@ -91,9 +89,18 @@ class _Column:
             if empty is None:
                 return None
             values[self.blank] = empty
-        others = np.flatnonzero(~self.plain & ~self.blank)
+        others = ~self.plain & ~self.blank
+        if others.any():
+            for word, value in _WORDS:  # as writers write them, without a float() each
+                match = others & (self.lengths == len(word))
+                for offset, byte in enumerate(word):
+                    match &= self.data[self.starts + offset] == byte
+                values[match] = value
+                others &= ~match
+        others = np.flatnonzero(others)
         if len(others):
-            spans = zip(self.starts[others].tolist(), self.ends[others].tolist(), strict=True)
+            starts = self.starts[others]
+            spans = zip(starts.tolist(), (starts + self.lengths[others]).tolist(), strict=True)
             try:
                 values[others] = [float(self.block[start:end]) for start, end in spans]
             except ValueError:
@@ -115,10 +122,11 @@ def parse_block(block: bytes, columns: list[str | None], sensor_limit: int, inde
     one past the largest scan number; ``last_time`` and ``last_scan`` are the
     previous row's (``-inf`` before the first).
     """
-    data = np.frombuffer(block + b"\n" * _WIDEST, dtype=np.uint8)
-    if not _ALLOWED[data].all():
+    if block.translate(None, _ALLOWED):
         return None
-    separators = np.flatnonzero((data[:len(block)] == ord(",")) | (data[:len(block)] == ord("\n")))
+    data = np.frombuffer(block + b"\n" * _WIDEST, dtype=np.uint8)
+    separators = np.flatnonzero(np.frombuffer(block.translate(_COMMA_TO_LINE_END), np.uint8)
+                                == ord("\n"))
     rows = block.count(b"\n")
     width = len(columns)
     if not rows or len(separators) != rows * width:
