@@ -196,3 +196,19 @@ def test_a_clean_log_never_reaches_the_row_parser(tmp_path: Path) -> None:
     reference = list(iter_csv_log(path, LogOptions(20), 64, by_blocks=False))
     assert [len(c) for c in chunks] == [64] * 7 + [52]
     assert_same_logs(chunks, reference)
+
+
+def test_long_decimals_round_as_float_does() -> None:
+    rng = np.random.default_rng(7)
+    texts = [repr(float(v)) for v in (*rng.uniform(-10, 10, 2000), *rng.normal(0, 1e5, 500))]
+    for digits, point in zip(rng.integers(0, 10, (2000, 18)), rng.integers(0, 19, 2000), strict=True):
+        text = "".join(map(str, digits))
+        texts.append(f"{text[:point]}.{text[point:]}")
+    texts += [f"{2**53 + k}{tail}" for k in range(-2, 9) for tail in ("", ".0", ".5")]  # midpoints
+    # within 2**-64 of a midpoint between two doubles: rounding the extended quotient to a double
+    # would round twice (found by searching midpoints for a nearby 18-digit decimal)
+    texts += ["90.9836650320418201", "3.00876202222003708", "845.655374322202249"]
+    values = parse_block(block(*(f"0,{text},0,0,1,1.0" for text in texts)), COLUMNS, 20,
+                         MAX_INDEX + 1, -math.inf, -math.inf)
+    assert values is not None
+    assert values["x"].tobytes() == np.array([float(text) for text in texts]).tobytes()

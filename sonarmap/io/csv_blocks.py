@@ -20,14 +20,16 @@ and values stay the reference's.  It declines a block with
 - time or scan numbers that decrease, within the block or from the last row
   before it.
 
-Numbers are converted exactly as ``float()`` does.  A plain decimal
-``[-]digits[.digits]`` whose digits, read as one integer *m*, satisfy
-*m* <= 2**53, with *f* digits after the point, is ``m / 10**f``: both are
-exact doubles (*f* <= 18 < 23), so the one IEEE division is the correctly
-rounded value, which is what ``float()`` returns (Clinger's fast path, "How to
-read floating point numbers accurately", PLDI 1990).  Every other field
-(exponents, ``inf``, ``nan``, 17-digit ``repr`` output beyond 2**53) goes
-through ``float()`` itself.
+Numbers are converted exactly as ``float()`` does (correctly rounded).  A
+plain decimal ``[-]digits[.digits]`` of at most 18 digits, read as one integer
+*m* with *f* digits after the point, is ``m / 10**f``.  For *m* <= 2**53 both
+are exact doubles (*f* <= 18 < 23), so the one IEEE division is the correctly
+rounded value (Clinger's fast path, "How to read floating point numbers
+accurately", PLDI 1990); larger mantissas (``repr``'s 17 digits) are divided in
+extended precision where numpy's ``longdouble`` has a 64-bit significand or
+more (:func:`_rounded`).  The words ``inf``, ``-inf`` and ``nan`` are matched
+as such; every other field (exponents, ``+1``, ``Infinity``) goes through
+``float()`` itself.
 """
 
 from __future__ import annotations
@@ -48,6 +50,8 @@ _ALLOWED = b"0123456789.-+,\n" + bytes(range(ord("a"), ord("z") + 1)) \
 _COMMA_TO_LINE_END = bytes.maketrans(b",", b"\n")
 _WORDS = ((b"inf", np.inf), (b"-inf", -np.inf), (b"nan", np.nan))  # float() of each
 _POW10 = 10.0 ** np.arange(_MAX_DIGITS + 1)  # exact: 10**k is 5**k * 2**k and 5**18 < 2**53
+_POW10_EXTENDED = (10 ** np.arange(_MAX_DIGITS + 1)).astype(np.longdouble)  # from exact int64s
+_EXTENDED = np.finfo(np.longdouble).nmant >= 63  # x86's 80-bit or a quad long double
 
 
 class _Column:
@@ -73,23 +77,28 @@ class _Column:
             digits += is_digit
             fraction += is_digit & (points > 0)
             points += (byte == ord(".")) & inside
-        self.mantissa, self.fraction, self.point = mantissa, fraction, points > 0
-        # [-]digits[.digits] (at least one digit) whose digits, as one integer, are an exact double
-        self.plain = ((digits + points + self.negative == lengths) & (points <= 1) & (digits >= 1)
-                      & (digits <= _MAX_DIGITS) & (mantissa <= _EXACT_MANTISSA))
+        self.mantissa, self.point = mantissa, points > 0
+        # [-]digits[.digits], at least one digit and at most _MAX_DIGITS
+        self.decimal = ((digits + points + self.negative == lengths) & (points <= 1) & (digits >= 1)
+                        & (digits <= _MAX_DIGITS))
+        self.fraction = np.where(self.decimal, fraction, 0)
 
     def floats(self, empty: float | None) -> Floats | None:
         """The fields as ``float()`` reads them (module doc); ``None`` if one is not a number.
 
         An empty field is ``empty``, or not a number when that is ``None``.
         """
-        values = self.mantissa / _POW10[np.where(self.plain, self.fraction, 0)]
+        values = self.mantissa / _POW10[self.fraction]
+        read = self.decimal & (self.mantissa <= _EXACT_MANTISSA)
+        wide = np.flatnonzero(self.decimal & ~read)
+        if _EXTENDED and len(wide):
+            values[wide], read[wide] = _rounded(self.mantissa[wide], self.fraction[wide])
         values = np.where(self.negative, -values, values)
         if self.blank.any():
             if empty is None:
                 return None
             values[self.blank] = empty
-        others = ~self.plain & ~self.blank
+        others = ~read & ~self.blank
         if others.any():
             for word, value in _WORDS:  # as writers write them, without a float() each
                 match = others & (self.lengths == len(word))
@@ -109,9 +118,27 @@ class _Column:
 
     def indices(self, limit: int) -> Floats | None:
         """The fields as integers in [0, ``limit``); ``None`` unless all are plain digits."""
-        if not (self.plain & ~self.point & ~self.negative).all() or (self.mantissa >= limit).any():
+        if not (self.decimal & ~self.point & ~self.negative).all() or (self.mantissa >= limit).any():
             return None
         return self.mantissa.astype(np.float64)
+
+
+def _rounded(mantissa: Ints, fraction: npt.NDArray[np.uint8]) -> tuple[Floats, npt.NDArray[np.bool_]]:
+    """``mantissa / 10**fraction`` rounded to a double, and whether that is surely ``float()``'s.
+
+    In extended precision (a 64-bit significand) the quotient ``q`` of the two
+    exact operands is the nearest extended value to the decimal ``D``.  Every
+    midpoint between two doubles is an extended value, so none lies strictly
+    between ``D`` and ``q``: rounding ``q`` to a double gives ``D``'s correctly
+    rounded double unless ``q`` is itself a midpoint, which is then left to
+    ``float()``.
+    """
+    quotient = mantissa.astype(np.longdouble) / _POW10_EXTENDED[fraction]
+    values = quotient.astype(np.float64)
+    rest = quotient - values.astype(np.longdouble)  # exact: the two are within a factor of 2
+    gap = np.spacing(values).astype(np.longdouble)  # values > 2**53 > 0: the gap above
+    gap = np.where((rest < 0) & (np.frexp(values)[0] == 0.5), gap / 2, gap)  # below a power of 2
+    return values, 2 * np.abs(rest) != gap
 
 
 def parse_block(block: bytes, columns: list[str | None], sensor_limit: int, index_limit: int,

@@ -13,7 +13,10 @@ for the default model, and at least 20 times the numpy baseline.
 
 Then the I/O rows: reading the same readings from a CSV log and from a native
 MCAP recording (readings/s, and as ratios to the CSV reader and to a bare
-``json.loads`` of the recording's messages, the floor of any JSON reader), and
+``json.loads`` of the recording's messages, the floor of any JSON reader; the
+CSV reader also as a ratio to its per-row reference parser and to a bare
+``bytes.split`` of the file into fields, the floor of any reader that makes a
+Python object a field), and
 writing map.mcap (beams/s, and as a ratio to ``json.dumps`` of the scene's dicts,
 the encoding it replaced).  Ratios to a baseline timed in the same process hold
 still on a busy machine, where absolute rates do not.
@@ -60,7 +63,8 @@ from sonarmap.grid import GridGeometry, grid_for
 from sonarmap.heuristics.safety_circle import safe_radii
 from sonarmap.integrate import kernel_constants
 from sonarmap.integrators import INTEGRATORS
-from sonarmap.io import LogOptions, read_log
+from sonarmap.io import CHUNK_READINGS, LogOptions, read_log
+from sonarmap.io.csv_log import iter_csv_log
 from sonarmap.io.csv_writer import write_csv_log
 from sonarmap.io.map_mcap import _json, _Times, beam_updates, write_map_mcap
 from sonarmap.io.mcap_records import McapReadReport, iter_mcap_messages
@@ -270,6 +274,10 @@ def measure_io(plan: Plan, config: Config) -> list[IoRow]:
         mcap_path = write_native_mcap(f"{temp}/room.mcap", log)
         messages = [m.data for m in iter_mcap_messages(mcap_path, McapReadReport())]
         csv_s, _ = best_seconds(lambda: len(read_log(csv_path, options)))
+        rows_s, _ = best_seconds(lambda: sum(len(chunk) for chunk in iter_csv_log(
+            Path(csv_path), options, CHUNK_READINGS, by_blocks=False)))
+        split_s, _ = best_seconds(lambda: len(Path(csv_path).read_bytes().replace(b"\n", b",")
+                                              .split(b",")))
         mcap_s, _ = best_seconds(lambda: len(read_log(mcap_path, options)))
         loads_s, _ = best_seconds(lambda: len([json.loads(data) for data in messages]))
         result = fuse([mcap_path], config)
@@ -281,6 +289,8 @@ def measure_io(plan: Plan, config: Config) -> list[IoRow]:
                                               for _, update in beam_updates(beams, times)))
     n = len(log)
     return [IoRow("read_log CSV", "readings", n, csv_s, "CSV", csv_s),
+            IoRow("read_log CSV", "readings", n, csv_s, "CSV row by row", rows_s),
+            IoRow("read_log CSV", "readings", n, csv_s, "bytes.split of the file", split_s),
             IoRow("read_log native MCAP", "readings", n, mcap_s, "CSV", csv_s),
             IoRow("json.loads of its messages", "readings", n, loads_s, "CSV", csv_s),
             IoRow("read_log native MCAP", "readings", n, mcap_s, "json.loads", loads_s),
