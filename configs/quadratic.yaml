@@ -5,7 +5,7 @@ grid:
   origin_m: [0.0, 0.0]  # fixed extent: world x, y of the lower-left corner
   size_m: [20.0, 20.0]  # fixed extent: width, height
   margin_m: 0.5  # fit extent: border of unknown cells around the beams
-  max_cells: 100000000  # refuse larger grids (a guard against wild poses)
+  max_cells: 100000000  # refuse grids whose box (width x height) is larger, a guard against wild poses; memory grows with the tiles observed
 sensors:
   count: 20  # number of transducers in the ring (§6: 20)
   first_angle_deg: 0.0  # direction of transducer 0, CCW from the robot's +x (REP 103)

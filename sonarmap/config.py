@@ -103,7 +103,8 @@ class GridConfig:
     origin_m: tuple[float, float] = _key((0.0, 0.0), "fixed extent: world x, y of the lower-left corner")
     size_m: tuple[float, float] = _key((20.0, 20.0), "fixed extent: width, height", gt=0, le=1e6)
     margin_m: float = _key(0.5, "fit extent: border of unknown cells around the beams", ge=0, le=1e3)
-    max_cells: int = _key(100_000_000, "refuse larger grids (a guard against wild poses)", ge=1)
+    max_cells: int = _key(100_000_000, "refuse grids whose box (width x height) is larger, a guard "
+                          "against wild poses; memory grows with the tiles observed", ge=1)
 
 
 @dataclass(frozen=True)

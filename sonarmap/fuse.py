@@ -2,14 +2,16 @@
 
 >>> from sonarmap.config import load_config
 >>> result = fuse(["samples/square_room.csv"], load_config())   # doctest: +SKIP
->>> result.labels        # int8, -1 unknown / 0 empty / 100 occupied, row 0 = lowest y
+>>> result.labels()      # int8, -1 unknown / 0 empty / 100 occupied, row 0 = lowest y
+>>> result.labels(0, 64)  # the same, rows 0..63 only: the state is tiled, outputs go by strips
 """
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from collections import Counter
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -32,9 +34,10 @@ from sonarmap.decision import Label, label_cells
 from sonarmap.errors import InputError
 from sonarmap.grid import GridGeometry, grid_for
 from sonarmap.integrate import Integration
-from sonarmap.integrators import INTEGRATORS, State
+from sonarmap.integrators import INTEGRATORS
 from sonarmap.io import iter_log, log_options
 from sonarmap.readings import SonarLog
+from sonarmap.tiles import STRIP_CELLS, TiledState
 
 Progress = Callable[[int, int], None]
 """Called as ``progress(readings_done, readings_total)`` while the kernel runs."""
@@ -58,19 +61,39 @@ class BeamSink(Protocol):
 @dataclass(frozen=True)
 class FuseResult:
     """A fused map and everything needed to write or inspect it (not the beams: see
-    :class:`BeamSink`)."""
+    :class:`BeamSink`).
+
+    The cell state is tiled (:mod:`sonarmap.tiles`): only the tiles the beams reached
+    are held.  Occupancy and labels are computed from it on demand, for a band of
+    rows (what exporters take, strip by strip, see :meth:`strips`) or, for the
+    consumers that need one array, for the whole grid.
+    """
 
     config: Config
     grid: GridGeometry
-    state: State
+    state: TiledState
     layers: tuple[str, ...]
-    occupancy: npt.NDArray[np.float64]
-    labels: npt.NDArray[np.int8]
     path_m: tuple[npt.NDArray[np.float64], ...]
     summary: dict[str, Any]
     doorways: DoorwayReadings
     time_span_s: tuple[float, float]
     """The earliest and latest time of any reading of any log, s; (0, 0) without readings."""
+
+    def occupancy(self, lo: int = 0, hi: int | None = None) -> npt.NDArray[np.float64]:
+        """Occupancy in [0, 1] (0.5 unknown) of rows lo <= j < hi (default: all), float64."""
+        rows = self.state.rows(lo, self.grid.height if hi is None else hi)
+        return INTEGRATORS[self.config.integrator.method].occupancy(rows)
+
+    def labels(self, lo: int = 0, hi: int | None = None) -> npt.NDArray[np.int8]:
+        """The cells' labels (:class:`sonarmap.decision.Label`) of rows lo <= j < hi (default: all)."""
+        return label_cells(self.occupancy(lo, hi), self.config.decision)
+
+    def strips(self, rows: int | None = None) -> Iterator[tuple[int, int]]:
+        """Bands of rows (lo, hi) covering the grid from the top (highest y) down, each of
+        ``rows`` rows (default: about :data:`STRIP_CELLS` cells) or fewer at the bottom."""
+        step = rows if rows is not None else max(1, STRIP_CELLS // self.grid.width)
+        for hi in range(self.grid.height, 0, -step):
+            yield max(0, hi - step), hi
 
 
 LogSource = Callable[[], Iterable[SonarLog]]
@@ -130,7 +153,7 @@ def fuse_sources(sources: Sequence[LogSource], config: Config, *,
     if beam_sink is not None:
         beam_sink.begin(time_span_s)
     integrator = INTEGRATORS[config.integrator.method]
-    state = integrator.create(grid.height, grid.width)
+    state = TiledState(integrator.initial, grid.height, grid.width)
     # readings the readers gave (rows dropped as malformed never reach the kernel)
     total = sum(f.read - f.skipped["malformed_row"] - f.skipped["malformed_message"] for f in facts)
     done = used = 0
@@ -151,11 +174,9 @@ def fuse_sources(sources: Sequence[LogSource], config: Config, *,
     finally:
         kernel.close()
     doors = join_doorways(doorways)
-    occupancy = integrator.occupancy(state)
-    labels = label_cells(occupancy, config.decision)
-    summary = _summary(facts, used, len(doors), grid, labels, config, kernel)
-    return FuseResult(config, grid, state, integrator.layers, occupancy, labels,
-                      tuple(f.path_m for f in facts), summary, doors, time_span_s)
+    result = FuseResult(config, grid, state, integrator.layers, tuple(f.path_m for f in facts),
+                        {}, doors, time_span_s)
+    return dataclasses.replace(result, summary=_summary(facts, used, len(doors), result, kernel))
 
 
 def _survey(source: LogSource, config: Config) -> LogFacts:
@@ -178,8 +199,17 @@ def _time_span(facts: Sequence[LogFacts]) -> tuple[float, float]:
     return min(first for first, _ in spans), max(last for _, last in spans)
 
 
-def _summary(facts: Sequence[LogFacts], used: int, doorways: int, grid: GridGeometry,
-             labels: npt.NDArray[np.int8], config: Config, kernel: Integration) -> dict[str, Any]:
+def _label_counts(result: FuseResult) -> dict[str, int]:
+    counts: Counter[int] = Counter()
+    for lo, hi in result.strips():
+        values, numbers = np.unique(result.labels(lo, hi), return_counts=True)
+        counts.update(dict(zip(values.tolist(), numbers.tolist(), strict=True)))
+    return {label.name.lower(): counts[int(label)] for label in Label}
+
+
+def _summary(facts: Sequence[LogFacts], used: int, doorways: int, result: FuseResult,
+             kernel: Integration) -> dict[str, Any]:
+    grid, config = result.grid, result.config
     logs = [f.accounting for f in facts]
     skipped = sum((f.skipped for f in facts), Counter())
     return {
@@ -204,7 +234,8 @@ def _summary(facts: Sequence[LogFacts], used: int, doorways: int, grid: GridGeom
             "resolution_m": grid.resolution_m,
             "origin_m": [grid.origin_x_m, grid.origin_y_m],
         },
-        "labels": {label.name.lower(): int(np.count_nonzero(labels == label)) for label in Label},
+        "tiles": {"side_cells": result.state.tile, "allocated": len(result.state)},
+        "labels": _label_counts(result),
         "cells_updated": kernel.cells,
         "kernel_seconds": round(kernel.kernel_s, 6),
         "compile_seconds": round(kernel.compile_s, 6),

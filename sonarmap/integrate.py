@@ -11,22 +11,37 @@ identical bit for bit to one job's, for every integrator, with or without decay.
 The cost is that each thread walks every beam's rows outside its band too; the
 bands are cut where the beams' cells (estimated from their extent) balance.
 The kernel releases the GIL (``nogil``), so threads run in parallel.
+
+The state is tiled (:mod:`sonarmap.tiles`).  Each kernel call gets a dense window
+of it: the tiles covering the call's beams (their sectors' boxes, a cell wider),
+assembled with absent tiles at the initial value; the kernel computes every cell
+from the whole grid's origin and resolution and only indexes the window with
+offsets, so the cells and their values are the dense grid's bit for bit.  The
+kernel marks the tiles its scan-line spans reach (:func:`sonarmap.sweep.window_spans`);
+exactly those go back into the state.  Should a span ever reach beyond the window
+(it cannot, short of a bug in the boxes), the call is run again on a window that
+holds it, from the unchanged tiles.  A call whose beams spread so far that the
+window would exceed ``max_window_cells`` is split into consecutive runs of beams.
 """
 
 from __future__ import annotations
 
+import functools
+import itertools
 import os
 import time
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
+import numpy.typing as npt
 
 from sonarmap.batch import BeamBatch, BeamChunk
 from sonarmap.config import Config
 from sonarmap.decay import decay_parameters
 from sonarmap.grid import GridGeometry
 from sonarmap.integrators import State
-from sonarmap.sweep import build_sweep
+from sonarmap.sweep import build_sweep, sector_boxes
+from sonarmap.tiles import TileBox, TiledState
 
 KERNEL_CALL = 20_000
 """Readings a kernel call takes at most (the progress bar moves between calls)."""
@@ -71,12 +86,18 @@ def row_bands(batch: BeamBatch, grid: GridGeometry, max_error_m: float, jobs: in
     return [(int(lo), int(hi)) for lo, hi in zip(edges[:-1], edges[1:], strict=True) if hi > lo]
 
 
-class Integration:
-    """Fuses chunks of beams into ``state``, in order, keeping the kernel's time and counts."""
+MAX_WINDOW_CELLS = 1 << 22
+"""The most cells a kernel call's window takes (16 MiB a layer) unless one beam needs more."""
 
-    def __init__(self, state: State, grid: GridGeometry, config: Config, jobs: int = 1) -> None:
+
+class Integration:
+    """Fuses chunks of beams into the tiled ``state``, in order, keeping the kernel's time and counts."""
+
+    def __init__(self, state: TiledState, grid: GridGeometry, config: Config, jobs: int = 1,
+                 max_window_cells: int = MAX_WINDOW_CELLS) -> None:
         self.state, self.grid, self.config = state, grid, config
         self.jobs = max(1, jobs)
+        self.max_window_tiles = max(1, max_window_cells // (state.tile * state.tile))
         self.place = (grid.origin_x_m, grid.origin_y_m, grid.resolution_m)
         self.sweep = build_sweep(config.beam.model, config.integrator.method,
                                  config.safety_circle.enabled)
@@ -86,13 +107,21 @@ class Integration:
         started = time.perf_counter()
         empty = np.empty(0)
         self._run(BeamBatch(*[empty] * len(BeamBatch.__dataclass_fields__)), None,
-                  (0, grid.height))  # compiles, or loads from numba's cache
+                  (0, grid.height), (0, 1, 0, 1), self.state.window((0, 1, 0, 1)),
+                  self._flags())  # compiles, or loads from numba's cache
         self.compile_s = time.perf_counter() - started
 
-    def _run(self, part: BeamBatch, beam_width_rad: float | None, rows: tuple[int, int]) -> int:
+    def _flags(self) -> npt.NDArray[np.uint8]:
+        return np.zeros((self.state.tile_rows, self.state.tile_cols), dtype=np.uint8)
+
+    def _run(self, part: BeamBatch, beam_width_rad: float | None, rows: tuple[int, int],
+             box: TileBox, window: State, touched: npt.NDArray[np.uint8]) -> int:
         arrays = (getattr(part, name) for name in BeamBatch.__dataclass_fields__)
-        return int(self.sweep(self.state, *self.place, *arrays,
-                              *kernel_constants(self.config, beam_width_rad, rows)))
+        tile = self.state.tile
+        return int(self.sweep(window, *self.place, *arrays,
+                              *kernel_constants(self.config, beam_width_rad, rows),
+                              box[0] * tile, box[2] * tile, self.grid.height, self.grid.width,
+                              touched, self.state.tile_shift))
 
     def integrate(self, chunk: BeamChunk) -> None:
         """Fuse the beams of ``chunk``, in order."""
@@ -100,18 +129,91 @@ class Integration:
         starts = np.union1d(np.flatnonzero(np.diff(widths)) + 1, np.arange(0, total, KERNEL_CALL))
         for start, stop in zip(starts, [*starts[1:], total][:starts.size], strict=True):
             began = time.perf_counter()
-            self.cells += self._call(batch[start:stop], float(widths[start]))
+            part, width = batch[start:stop], float(widths[start])
+            for first, last, box in self._windows(part, width):
+                self.cells += self._call(part[first:last], width, box)
             self.kernel_s += time.perf_counter() - began
 
-    def _call(self, part: BeamBatch, beam_width_rad: float) -> int:
+    def _windows(self, part: BeamBatch, beam_width_rad: float) -> list[tuple[int, int, TileBox]]:
+        """Consecutive runs [first, last) of the beams with the tiles their sectors can reach."""
+        boxes = beam_tiles(part, self.grid, beam_width_rad, self.config.sensors.max_error_m,
+                           self.state.tile_shift)
+        runs, first = [], 0
+        while first < len(part):
+            lo_j, hi_j, lo_i, hi_i = (np.minimum.accumulate(boxes[0, first:]),
+                                      np.maximum.accumulate(boxes[1, first:]),
+                                      np.minimum.accumulate(boxes[2, first:]),
+                                      np.maximum.accumulate(boxes[3, first:]))
+            tiles = (hi_j - lo_j) * (hi_i - lo_i)
+            count = max(1, int(np.searchsorted(tiles > self.max_window_tiles, True)))
+            last = first + count
+            runs.append((first, last, (int(lo_j[count - 1]), int(hi_j[count - 1]),
+                                       int(lo_i[count - 1]), int(hi_i[count - 1]))))
+            first = last
+        return runs
+
+    def _call(self, part: BeamBatch, beam_width_rad: float, box: TileBox) -> int:
         bands = row_bands(part, self.grid, self.config.sensors.max_error_m, self.jobs)
-        if self.pool is None or len(bands) == 1:
-            return self._run(part, beam_width_rad, bands[0])
-        return sum(self.pool.map(lambda rows: self._run(part, beam_width_rad, rows), bands))
+        while True:
+            window = self.state.window(box)
+            flags = [self._flags() for _ in bands]
+            band = functools.partial(self._run, part, beam_width_rad)
+            if self.pool is None or len(bands) == 1:
+                cells = band(bands[0], box, window, flags[0])
+            else:
+                cells = sum(self.pool.map(band, bands, itertools.repeat(box), itertools.repeat(window),
+                                          flags))
+            touched = np.bitwise_or.reduce(flags)
+            reached = tile_extent(touched)
+            if reached is None or within(reached, box):
+                break
+            box = union(box, reached)  # never happens unless beam_tiles is wrong; exact anyway
+        if reached is not None:
+            self.state.store(window, box, touched)
+        return cells
 
     def close(self) -> None:
         if self.pool is not None:
             self.pool.shutdown()
+
+
+def beam_tiles(part: BeamBatch, grid: GridGeometry, beam_width_rad: float, max_error_m: float,
+               tile_shift: int) -> npt.NDArray[np.int64]:
+    """Per beam, the tiles (first row, last row + 1, first column, last column + 1) of its
+    sector's box grown by a cell, clipped to the grid: a window the beam cannot leave."""
+    if len(part) == 0:
+        return np.zeros((4, 0), dtype=np.int64)
+    x_min, x_max, y_min, y_max = sector_boxes(part, beam_width_rad, max_error_m)
+    res = grid.resolution_m
+
+    def cells(coord: npt.NDArray[np.float64], origin: float, count: int, grow: int
+              ) -> npt.NDArray[np.int64]:
+        index: npt.NDArray[np.int64] = np.clip(np.floor((coord - origin) / res) + grow, 0,
+                                               count - 1).astype(np.int64)
+        return index
+
+    rows = (cells(y_min, grid.origin_y_m, grid.height, -1), cells(y_max, grid.origin_y_m, grid.height, 1))
+    cols = (cells(x_min, grid.origin_x_m, grid.width, -1), cells(x_max, grid.origin_x_m, grid.width, 1))
+    boxes: npt.NDArray[np.int64] = np.stack([rows[0] >> tile_shift, (rows[1] >> tile_shift) + 1,
+                                             cols[0] >> tile_shift, (cols[1] >> tile_shift) + 1])
+    return boxes
+
+
+def tile_extent(touched: npt.NDArray[np.uint8]) -> TileBox | None:
+    """The box of the flagged tiles, or None if there is none."""
+    rows, cols = np.flatnonzero(touched.any(axis=1)), np.flatnonzero(touched.any(axis=0))
+    if rows.size == 0:
+        return None
+    return int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1
+
+
+def within(inner: TileBox, outer: TileBox) -> bool:
+    return (outer[0] <= inner[0] and inner[1] <= outer[1]
+            and outer[2] <= inner[2] and inner[3] <= outer[3])
+
+
+def union(a: TileBox, b: TileBox) -> TileBox:
+    return min(a[0], b[0]), max(a[1], b[1]), min(a[2], b[2]), max(a[3], b[3])
 
 
 def default_jobs() -> int:
@@ -121,4 +223,5 @@ def default_jobs() -> int:
     return os.cpu_count() or 1
 
 
-__all__ = ["KERNEL_CALL", "Integration", "default_jobs", "kernel_constants", "row_bands"]
+__all__ = ["KERNEL_CALL", "MAX_WINDOW_CELLS", "Integration", "beam_tiles", "default_jobs",
+           "kernel_constants", "row_bands"]

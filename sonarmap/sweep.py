@@ -35,6 +35,7 @@ from sonarmap.beams import BEAM_MODELS, angular32, empty_region_end_m, safety_em
 from sonarmap.config import BeamModelName, IntegratorName
 from sonarmap.decay import decay_multiplier
 from sonarmap.integrators import INTEGRATORS
+from sonarmap.tiles import TILE_SHIFT
 from sonarmap.vecmath import bearing32
 
 if TYPE_CHECKING:
@@ -146,6 +147,28 @@ def sector_spans(spans: Any, sx: float, sy: float, r_max: float, uy: float, lx: 
 
 
 @register_jitable
+def window_spans(spans: Any, j0: int, j1: int, touched: Any, tile_shift: int, row_offset: int,
+                 col_offset: int, rows: int, cols: int) -> tuple[int, int, int]:
+    """Marks the tiles of the spans' cells, then clips the spans to the window the kernel writes.
+
+    ``touched[tj, ti]`` is set for every tile (2^tile_shift cells a side, of the whole grid)
+    holding a cell of spans[j0..j1], before clipping: it tells exactly which tiles the beam
+    reaches, and whether any lies outside the window of ``rows`` x ``cols`` cells whose
+    corner is cell (row_offset, col_offset).  Returns (j0, j1, cells) of the clipped spans,
+    which the kernel then updates; the window only ever restricts, never moves, a cell.
+    """
+    for j in range(j0, j1 + 1):
+        if spans[j, 0] <= spans[j, 1]:
+            touched[j >> tile_shift, spans[j, 0] >> tile_shift:(spans[j, 1] >> tile_shift) + 1] = 1
+    k0, k1 = max(j0, row_offset), min(j1, row_offset + rows - 1)
+    cells = 0
+    for j in range(k0, k1 + 1):
+        spans[j, 0], spans[j, 1] = max(spans[j, 0], col_offset), min(spans[j, 1], col_offset + cols - 1)
+        cells += max(0, spans[j, 1] - spans[j, 0] + 1)
+    return k0, k1, cells
+
+
+@register_jitable
 def fill_geometry(geometry: Any, spans: Any, j0: int, j1: int, sx: float, sy: float, ux: float,
                   uy: float, range_m: float, empty_end_m: float, empty_weight: float,
                   origin_x_m: float, origin_y_m: float, resolution_m: float) -> None:
@@ -226,12 +249,17 @@ def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: boo
     The kernel ``sweep(state, origin_x_m, origin_y_m, resolution_m, <the nine
     BeamBatch arrays in field order>, beam_width_rad, max_error_m,
     max_confidence, decay_amplitude, decay_inv_two_sigma_sq,
-    confine_to_safety_circle, row_lo, row_hi)`` integrates every
-    reading in order into the rows row_lo <= j < row_hi of ``state`` (see
-    :mod:`sonarmap.integrators`) and returns the number of cell updates.  Cells
-    are computed from the whole grid's geometry whatever the band, so kernels
-    given disjoint bands of one grid, in any order or at once, update every cell
-    exactly as one kernel given all rows does.  Per reading it finds the beam's cells
+    confine_to_safety_circle, row_lo, row_hi, row_offset, col_offset, height, width,
+    touched, tile_shift)`` integrates every reading in order into the rows
+    row_lo <= j < row_hi of a grid of ``height`` x ``width`` cells (see
+    :mod:`sonarmap.integrators`) and returns the number of cell updates.  ``state``
+    holds a window of that grid: its cell (j - row_offset, i - col_offset) is the
+    grid's (j, i), and cells outside it are left alone; ``touched`` (uint8, one per
+    tile of 2^tile_shift cells a side) is marked for every tile the beams reach,
+    inside the window or not (:func:`window_spans`).  Cells are computed from the
+    whole grid's geometry whatever the band and the window, so kernels given
+    disjoint bands or windows of one grid, in any order or at once, update every
+    cell exactly as one kernel given all of it does.  Per reading it finds the beam's cells
     (:func:`sector_spans`), evaluates the beam model's f_E, f_O of all of them
     in one flat loop the compiler vectorises and the integrator's evidence in a second,
     then updates the cells row by row (vectorised too); decay (see
@@ -249,8 +277,8 @@ def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: boo
     def sweep(state, origin_x_m, origin_y_m, resolution_m, sensor_x_m, sensor_y_m,  # type: ignore[no-untyped-def]
               sensor_yaw_rad, range_m, empty_weight, occ_weight, robot_x_m, robot_y_m,
               safe_radius_m, beam_width_rad, max_error_m, max_confidence, decay_amplitude,
-              decay_inv_two_sigma_sq, confine_to_safety_circle, row_lo, row_hi):
-        height, width = state.shape[1], state.shape[2]
+              decay_inv_two_sigma_sq, confine_to_safety_circle, row_lo, row_hi, row_offset,
+              col_offset, height, width, touched, tile_shift):
         # the edges' directions from the axis' by the angle-sum identities: one sincos per
         # reading instead of three
         cos_half, sin_half = math.cos(0.5 * beam_width_rad), math.sin(0.5 * beam_width_rad)
@@ -272,6 +300,8 @@ def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: boo
             j0, j1, count = sector_spans(spans, sx, sy, reach_m(r, max_error_m, occ_weight[k]), uy,
                                          lx, ly, rx, ry, cos_half, origin_x_m, origin_y_m,
                                          resolution_m, width, height, row_lo, row_hi)
+            j0, j1, count = window_spans(spans, j0, j1, touched, tile_shift, row_offset, col_offset,
+                                         state.shape[1], state.shape[2])
             end = empty_region_end_m(r, max_error_m, safe_radius_m[k],
                                      safety_circle and confine_to_safety_circle != 0.0)
             fill_geometry(work, spans, j0, j1, sx, sy, ux, uy, r, end, empty_weight[k],
@@ -292,17 +322,17 @@ def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: boo
                 # the full C-contiguous state at an unsigned column (numba wraps negative signed
                 # indices, and a strided view hides that the row is contiguous): the compiler
                 # then sees consecutive cells and vectorises the update
-                first = np.uint64(spans[j, 0])
+                first, jw = np.uint64(spans[j, 0] - col_offset), j - row_offset
                 e0, e1 = work[5, q:q + n], work[6, q:q + n]
                 if decay_amplitude > 0.0:
                     x0 = origin_x_m + (spans[j, 0] + 0.5) * resolution_m - robot_x_m[k]
                     ddy = origin_y_m + (j + 0.5) * resolution_m - robot_y_m[k]
                     for t in range(n):
                         ddx = x0 + t * resolution_m
-                        forget(state, j, first + np.uint64(t), decay_multiplier(
+                        forget(state, jw, first + np.uint64(t), decay_multiplier(
                             ddx * ddx + ddy * ddy, decay_amplitude, decay_inv_two_sigma_sq))
                 for t in range(n):
-                    update(state, j, first + np.uint64(t), e0[t], e1[t])
+                    update(state, jw, first + np.uint64(t), e0[t], e1[t])
                 q += n
             cells += count
         return cells
@@ -311,12 +341,29 @@ def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: boo
         return numba.njit(cache=True, nogil=True, error_model="numpy", fastmath=_FASTMATH)(sweep)
 
 
+def whole_grid(state: npt.NDArray[np.float32], tile_shift: int = TILE_SHIFT) -> tuple[Any, ...]:
+    """The kernel's trailing window arguments for a ``state`` that is the whole, dense grid:
+    (row_offset, col_offset, height, width, touched, tile_shift), see :func:`build_sweep`."""
+    height, width = state.shape[1], state.shape[2]
+    tile = 1 << tile_shift
+    touched = np.zeros((-(-height // tile), -(-width // tile)), dtype=np.uint8)
+    return 0, 0, height, width, touched, tile_shift
+
+
 def sector_bounds(batch: BeamBatch, beam_width_rad: float | npt.NDArray[np.float64],
                   max_error_m: float) -> tuple[float, float, float, float]:
     """(x_min, x_max, y_min, y_max) of every cell any reading of ``batch`` can touch.
 
     ``beam_width_rad`` is ω, one for all readings or one per reading.
     """
+    x_min, x_max, y_min, y_max = sector_boxes(batch, beam_width_rad, max_error_m)
+    return float(x_min.min()), float(x_max.max()), float(y_min.min()), float(y_max.max())
+
+
+def sector_boxes(batch: BeamBatch, beam_width_rad: float | npt.NDArray[np.float64],
+                 max_error_m: float) -> tuple[npt.NDArray[np.float64], ...]:
+    """Per reading, (x_min, x_max, y_min, y_max) of its sector: apex, edge ends and the arc's
+    poles where they lie inside (as :func:`sector_y_range`)."""
     half = 0.5 * beam_width_rad
     r_max = np.maximum(0.0, np.where(batch.occ_weight > 0, batch.range_m + max_error_m,
                                      batch.range_m - max_error_m))
@@ -330,5 +377,5 @@ def sector_bounds(batch: BeamBatch, beam_width_rad: float | npt.NDArray[np.float
     for pole, facing, coords, base in ((1, ux, xs, batch.sensor_x_m), (-1, -ux, xs, batch.sensor_x_m),
                                        (1, uy, ys, batch.sensor_y_m), (-1, -uy, ys, batch.sensor_y_m)):
         coords.append(np.where(facing >= cos_half, base + pole * r_max, base))
-    x_all, y_all = np.concatenate(xs), np.concatenate(ys)
-    return float(x_all.min()), float(x_all.max()), float(y_all.min()), float(y_all.max())
+    x_all, y_all = np.stack(xs), np.stack(ys)
+    return x_all.min(axis=0), x_all.max(axis=0), y_all.min(axis=0), y_all.max(axis=0)

@@ -59,7 +59,7 @@ def test_fusing_in_chunks_equals_fusing_whole(settings: list[str], size: int) ->
     log = read_log(LAB, LogOptions(sensor_count=20))
     whole = fuse_logs([log], config)
     chunked = fuse_sources([functools.partial(pieces, log, size)], config)
-    np.testing.assert_array_equal(chunked.state, whole.state)
+    np.testing.assert_array_equal(chunked.state.dense(), whole.state.dense())
     for name in ("time_s", "point_x_m", "alpha_deg", "d_m"):
         np.testing.assert_array_equal(getattr(chunked.doorways, name), getattr(whole.doorways, name))
     assert len(whole.doorways) > 0
@@ -74,7 +74,7 @@ def test_fuse_reads_files_in_chunks(monkeypatch: pytest.MonkeyPatch) -> None:
     whole = fuse_logs([read_log(LAB, LogOptions(sensor_count=20))], config)
     monkeypatch.setattr("sonarmap.fuse.iter_log", functools.partial(iter_log, chunk_readings=64))
     chunked = fuse([LAB], config)
-    np.testing.assert_array_equal(chunked.state, whole.state)
+    np.testing.assert_array_equal(chunked.state.dense(), whole.state.dense())
     np.testing.assert_array_equal(chunked.path_m[0], whole.path_m[0])
 
 
@@ -115,7 +115,7 @@ def test_several_jobs_make_the_map_of_one_bit_for_bit(settings: list[str], jobs:
     log = read_log(LAB, LogOptions(sensor_count=20))
     one = fuse_logs([log], config)
     many = fuse_logs([log], config, jobs=jobs)
-    np.testing.assert_array_equal(many.state, one.state)
+    np.testing.assert_array_equal(many.state.dense(), one.state.dense())
     assert many.summary["cells_updated"] == one.summary["cells_updated"]
 
 
@@ -140,7 +140,7 @@ def test_readings_exactly_a_window_apart_in_floating_point_are_in_each_others_co
     whole = fuse_logs([log], config)
     for size in (1, 7, 20):
         chunked = fuse_sources([functools.partial(pieces, log, size)], config)
-        np.testing.assert_array_equal(chunked.state, whole.state)
+        np.testing.assert_array_equal(chunked.state.dense(), whole.state.dense())
 
 
 @pytest.mark.parametrize("size", [64, 100, 500])

@@ -87,5 +87,5 @@ def test_fusing_the_mcap_sample_gives_the_csv_samples_map() -> None:
     config = load_config()
     from_csv = fuse([ROOT / "samples" / "laboratory.csv"], config)
     from_mcap = fuse([ROOT / "samples" / "laboratory.mcap"], config)
-    np.testing.assert_array_equal(from_mcap.labels, from_csv.labels)
-    np.testing.assert_array_equal(from_mcap.occupancy, from_csv.occupancy)
+    np.testing.assert_array_equal(from_mcap.labels(), from_csv.labels())
+    np.testing.assert_array_equal(from_mcap.occupancy(), from_csv.occupancy())

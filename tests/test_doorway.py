@@ -103,8 +103,8 @@ def test_the_exemption_opens_a_recognised_doorway(tmp_path) -> None:
     opened = fuse([log], load_config())
     closed = fuse([log], load_config(None, ["doorway.exemption=false"]))
     j, i = opened.grid.cell_of(2.6, 0.0)  # in the doorway, beyond the wall line
-    assert opened.occupancy[j, i] < closed.occupancy[j, i] - 0.05
-    assert closed.occupancy[j, i] == pytest.approx(0.5)  # the circle (M = 2 m) stops short
+    assert opened.occupancy()[j, i] < closed.occupancy()[j, i] - 0.05
+    assert closed.occupancy()[j, i] == pytest.approx(0.5)  # the circle (M = 2 m) stops short
 
 
 def test_ring_positions_follow_the_mounts_counter_clockwise() -> None:

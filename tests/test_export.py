@@ -50,7 +50,7 @@ def test_map_server_loads_exactly_our_labels(result: FuseResult, out_dir: Path) 
     meta, data = load_like_map_server(out_dir / "map.yaml")
     assert meta["mode"] == "trinary" and meta["resolution"] == pytest.approx(0.1)
     assert meta["origin"] == pytest.approx([result.grid.origin_x_m, result.grid.origin_y_m, 0.0])
-    np.testing.assert_array_equal(data, result.labels)
+    np.testing.assert_array_equal(data, result.labels())
     assert set(np.unique(data)) == {-1, 0, 100}
 
 
@@ -68,7 +68,7 @@ def test_map_png_is_north_up_in_the_papers_colours(result: FuseResult, out_dir: 
     scale = 3
     assert image.shape[:2] == (result.grid.height * scale, result.grid.width * scale)
     for label, colour in LABEL_RGB.items():
-        rows, cols = np.nonzero(result.labels == label)
+        rows, cols = np.nonzero(result.labels() == label)
         j, i = rows[0], cols[0]
         pixel = image[(result.grid.height - 1 - j) * scale + 1, i * scale + 1]
         assert tuple(pixel) == colour
@@ -93,8 +93,8 @@ def test_map_png_draws_the_robots_path_north_up(tmp_path: Path) -> None:
 def test_probability_png_is_darker_where_more_likely_occupied(result: FuseResult,
                                                               out_dir: Path) -> None:
     grey = np.asarray(Image.open(out_dir / "probability.png"))[::3, ::3][::-1]
-    occupied = grey[result.labels == Label.OCCUPIED].astype(int)
-    empty = grey[result.labels == Label.EMPTY].astype(int)
+    occupied = grey[result.labels() == Label.OCCUPIED].astype(int)
+    empty = grey[result.labels() == Label.EMPTY].astype(int)
     assert occupied.max() < empty.min()
 
 
@@ -102,9 +102,9 @@ def test_grid_npz_holds_raw_grids_labels_geometry_and_config(result: FuseResult,
                                                              out_dir: Path) -> None:
     with np.load(out_dir / "grid.npz", allow_pickle=False) as npz:
         assert npz["log_odds"].dtype == np.float32
-        np.testing.assert_array_equal(npz["log_odds"], result.state[0])
+        np.testing.assert_array_equal(npz["log_odds"], result.state.dense()[0])
         assert npz["labels"].dtype == np.int8
-        np.testing.assert_array_equal(npz["labels"], result.labels)
+        np.testing.assert_array_equal(npz["labels"], result.labels())
         assert npz["occupancy"].dtype == np.float32
         assert float(npz["resolution_m"]) == 0.1
         assert npz["origin_m"].tolist() == [result.grid.origin_x_m, result.grid.origin_y_m]

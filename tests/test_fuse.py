@@ -31,7 +31,7 @@ def test_nothing_to_fuse_is_an_input_error() -> None:
 def test_fusing_is_deterministic(tmp_path: Path) -> None:
     path = log_file(tmp_path, "0,0,0,0,0,2.0", "0,0,0,0,2,1.5", "0.1,0.1,0,0.1,1,3.0")
     first, second = fuse([path], load_config()), fuse([path], load_config())
-    np.testing.assert_array_equal(first.state, second.state)
+    np.testing.assert_array_equal(first.state.dense(), second.state.dense())
     assert first.summary["cells_updated"] == second.summary["cells_updated"] > 0
 
 
@@ -40,16 +40,16 @@ def test_a_no_echo_reading_can_clear_its_beam(tmp_path: Path) -> None:
     path = log_file(tmp_path, *["0,0,0,0,0,inf"] * 4)
     ignored = fuse([path], load_config())
     assert ignored.summary["readings"]["skipped"] == {"no_echo": 4}
-    assert np.all(ignored.labels == Label.UNKNOWN)
+    assert np.all(ignored.labels() == Label.UNKNOWN)
     # the exponential model's own emptiness, which vanishes at R - ε (no safety circle)
     cleared = fuse([path], load_config(None, ["sensors.no_echo=clear", "safety_circle.enabled=false",
                                               "integrator.max_confidence=0.99"]))
     assert cleared.summary["readings"]["no_echo_cleared"] == 4
     j, i = cleared.grid.cell_of(0.7, 0.0)
-    assert cleared.labels[j, i] == Label.EMPTY  # near the transducer, e^-δ is strong
-    assert not np.any(cleared.labels == Label.OCCUPIED)
+    assert cleared.labels()[j, i] == Label.EMPTY  # near the transducer, e^-δ is strong
+    assert not np.any(cleared.labels() == Label.OCCUPIED)
     far = cleared.grid.cell_of(0.2 + 7.0 - 0.2, 0.0)  # near R - ε, where E_r -> 0
-    assert cleared.occupancy[far] == pytest.approx(0.5, abs=0.01)
+    assert cleared.occupancy()[far] == pytest.approx(0.5, abs=0.01)
 
 
 def test_a_fixed_grid_keeps_its_extent_and_clips_beams(tmp_path: Path) -> None:
@@ -59,7 +59,7 @@ def test_a_fixed_grid_keeps_its_extent_and_clips_beams(tmp_path: Path) -> None:
     result = fuse([path], config)
     assert (result.grid.origin_x_m, result.grid.width, result.grid.height) == (1.0, 20, 20)
     assert result.summary["cells_updated"] > 0
-    assert math.isfinite(float(result.state.sum()))
+    assert math.isfinite(float(result.state.dense().sum()))
 
 
 def beam_log(width_rad: list[float] | None, limits: tuple[float, float] | None = None) -> SonarLog:
@@ -80,7 +80,7 @@ def test_a_beam_width_stated_by_the_log_overrides_the_configured_one() -> None:
     narrow = math.radians(20.0)
     stated = fuse_logs([beam_log([narrow] * 4)], load_config(None, FIXED))
     configured = fuse_logs([beam_log(None)], load_config(None, [*FIXED, "sensors.beam_width_deg=20"]))
-    np.testing.assert_array_equal(stated.state, configured.state)
+    np.testing.assert_array_equal(stated.state.dense(), configured.state.dense())
     default = fuse_logs([beam_log(None)], load_config(None, FIXED))
     assert stated.summary["cells_updated"] < default.summary["cells_updated"]
 
@@ -93,8 +93,9 @@ def test_readings_of_different_beam_widths_are_fused_in_order_each_with_its_own(
     assert mixed.summary["cells_updated"] == sum(p.summary["cells_updated"] for p in parts)
     # Bayes without decay adds log-odds: the mixed log is the sum of its two halves, up to
     # the float32 state's rounding of sums taken in another order (an ulp of values near 1)
-    assert mixed.state.dtype == np.float32
-    np.testing.assert_allclose(mixed.state, parts[0].state + parts[1].state, rtol=0, atol=4e-7)
+    assert mixed.state.dense().dtype == np.float32
+    np.testing.assert_allclose(mixed.state.dense(), parts[0].state.dense() + parts[1].state.dense(),
+                               rtol=0, atol=4e-7)
 
 
 def test_range_limits_stated_by_the_log_decide_what_is_an_echo() -> None:

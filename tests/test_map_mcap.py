@@ -144,8 +144,8 @@ def test_foxglove_grid_holds_the_same_labels_and_the_occupancy(result: FuseResul
         size = np.dtype(dtype).itemsize
         return np.ascontiguousarray(cells[:, :, offset:offset + size]).view(dtype)[..., 0]
 
-    np.testing.assert_array_equal(field("label", "i1"), result.labels)
-    np.testing.assert_array_equal(field("occupancy", "<f4"), result.occupancy.astype(np.float32))
+    np.testing.assert_array_equal(field("label", "i1"), result.labels())
+    np.testing.assert_array_equal(field("occupancy", "<f4"), result.occupancy().astype(np.float32))
     assert grid_message["pose"]["position"] == {"x": result.grid.origin_x_m,
                                                 "y": result.grid.origin_y_m, "z": 0.0}
     assert grid_message["cell_size"] == {"x": result.grid.resolution_m, "y": result.grid.resolution_m}

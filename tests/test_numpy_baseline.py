@@ -25,7 +25,7 @@ from sonarmap.config import (  # noqa: E402
 from sonarmap.decay import decay_parameters  # noqa: E402
 from sonarmap.integrate import kernel_constants  # noqa: E402
 from sonarmap.integrators import INTEGRATORS, State  # noqa: E402
-from sonarmap.sweep import Sweep, build_sweep  # noqa: E402
+from sonarmap.sweep import Sweep, build_sweep, whole_grid  # noqa: E402
 
 OMEGA = math.radians(30.0)
 EPS = 0.1
@@ -70,7 +70,7 @@ def run(sweep: Sweep, method: IntegratorName, batch: BeamBatch, shape: tuple[int
     """A fresh state after ``sweep`` integrated ``batch``, and the cell count it returned."""
     state = INTEGRATORS[method].create(*shape)
     arrays = [getattr(batch, name) for name in BeamBatch.__dataclass_fields__]
-    return state, int(sweep(state, *place, *arrays, *constants))
+    return state, int(sweep(state, *place, *arrays, *constants, *whole_grid(state)))
 
 
 @pytest.mark.parametrize("safety", [False, True])

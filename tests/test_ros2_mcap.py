@@ -370,8 +370,8 @@ def test_a_ros2_recording_fuses_to_the_labels_of_its_csv_twin(tmp_path: Path) ->
     from_csv = fuse([csv_path], config)
     assert from_mcap.summary["readings"] == from_csv.summary["readings"]
     assert from_mcap.summary["readings"]["used"] > 500
-    assert np.array_equal(from_mcap.labels, from_csv.labels)
-    np.testing.assert_allclose(from_mcap.occupancy, from_csv.occupancy, rtol=0, atol=1e-9)
+    assert np.array_equal(from_mcap.labels(), from_csv.labels())
+    np.testing.assert_allclose(from_mcap.occupancy(), from_csv.occupancy(), rtol=0, atol=1e-9)
 
 
 def test_fuse_uses_the_ros_config_and_reports_mount_sources(tmp_path: Path) -> None:
@@ -440,8 +440,8 @@ def test_a_ros2_recording_fused_in_small_chunks_has_the_labels_of_its_csv_twin(
     chunked = fuse_sources([functools.partial(iter_log, mcap_path, log_options(config), 7)], config)
     from_csv = fuse([csv_path], config)
     assert chunked.summary["readings"] == from_csv.summary["readings"]
-    assert np.array_equal(chunked.labels, from_csv.labels)
-    np.testing.assert_allclose(chunked.occupancy, from_csv.occupancy, rtol=0, atol=1e-9)
+    assert np.array_equal(chunked.labels(), from_csv.labels())
+    np.testing.assert_allclose(chunked.occupancy(), from_csv.occupancy(), rtol=0, atol=1e-9)
 
 
 def test_a_stamp_later_than_the_window_is_counted_late_with_a_warning(tmp_path: Path) -> None:

@@ -102,9 +102,9 @@ def test_multiple_reflections_break_the_wall_only_without_the_safety_circle(tmp_
 
     def empty_behind_wall(config) -> int:
         result = fuse([log], config)
-        j = np.indices(result.labels.shape)[0]
+        j = np.indices(result.labels().shape)[0]
         y = result.grid.origin_y_m + (j + 0.5) * result.grid.resolution_m
-        return int(np.count_nonzero((result.labels == Label.EMPTY) & (y > 1.6)))
+        return int(np.count_nonzero((result.labels() == Label.EMPTY) & (y > 1.6)))
 
     assert empty_behind_wall(load_config(None, ["beam.model=quadratic",
                                                 "safety_circle.enabled=false"])) > 20

@@ -13,7 +13,7 @@ from sonarmap.batch import BeamBatch
 from sonarmap.config import BeamModelName, DecayConfig, DecayKind, IntegratorName
 from sonarmap.decay import decay_parameters
 from sonarmap.integrators import INTEGRATORS
-from sonarmap.sweep import build_sweep, centre_span, sector_bounds, sector_interval
+from sonarmap.sweep import build_sweep, centre_span, sector_bounds, sector_interval, whole_grid
 
 OMEGA = math.radians(30.0)
 EPS = 0.1
@@ -74,7 +74,7 @@ def run_kernel(model, method, readings, shape, res, decay=(0.0, 0.0), confine=Fa
     arrays = [getattr(batch, name) for name in BeamBatch.__dataclass_fields__]
     row_lo, row_hi = (0, shape[0]) if rows is None else rows
     cells = build_sweep(model, method, safety)(state, 0.0, 0.0, res, *arrays, OMEGA, EPS, C, *decay,
-                                       float(confine), row_lo, row_hi)
+                                       float(confine), row_lo, row_hi, *whole_grid(state))
     return state, cells
 
 
@@ -121,7 +121,7 @@ def test_kernel_touches_only_cells_inside_the_beam() -> None:
     batch = batch_of([reading])
     arrays = [getattr(batch, name) for name in BeamBatch.__dataclass_fields__]
     cells = build_sweep(BeamModelName.QUADRATIC, IntegratorName.ADDITION)(
-        state, 0.0, 0.0, res, *arrays, OMEGA, EPS, C, 0.5, 0.0, 0.0, 0, shape[0])
+        state, 0.0, 0.0, res, *arrays, OMEGA, EPS, C, 0.5, 0.0, 0.0, 0, shape[0], *whole_grid(state))
     touched = np.argwhere(np.any(state != 0.5, axis=0))
     inside = np.zeros(shape, dtype=bool)
     for j in range(shape[0]):

@@ -48,7 +48,7 @@ def test_straight_wall(config_path: Path, tmp_path: Path) -> None:
     wall_log(log)
     config = load_config(config_path)
     result = fuse([log], config)
-    grid, labels = result.grid, result.labels
+    grid, labels = result.grid, result.labels()
     res, eps = grid.resolution_m, config.sensors.max_error_m
     ring_y = config.sensors.radius_m
     j, i = np.indices(labels.shape)

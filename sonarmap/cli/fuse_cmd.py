@@ -56,6 +56,8 @@ def fuse_command(logs: Sequence[Path], out_dir: str, config_path: Path | None,
     Outputs in --out (all or none: a failed run writes nothing):
       map.png          labels: white empty, grey unknown, black occupied; robot path
       probability.png  P(Oc) (Bayes) or (1 + p_O - p_E)/2 (addition) as grey
+      preview.png      the labels at most 2048 px a side (a block occupied if
+                       any of its cells is, else the commoner of empty/unknown)
       map.pgm, map.yaml  ROS map_server (nav2) trinary map
       grid.npz         raw grids (float32), labels (int8 -1/0/100), origin, config
       map.mcap         for Foxglove: /map (nav_msgs/OccupancyGrid, latched),

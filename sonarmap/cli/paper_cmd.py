@@ -72,8 +72,8 @@ def paper_command(samples_dir: str, configs_dir: str, out_dir: str) -> None:
             truth = Raster(truth_raster(world, grid), *place)
             visible = Raster(visible_cells(world, grid, path.x_m, path.y_m,
                                            result.config.sensors.max_range_m), *place)
-            labels = Raster(result.labels, *place)
-            metrics.setdefault(name, {})[config_name] = score(labels, result.occupancy, truth,
+            labels = Raster(result.labels(), *place)
+            metrics.setdefault(name, {})[config_name] = score(labels, result.occupancy(), truth,
                                                               visible)
             panels.append((caption, map_image(result)))
         write_atomically(out / f"{name}.png", functools.partial(write_panels_png, panels=panels))

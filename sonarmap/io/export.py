@@ -15,31 +15,35 @@ images have row 0 at the top, i.e. north (+y) up, as map_server expects.
 from __future__ import annotations
 
 import contextlib
+import itertools
 import json
 import math
 import shutil
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from pathlib import Path
 from types import TracebackType
 from typing import IO, TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
+import png
 import yaml
 from PIL import Image, ImageDraw
 
 from sonarmap.config import config_to_yaml
-from sonarmap.decision import Label
+from sonarmap.decision import Label, label_cells
 from sonarmap.errors import OutputError
 from sonarmap.io.map_mcap import MapMcapWriter, write_map_mcap
 from sonarmap.io.output_set import STAGING_PREFIX, Recovery, commit, journalled, owned
+from sonarmap.tiles import STRIP_CELLS
 
 if TYPE_CHECKING:
     from sonarmap.fuse import FuseResult
 
 OUTPUT_FILES = (
-    "map.png", "probability.png", "map.pgm", "map.yaml", "grid.npz", "map.mcap", "summary.json"
+    "map.png", "probability.png", "preview.png", "map.pgm", "map.yaml", "grid.npz", "map.mcap",
+    "summary.json",
 )
 
 # The paper's figures: white empty, grey unknown, black occupied (§6).
@@ -134,6 +138,7 @@ class StagedOutput:
         def outputs(stage: Path) -> None:
             write_map_png(stage / "map.png", result)
             write_probability_png(stage / "probability.png", result)
+            write_preview_png(stage / "preview.png", result)
             write_map_server(stage / "map.pgm", stage / "map.yaml", result)
             write_grid_npz(stage / "grid.npz", result)
             if self.map_mcap is None:
@@ -172,13 +177,11 @@ class StagedOutput:
         return self.out_dir / name
 
 
-def _north_up(cells: npt.NDArray[np.generic]) -> npt.NDArray[np.generic]:
-    """Grid rows (row 0 = lowest y) to image rows (row 0 = top)."""
-    return np.ascontiguousarray(cells[::-1])
-
-
 MAX_PNG_PIXELS = 64_000_000
-"""Pictures stay below this (about 200 MB of RGB in memory): a large grid gets a smaller scale."""
+"""Pictures stay below this (about 200 MB of RGB in a file): a large grid gets a smaller scale."""
+
+PREVIEW_PX = 2048
+"""preview.png's longest side is at most this many pixels."""
 
 
 def png_scale(result: FuseResult) -> int:
@@ -187,27 +190,74 @@ def png_scale(result: FuseResult) -> int:
     return max(1, min(result.config.output.png_scale, math.isqrt(MAX_PNG_PIXELS // cells)))
 
 
-def _scaled(image: Image.Image, scale: int) -> Image.Image:
-    if scale == 1:
-        return image
-    return image.resize((image.width * scale, image.height * scale), Image.Resampling.NEAREST)
+def _lookup(values: Mapping[Label, int | tuple[int, int, int]]) -> npt.NDArray[np.uint8]:
+    """A table from label + 1 (0, 1 or 101) to its pixel value."""
+    table = np.zeros((int(Label.OCCUPIED) + 2, *np.shape(next(iter(values.values())))), dtype=np.uint8)
+    for label, value in values.items():
+        table[int(label) + 1] = value
+    return table
+
+
+LABEL_RGB_TABLE = _lookup(LABEL_RGB)
+LABEL_PGM_TABLE = _lookup(LABEL_PGM)
+
+
+def _pixels(cells: npt.NDArray[np.uint8], scale: int) -> npt.NDArray[np.uint8]:
+    """Grid rows (row 0 = lowest y) to image rows (row 0 = top), each cell ``scale`` px a side."""
+    return np.ascontiguousarray(cells[::-1].repeat(scale, axis=0).repeat(scale, axis=1))
+
+
+def _label_pixels(result: FuseResult, lo: int, hi: int, table: npt.NDArray[np.uint8],
+                  scale: int = 1) -> npt.NDArray[np.uint8]:
+    labels = result.labels(lo, hi).astype(np.intp) + 1
+    return _pixels(table[labels], scale)
+
+
+def map_strips(result: FuseResult, rows: int | None = None) -> Iterator[Image.Image]:
+    """The labelled map as in the paper's figures, with the robot's path: strips of
+    :meth:`FuseResult.strips` (``rows`` grid rows each), from the top of the picture down."""
+    scale, top = png_scale(result), 0
+    # Pillow draws a figure cut by the picture's edge a little differently from a whole one, so
+    # the path is drawn on the strip grown by more than a figure's reach, then cut to it
+    margin = 2 * max(1, scale // 2) + 2
+    for lo, hi in result.strips(rows):
+        image = Image.fromarray(_label_pixels(result, lo, hi, LABEL_RGB_TABLE, scale), mode="RGB")
+        if result.config.output.draw_path:
+            canvas = Image.new("RGB", (image.width, image.height + 2 * margin))
+            canvas.paste(image, (0, margin))
+            _draw_path(canvas, result, scale, top - margin)
+            image = canvas.crop((0, margin, image.width, margin + image.height))
+        top += image.height
+        yield image
 
 
 def map_image(result: FuseResult) -> Image.Image:
-    """The labelled map, as in the paper's figures, with the robot's path."""
-    rgb = np.zeros((*result.labels.shape, 3), dtype=np.uint8)
-    for label, colour in LABEL_RGB.items():
-        rgb[result.labels == label] = colour
+    """The whole labelled map in one picture (:func:`map_strips`), for sheets and doors.png."""
     scale = png_scale(result)
-    image = _scaled(Image.fromarray(_north_up(rgb), mode="RGB"), scale)
-    if result.config.output.draw_path:
-        _draw_path(image, result, scale)
+    image = Image.new("RGB", (result.grid.width * scale, result.grid.height * scale))
+    top = 0
+    for strip in map_strips(result):
+        image.paste(strip, (0, top))
+        top += strip.height
     return image
 
 
+def write_png_rows(path: Path, width: int, height: int, strips: Iterable[npt.NDArray[np.uint8]]) -> None:
+    """A PNG of 8-bit grey (strips of shape (rows, width)) or RGB ((rows, width, 3)) pixels,
+    written as the strips come (pypng streams rows into zlib): no whole picture in memory."""
+    strips = iter(strips)
+    first = next(strips)
+    writer = png.Writer(width, height, greyscale=first.ndim == 2, bitdepth=8)
+    with open(path, "wb") as handle:
+        writer.write(handle, (row.tobytes() for strip in itertools.chain([first], strips)
+                              for row in strip))
+
+
 def write_map_png(path: Path, result: FuseResult) -> None:
-    """map.png: :func:`map_image`."""
-    map_image(result).save(path, format="PNG")
+    """map.png: :func:`map_strips`, streamed."""
+    scale = png_scale(result)
+    write_png_rows(path, result.grid.width * scale, result.grid.height * scale,
+                   (np.asarray(strip) for strip in map_strips(result)))
 
 
 def write_panels_png(path: Path | IO[bytes], panels: list[tuple[str, Image.Image]]) -> None:
@@ -225,33 +275,71 @@ def write_panels_png(path: Path | IO[bytes], panels: list[tuple[str, Image.Image
     sheet.save(path, format="PNG")
 
 
-def _draw_path(image: Image.Image, result: FuseResult, scale: int) -> None:
+def _draw_path(image: Image.Image, result: FuseResult, scale: int, top_px: int = 0) -> None:
+    """The robot's path on ``image``, a strip of the picture whose top row is row ``top_px``:
+    the segments and points that reach the strip, drawn exactly as on the whole picture."""
     grid = result.grid
     draw = ImageDraw.Draw(image)
-    radius = max(1, scale // 2)
+    radius, width = max(1, scale // 2), max(1, scale // 2)
+    low, high = -radius - width, image.height + radius + width  # what can reach the strip
     for path in result.path_m:
         px = (path[:, 0] - grid.origin_x_m) / grid.resolution_m * scale
-        py = (grid.height - (path[:, 1] - grid.origin_y_m) / grid.resolution_m) * scale
-        points = list(zip(px.tolist(), py.tolist(), strict=True))
-        if len(points) > 1:
-            draw.line(points, fill=PATH_RGB, width=max(1, scale // 2))
-        for x, y in points:
-            draw.ellipse((x - radius, y - radius, x + radius, y + radius), fill=PATH_RGB)
+        py = (grid.height - (path[:, 1] - grid.origin_y_m) / grid.resolution_m) * scale - top_px
+        if len(px) > 1:
+            near = ((np.minimum(py[:-1], py[1:]) <= high) & (np.maximum(py[:-1], py[1:]) >= low))
+            for k in np.flatnonzero(near).tolist():
+                draw.line([(px[k], py[k]), (px[k + 1], py[k + 1])], fill=PATH_RGB, width=width)
+        for x, y in zip(px.tolist(), py.tolist(), strict=True):
+            if low <= y <= high:
+                draw.ellipse((x - radius, y - radius, x + radius, y + radius), fill=PATH_RGB)
 
 
 def write_probability_png(path: Path, result: FuseResult) -> None:
-    """The occupancy values as grey: black = surely occupied, white = surely empty."""
-    grey = np.rint(255.0 * (1.0 - result.occupancy)).astype(np.uint8)
-    image = Image.fromarray(_north_up(grey), mode="L")
-    _scaled(image, png_scale(result)).save(path, format="PNG")
+    """The occupancy values as grey: black = surely occupied, white = surely empty; streamed."""
+    scale = png_scale(result)
+    strips = (_pixels(np.rint(255.0 * (1.0 - result.occupancy(lo, hi))).astype(np.uint8), scale)
+              for lo, hi in result.strips())
+    write_png_rows(path, result.grid.width * scale, result.grid.height * scale, strips)
+
+
+def preview_factor(result: FuseResult) -> int:
+    """Cells on a side of the block that one preview.png pixel stands for."""
+    return max(1, -(-max(result.grid.width, result.grid.height) // PREVIEW_PX))
+
+
+def preview_labels(labels: npt.NDArray[np.int8], factor: int) -> npt.NDArray[np.int8]:
+    """One label per ``factor`` x ``factor`` block (partial blocks at the edges count the cells
+    they have): occupied if any cell is, so that a wall one cell thick stays a wall; else
+    empty where empty cells outnumber unknown ones, else unknown."""
+    rows, cols = -(-labels.shape[0] // factor), -(-labels.shape[1] // factor)
+    padded = np.full((rows * factor, cols * factor), 1, dtype=np.int8)  # 1: no cell
+    padded[:labels.shape[0], :labels.shape[1]] = labels
+    blocks = padded.reshape(rows, factor, cols, factor)
+    occupied = np.any(blocks == Label.OCCUPIED, axis=(1, 3))
+    empty = np.count_nonzero(blocks == Label.EMPTY, axis=(1, 3))
+    unknown = np.count_nonzero(blocks == Label.UNKNOWN, axis=(1, 3))
+    return np.where(occupied, Label.OCCUPIED,
+                    np.where(empty > unknown, Label.EMPTY, Label.UNKNOWN)).astype(np.int8)
+
+
+def write_preview_png(path: Path, result: FuseResult) -> None:
+    """preview.png: the labels (:data:`LABEL_RGB`, no path), a pixel per block of
+    :func:`preview_factor` cells (:func:`preview_labels`), at most :data:`PREVIEW_PX` a side."""
+    factor = preview_factor(result)
+    rows = factor * max(1, (STRIP_CELLS // result.grid.width) // factor)
+    strips = (LABEL_RGB_TABLE[preview_labels(result.labels(lo, hi)[::-1], factor).astype(np.intp) + 1]
+              for lo, hi in result.strips(rows))
+    write_png_rows(path, -(-result.grid.width // factor), -(-result.grid.height // factor), strips)
 
 
 def write_map_server(pgm_path: Path, yaml_path: Path, result: FuseResult) -> None:
-    """map.pgm + map.yaml in ROS map_server's trinary format (loads as is in nav2)."""
-    pixels = np.zeros(result.labels.shape, dtype=np.uint8)
-    for label, value in LABEL_PGM.items():
-        pixels[result.labels == label] = value
-    Image.fromarray(_north_up(pixels), mode="L").save(pgm_path, format="PPM")
+    """map.pgm + map.yaml in ROS map_server's trinary format (loads as is in nav2).
+
+    The PGM (binary, "P5") is written strip by strip from the top row down."""
+    with open(pgm_path, "wb") as handle:
+        handle.write(b"P5\n%d %d\n255\n" % (result.grid.width, result.grid.height))
+        for lo, hi in result.strips():
+            handle.write(_label_pixels(result, lo, hi, LABEL_PGM_TABLE).tobytes())
     meta = {
         "image": pgm_path.name,
         "mode": "trinary",
@@ -265,13 +353,22 @@ def write_map_server(pgm_path: Path, yaml_path: Path, result: FuseResult) -> Non
 
 
 def write_grid_npz(path: Path, result: FuseResult) -> None:
-    """Raw grids (float32), labels (int8: -1/0/100), geometry and the effective config."""
-    layers = {name: result.state[k] for k, name in enumerate(result.layers)}
+    """Raw grids (float32), labels (int8: -1/0/100), geometry and the effective config.
+
+    The file holds whole arrays, so they are built here (the layers from the tiles, the
+    occupancy and labels strip by strip, with no float64 copy of the grid)."""
+    occupancy = np.empty(result.grid.shape, dtype=np.float32)
+    labels = np.empty(result.grid.shape, dtype=np.int8)
+    for lo, hi in result.strips():
+        strip = result.occupancy(lo, hi)
+        occupancy[lo:hi], labels[lo:hi] = strip, label_cells(strip, result.config.decision)
+    dense = result.state.dense()
+    layers = {name: dense[k] for k, name in enumerate(result.layers)}
     with open(path, "wb") as handle:
         np.savez_compressed(
             handle,
-            occupancy=result.occupancy.astype(np.float32),
-            labels=result.labels,
+            occupancy=occupancy,
+            labels=labels,
             resolution_m=np.float64(result.grid.resolution_m),
             origin_m=np.array([result.grid.origin_x_m, result.grid.origin_y_m]),
             config_yaml=np.array(config_to_yaml(result.config)),

@@ -75,6 +75,7 @@ from mcap.writer import CompressionType, Writer
 from mcap_ros2._dynamic import serialize_dynamic
 
 from sonarmap import __version__
+from sonarmap.decision import label_cells
 from sonarmap.errors import OutputError
 from sonarmap.io import json_text
 
@@ -328,7 +329,7 @@ def _stamp(stamp_ns: int) -> dict[str, int]:
 
 
 def occupancy_grid_cdr(encode: Any, result: FuseResult, stamp_ns: int, made_ns: int) -> bytes:
-    """``nav_msgs/msg/OccupancyGrid`` of ``result.labels`` in CDR, stamped ``stamp_ns``.
+    """``nav_msgs/msg/OccupancyGrid`` of ``result.labels()`` in CDR, stamped ``stamp_ns``.
 
     ``info.map_load_time`` is ``made_ns``, when the map was complete.  mcap_ros2 encodes
     ``int8[]`` one Python int at a time (seconds for a large grid); ``data`` is the message's
@@ -352,18 +353,21 @@ def occupancy_grid_cdr(encode: Any, result: FuseResult, stamp_ns: int, made_ns: 
     }
     head: bytes = encode(message)
     assert head[-4:] == b"\0\0\0\0", "an empty int8[] ends the encoded message"
-    labels = np.ascontiguousarray(result.labels, dtype=np.int8)  # row 0 = lowest y, as ROS
+    # row 0 = lowest y, as ROS; built strip by strip, so that no float64 copy of the grid is made
+    labels = b"".join(result.labels(lo, hi).tobytes() for lo, hi in reversed(list(result.strips())))
     little = head[1] == 1  # CDR encapsulation: 0x0001 little-endian, 0x0000 big-endian
-    size = int(labels.size).to_bytes(4, "little" if little else "big")
-    return head[:-4] + size + labels.tobytes()
+    size = len(labels).to_bytes(4, "little" if little else "big")
+    return head[:-4] + size + labels
 
 
 def foxglove_grid(result: FuseResult, stamp_ns: int) -> dict[str, Any]:
     """``foxglove.Grid`` of the occupancy (float32) and the labels (int8), cell (0, 0) at the corner."""
     grid = result.grid
-    cells = np.empty(result.labels.shape, dtype=GRID_CELL)
-    cells["occupancy"] = result.occupancy
-    cells["label"] = result.labels
+    cells = np.empty(grid.shape, dtype=GRID_CELL)
+    for lo, hi in result.strips():
+        occupancy = result.occupancy(lo, hi)
+        cells["occupancy"][lo:hi] = occupancy
+        cells["label"][lo:hi] = label_cells(occupancy, result.config.decision)
     return {
         "timestamp": _stamp(stamp_ns),
         "frame_id": FRAME_ID,

@@ -59,7 +59,7 @@ from sonarmap.io.mcap_records import McapReadReport, iter_mcap_messages
 from sonarmap.io.native_mcap import write_native_mcap
 from sonarmap.readings import SonarLog
 from sonarmap.ring import ring_mounts
-from sonarmap.sweep import Sweep, build_sweep, sector_bounds
+from sonarmap.sweep import Sweep, build_sweep, sector_bounds, whole_grid
 
 ROOM_M = 10.0
 WALL_CLEARANCE_M = 0.5  # robot centres stay this far from the walls, so the ring is inside
@@ -172,7 +172,8 @@ def measure(model: BeamModelName, method: IntegratorName, safety_circle: bool,
     def runner(sweep: Sweep, part: BeamBatch) -> Callable[[], int]:
         state = INTEGRATORS[method].create(grid.height, grid.width)
         arrays = [getattr(part, name) for name in BeamBatch.__dataclass_fields__]
-        return lambda: int(sweep(state, *place, *arrays, *constants))
+        window = whole_grid(state)
+        return lambda: int(sweep(state, *place, *arrays, *constants, *window))
 
     kernel = build_sweep(model, method, safety_circle)
     runner(kernel, batch[:0])()  # compiles, or loads from numba's cache
@@ -362,6 +363,7 @@ def measure_jobs(plan: Plan, config: Config, batch: BeamBatch) -> list[JobsRow]:
     """
     from sonarmap.batch import BeamChunk, DoorwayReadings
     from sonarmap.integrate import Integration, default_jobs
+    from sonarmap.tiles import TiledState
 
     empty = np.empty(0)
     chunk = BeamChunk(batch, empty, np.empty(0, dtype=np.int64),
@@ -374,13 +376,13 @@ def measure_jobs(plan: Plan, config: Config, batch: BeamBatch) -> list[JobsRow]:
         for jobs in sorted({1, *range(2, default_jobs() + 1)}):
             best = math.inf
             for _ in range(REPEATS):
-                state = INTEGRATORS[config.integrator.method].create(grid.height, grid.width)
-                integration = Integration(state, grid, config, jobs)
+                tiled = TiledState(INTEGRATORS[config.integrator.method].initial, *grid.shape)
+                integration = Integration(tiled, grid, config, jobs)
                 began = time.perf_counter()
                 integration.integrate(chunk)
                 best = min(best, time.perf_counter() - began)
                 integration.close()
-            states[jobs], times[jobs] = state, best
+            states[jobs], times[jobs] = tiled.dense(), best
             assert np.array_equal(states[jobs], states[1]), "jobs changed the map"
             rows.append(JobsRow(resolution_m, jobs, best, times[1] / best))
     return rows

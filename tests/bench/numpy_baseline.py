@@ -135,8 +135,10 @@ def numpy_sweep(model: BeamModelName, method: IntegratorName) -> Sweep:
               beam_width_rad: float,
               max_error_m: float, max_confidence: float, decay_amplitude: float,
               decay_inv_two_sigma_sq: float, confine_to_safety_circle: float,
-              row_lo: int, row_hi: int) -> int:
-        height, width = state.shape[1], state.shape[2]
+              row_lo: int, row_hi: int, row_offset: int, col_offset: int, height: int, width: int,
+              touched: npt.NDArray[np.uint8], tile_shift: int) -> int:
+        # a dense grid only (the bench's): the window is the whole grid, touched is not marked
+        assert (row_offset, col_offset, height, width) == (0, 0, *state.shape[1:])
         half = 0.5 * beam_width_rad
         cells = 0
         for k in range(range_m.size):
