@@ -13,7 +13,7 @@ bands are cut where the beams' cells (estimated from their extent) balance.
 The kernel releases the GIL (``nogil``), so threads run in parallel.
 
 The state is tiled (:mod:`sonarmap.tiles`).  Each kernel call gets a dense window
-of it: the tiles covering the call's beams (their sectors' boxes, a cell wider),
+of it: the tiles covering the call's beams (their circles' boxes, a cell wider),
 assembled with absent tiles at the initial value; the kernel computes every cell
 from the whole grid's origin and resolution and only indexes the window with
 offsets, so the cells and their values are the dense grid's bit for bit.  The
@@ -40,7 +40,7 @@ from sonarmap.config import Config
 from sonarmap.decay import decay_parameters
 from sonarmap.grid import GridGeometry
 from sonarmap.integrators import State
-from sonarmap.sweep import build_sweep, sector_boxes
+from sonarmap.sweep import build_sweep
 from sonarmap.tiles import TileBox, TiledState
 
 KERNEL_CALL = 20_000
@@ -130,14 +130,13 @@ class Integration:
         for start, stop in zip(starts, [*starts[1:], total][:starts.size], strict=True):
             began = time.perf_counter()
             part, width = batch[start:stop], float(widths[start])
-            for first, last, box in self._windows(part, width):
+            for first, last, box in self._windows(part):
                 self.cells += self._call(part[first:last], width, box)
             self.kernel_s += time.perf_counter() - began
 
-    def _windows(self, part: BeamBatch, beam_width_rad: float) -> list[tuple[int, int, TileBox]]:
+    def _windows(self, part: BeamBatch) -> list[tuple[int, int, TileBox]]:
         """Consecutive runs [first, last) of the beams with the tiles their sectors can reach."""
-        boxes = beam_tiles(part, self.grid, beam_width_rad, self.config.sensors.max_error_m,
-                           self.state.tile_shift)
+        boxes = beam_tiles(part, self.grid, self.config.sensors.max_error_m, self.state.tile_shift)
         runs, first = [], 0
         while first < len(part):
             lo_j, hi_j, lo_i, hi_i = (np.minimum.accumulate(boxes[0, first:]),
@@ -177,20 +176,23 @@ class Integration:
             self.pool.shutdown()
 
 
-def beam_tiles(part: BeamBatch, grid: GridGeometry, beam_width_rad: float, max_error_m: float,
-               tile_shift: int) -> npt.NDArray[np.int64]:
-    """Per beam, the tiles (first row, last row + 1, first column, last column + 1) of its
-    sector's box grown by a cell, clipped to the grid: a window the beam cannot leave."""
-    if len(part) == 0:
-        return np.zeros((4, 0), dtype=np.int64)
-    x_min, x_max, y_min, y_max = sector_boxes(part, beam_width_rad, max_error_m)
+def beam_tiles(part: BeamBatch, grid: GridGeometry, max_error_m: float, tile_shift: int
+               ) -> npt.NDArray[np.int64]:
+    """Per beam, the tiles (first row, last row + 1, first column, last column + 1) of the box
+    of its circle of radius r_max (:func:`sonarmap.sweep.reach_m`) grown by a cell, clipped to
+    the grid: a window the beam cannot leave.  The circle's box rather than the sector's: no
+    trigonometry per beam, and a call's beams, a ring's, fill about the same union."""
+    r_max = np.maximum(0.0, np.where(part.occ_weight > 0.0, part.range_m + max_error_m,
+                                     part.range_m - max_error_m))
+    x_min, x_max = part.sensor_x_m - r_max, part.sensor_x_m + r_max
+    y_min, y_max = part.sensor_y_m - r_max, part.sensor_y_m + r_max
     res = grid.resolution_m
 
     def cells(coord: npt.NDArray[np.float64], origin: float, count: int, grow: int
               ) -> npt.NDArray[np.int64]:
-        index: npt.NDArray[np.int64] = np.clip(np.floor((coord - origin) / res) + grow, 0,
-                                               count - 1).astype(np.int64)
-        return index
+        index = np.floor((coord - origin) / res).astype(np.int64) + grow
+        clipped: npt.NDArray[np.int64] = np.minimum(np.maximum(index, 0), count - 1)  # np.clip: slower
+        return clipped
 
     rows = (cells(y_min, grid.origin_y_m, grid.height, -1), cells(y_max, grid.origin_y_m, grid.height, 1))
     cols = (cells(x_min, grid.origin_x_m, grid.width, -1), cells(x_max, grid.origin_x_m, grid.width, 1))

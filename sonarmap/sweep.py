@@ -147,24 +147,29 @@ def sector_spans(spans: Any, sx: float, sy: float, r_max: float, uy: float, lx: 
 
 
 @register_jitable
-def window_spans(spans: Any, j0: int, j1: int, touched: Any, tile_shift: int, row_offset: int,
-                 col_offset: int, rows: int, cols: int) -> tuple[int, int, int]:
+def window_spans(spans: Any, j0: int, j1: int, cells: int, touched: Any, tile_shift: int,
+                 row_offset: int, col_offset: int, rows: int, cols: int) -> tuple[int, int, int]:
     """Marks the tiles of the spans' cells, then clips the spans to the window the kernel writes.
 
     ``touched[tj, ti]`` is set for every tile (2^tile_shift cells a side, of the whole grid)
     holding a cell of spans[j0..j1], before clipping: it tells exactly which tiles the beam
     reaches, and whether any lies outside the window of ``rows`` x ``cols`` cells whose
-    corner is cell (row_offset, col_offset).  Returns (j0, j1, cells) of the clipped spans,
-    which the kernel then updates; the window only ever restricts, never moves, a cell.
+    corner is cell (row_offset, col_offset).  Returns (j0, j1, cells) of the clipped spans
+    (``cells`` counts the unclipped ones), which the kernel then updates; the window only
+    ever restricts, never moves, a cell.  A span inside the window is left as it is.
     """
-    for j in range(j0, j1 + 1):
-        if spans[j, 0] <= spans[j, 1]:
-            touched[j >> tile_shift, spans[j, 0] >> tile_shift:(spans[j, 1] >> tile_shift) + 1] = 1
     k0, k1 = max(j0, row_offset), min(j1, row_offset + rows - 1)
-    cells = 0
-    for j in range(k0, k1 + 1):
-        spans[j, 0], spans[j, 1] = max(spans[j, 0], col_offset), min(spans[j, 1], col_offset + cols - 1)
-        cells += max(0, spans[j, 1] - spans[j, 0] + 1)
+    right = col_offset + cols - 1
+    for j in range(j0, j1 + 1):
+        first, last = spans[j, 0], spans[j, 1]
+        if first <= last:
+            for ti in range(first >> tile_shift, (last >> tile_shift) + 1):
+                touched[j >> tile_shift, ti] = 1
+            if j < k0 or j > k1:
+                cells -= last - first + 1
+            elif first < col_offset or last > right:
+                spans[j, 0], spans[j, 1] = max(first, col_offset), min(last, right)
+                cells -= last - first + 1 - max(0, spans[j, 1] - spans[j, 0] + 1)
     return k0, k1, cells
 
 
@@ -300,8 +305,8 @@ def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: boo
             j0, j1, count = sector_spans(spans, sx, sy, reach_m(r, max_error_m, occ_weight[k]), uy,
                                          lx, ly, rx, ry, cos_half, origin_x_m, origin_y_m,
                                          resolution_m, width, height, row_lo, row_hi)
-            j0, j1, count = window_spans(spans, j0, j1, touched, tile_shift, row_offset, col_offset,
-                                         state.shape[1], state.shape[2])
+            j0, j1, count = window_spans(spans, j0, j1, count, touched, tile_shift, row_offset,
+                                         col_offset, state.shape[1], state.shape[2])
             end = empty_region_end_m(r, max_error_m, safe_radius_m[k],
                                      safety_circle and confine_to_safety_circle != 0.0)
             fill_geometry(work, spans, j0, j1, sx, sy, ux, uy, r, end, empty_weight[k],
@@ -356,14 +361,6 @@ def sector_bounds(batch: BeamBatch, beam_width_rad: float | npt.NDArray[np.float
 
     ``beam_width_rad`` is ω, one for all readings or one per reading.
     """
-    x_min, x_max, y_min, y_max = sector_boxes(batch, beam_width_rad, max_error_m)
-    return float(x_min.min()), float(x_max.max()), float(y_min.min()), float(y_max.max())
-
-
-def sector_boxes(batch: BeamBatch, beam_width_rad: float | npt.NDArray[np.float64],
-                 max_error_m: float) -> tuple[npt.NDArray[np.float64], ...]:
-    """Per reading, (x_min, x_max, y_min, y_max) of its sector: apex, edge ends and the arc's
-    poles where they lie inside (as :func:`sector_y_range`)."""
     half = 0.5 * beam_width_rad
     r_max = np.maximum(0.0, np.where(batch.occ_weight > 0, batch.range_m + max_error_m,
                                      batch.range_m - max_error_m))
@@ -377,5 +374,5 @@ def sector_boxes(batch: BeamBatch, beam_width_rad: float | npt.NDArray[np.float6
     for pole, facing, coords, base in ((1, ux, xs, batch.sensor_x_m), (-1, -ux, xs, batch.sensor_x_m),
                                        (1, uy, ys, batch.sensor_y_m), (-1, -uy, ys, batch.sensor_y_m)):
         coords.append(np.where(facing >= cos_half, base + pole * r_max, base))
-    x_all, y_all = np.stack(xs), np.stack(ys)
-    return x_all.min(axis=0), x_all.max(axis=0), y_all.min(axis=0), y_all.max(axis=0)
+    x_all, y_all = np.concatenate(xs), np.concatenate(ys)
+    return float(x_all.min()), float(x_all.max()), float(y_all.min()), float(y_all.max())

@@ -101,20 +101,23 @@ def test_a_tiled_grid_is_the_dense_grid_bit_for_bit(model: BeamModelName, method
         (tj, ti) for tj, ti, _ in state.tiles()}
 
 
-def test_the_tiles_kept_are_exactly_those_the_beams_reach() -> None:
-    """Decay by m = 0.5 marks every visited cell, so the visited tiles show in the dense grid."""
+@pytest.mark.parametrize("tile_shift", [3, 6])
+def test_the_tiles_kept_are_exactly_those_the_beams_reach(tile_shift: int) -> None:
+    """Decay by m = 0.5 marks every visited cell, so the visited tiles show in the dense grid;
+    beams from near the corners leave the grid (197 x 149 cells, no multiple of a tile)."""
     config = load_config(None, ["beam.model=quadratic", "integrator.method=addition",
                                 "safety_circle.enabled=false", "decay.kind=constant", "decay.factor=0.5"])
-    grid = GridGeometry(0.0, 0.0, RES, 200, 150)
-    batch = readings(np.random.default_rng(3), 40, [(3.0, 3.0), (15.0, 11.0)], False)
+    grid = GridGeometry(0.0, 0.0, RES, 197, 149)
+    batch = readings(np.random.default_rng(3), 120, [(3.0, 3.0), (0.4, 14.5), (19.5, 0.3), (19.4, 14.6)],
+                     False)
     chunk = chunk_of(batch, np.full(len(batch), 0.5))
     # a grid that starts at 0.5 everywhere, so that a decayed visit changes every cell it touches
-    state = TiledState((0.5, 0.5), grid.height, grid.width, 3)
+    state = TiledState((0.5, 0.5), grid.height, grid.width, tile_shift)
     integration = Integration(state, grid, config)
     integration.integrate(chunk)
     integration.close()
     visited = np.any(state.dense() != 0.5, axis=0)
-    want = {(int(j) >> 3, int(i) >> 3) for j, i in np.argwhere(visited)}
+    want = {(int(j) >> tile_shift, int(i) >> tile_shift) for j, i in np.argwhere(visited)}
     assert {(tj, ti) for tj, ti, _ in state.tiles()} == want
 
 
@@ -140,7 +143,7 @@ def test_a_call_is_cut_where_its_beams_spread_too_far() -> None:
     far = readings(np.random.default_rng(8), 6, [(5.0, 5.0), (195.0, 195.0)], True)
     state = TiledState(INTEGRATORS[config.integrator.method].initial, grid.height, grid.width)
     integration = Integration(state, grid, config, max_window_cells=64 * 64 * 16)
-    runs = integration._windows(far, 0.5)
+    runs = integration._windows(far)
     integration.close()
     jumps = [k for k in range(1, len(far)) if abs(far.sensor_x_m[k] - far.sensor_x_m[k - 1]) > 50]
     assert jumps and [first for first, _, _ in runs] == [0, *jumps]
