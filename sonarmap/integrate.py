@@ -137,14 +137,20 @@ class Integration:
     def _windows(self, part: BeamBatch) -> list[tuple[int, int, TileBox]]:
         """Consecutive runs [first, last) of the beams with the tiles their sectors can reach."""
         boxes = beam_tiles(part, self.grid, self.config.sensors.max_error_m, self.state.tile_shift)
-        runs, first = [], 0
+        runs, first, ahead = [], 0, 256
         while first < len(part):
-            lo_j, hi_j, lo_i, hi_i = (np.minimum.accumulate(boxes[0, first:]),
-                                      np.maximum.accumulate(boxes[1, first:]),
-                                      np.minimum.accumulate(boxes[2, first:]),
-                                      np.maximum.accumulate(boxes[3, first:]))
-            tiles = (hi_j - lo_j) * (hi_i - lo_i)
-            count = max(1, int(np.searchsorted(tiles > self.max_window_tiles, True)))
+            # the boxes of the runs first..k, looking ``ahead`` beams at most (doubled while they
+            # all fit), so that many short runs cost no more than a few long ones
+            stop = min(len(part), first + ahead)
+            lo_j, hi_j, lo_i, hi_i = (np.minimum.accumulate(boxes[0, first:stop]),
+                                      np.maximum.accumulate(boxes[1, first:stop]),
+                                      np.minimum.accumulate(boxes[2, first:stop]),
+                                      np.maximum.accumulate(boxes[3, first:stop]))
+            fits = int(np.searchsorted((hi_j - lo_j) * (hi_i - lo_i) > self.max_window_tiles, True))
+            if fits == stop - first < len(part) - first:
+                ahead *= 2
+                continue
+            count = max(1, fits)
             last = first + count
             runs.append((first, last, (int(lo_j[count - 1]), int(hi_j[count - 1]),
                                        int(lo_i[count - 1]), int(hi_i[count - 1]))))
