@@ -16,13 +16,16 @@ readable by the client only, and map.mcap and summary.json are those of one
 process); each chunk's beams are sent once to every worker, where one task per band
 integrates them into that band's state, the previous chunk's task's result (tasks
 copy the state, never change their input).  A band stays on the worker it started
-on.  At the end every band returns its rows and the client places them in the grid.
+on.  At the end every band returns its rows and the client puts them together.
 
 Costs: the client reads every log twice and computes every beam, serially, while
 the workers run the kernel (the kernel is most of the work at fine resolutions);
 every beam goes to every worker (96 bytes a beam); each band walks the rows of a
-beam's sector outside it (cheap: it skips them row by row) and, until grids are
-tiled, holds a grid-sized array of which it updates its rows.  The bands are cut
+beam's sector outside it (cheap: it skips them row by row) and holds the tiles
+(:mod:`sonarmap.tiles`) its rows reached, copied once a chunk (a task never changes
+its input).  At the end each band's rows are taken from its tiles
+(:meth:`~sonarmap.tiles.TiledState.adopt_rows`: a tile a band boundary crosses comes
+from each band for its own rows), so the map holds the tiles one process would.  The bands are cut
 for equal work on the first chunk's beams (:func:`sonarmap.integrate.row_bands`),
 one per worker thread.
 """
@@ -41,7 +44,8 @@ from sonarmap.config import Config
 from sonarmap.errors import ClusterError
 from sonarmap.grid import GridGeometry
 from sonarmap.integrate import Integration, default_jobs, row_bands
-from sonarmap.integrators import INTEGRATORS, State
+from sonarmap.integrators import INTEGRATORS
+from sonarmap.tiles import TiledState
 
 if TYPE_CHECKING:
     from distributed import Client, Future
@@ -100,18 +104,20 @@ def worker_slots(client: Client) -> list[str]:
 class Band:
     """Rows lo <= j < hi of the grid as one task has fused them so far.
 
-    ``state`` is grid-sized (the kernel addresses the whole grid) until :func:`_rows_only`.
+    ``state`` holds the tiles the band's beams reached; until :func:`_rows_only`, those a
+    band boundary crosses hold the other band's rows at their initial value.
     """
 
     rows: tuple[int, int]
-    state: State
+    state: TiledState
     cells: int = 0
     kernel_s: float = 0.0
     compile_s: float = 0.0
 
 
 def _new_band(grid: GridGeometry, config: Config, rows: tuple[int, int]) -> Band:
-    return Band(rows, INTEGRATORS[config.integrator.method].create(grid.height, grid.width))
+    return Band(rows, TiledState(INTEGRATORS[config.integrator.method].initial, grid.height,
+                                 grid.width))
 
 
 def _fused_band(band: Band, chunk: BeamChunk, grid: GridGeometry, config: Config) -> Band:
@@ -124,7 +130,10 @@ def _fused_band(band: Band, chunk: BeamChunk, grid: GridGeometry, config: Config
 
 def _rows_only(band: Band) -> Band:
     lo, hi = band.rows
-    return replace(band, state=band.state[:, lo:hi].copy())
+    own = TiledState(tuple(band.state.initial.tolist()), band.state.height, band.state.width,
+                     band.state.tile_shift)
+    own.adopt_rows(band.state, lo, hi)
+    return replace(band, state=own)
 
 
 def _result(future: Future) -> Band:
@@ -189,15 +198,15 @@ class ClusterIntegration:
             if future.status == "error":
                 _result(future)
 
-    def finish(self) -> State:
-        state = INTEGRATORS[self.config.integrator.method].create(self.grid.height, self.grid.width)
+    def finish(self) -> TiledState:
+        state = TiledState(INTEGRATORS[self.config.integrator.method].initial, self.grid.height,
+                           self.grid.width)
         if not self.bands:
             return state
         rows = [self.client.submit(_rows_only, band, pure=False) for band in self.bands]
         bands = [_result(future) for future in rows]
         for band in bands:
-            lo, hi = band.rows
-            state[:, lo:hi] = band.state
+            state.adopt_rows(band.state, *band.rows)
         self.cells = sum(band.cells for band in bands)
         # as for threads: the bands run at once, so the longest is the kernel's time
         self.kernel_s = max(band.kernel_s for band in bands)

@@ -207,12 +207,12 @@ def diagnose(world_name: str, config: Config) -> dict[str, object]:
     visible = Raster(visible_cells(world, truth_grid, sim.true_poses.x_m, sim.true_poses.y_m,
                                    config.sensors.max_range_m), res, truth_grid.origin_x_m,
                      truth_grid.origin_y_m)
-    labels = Raster(result.labels, res, grid.origin_x_m, grid.origin_y_m)
-    metrics = score(labels, result.occupancy, truth, visible)
+    labels = Raster(result.labels(), res, grid.origin_x_m, grid.origin_y_m)
+    p = result.occupancy()
+    metrics = score(labels, p, truth, visible)
     t = truth_on_map_grid(truth, labels)
     observed = truth_on_map_grid(visible, labels, outside=0).astype(bool)
-    occupied, empty = result.labels == Label.OCCUPIED, result.labels == Label.EMPTY
-    p = result.occupancy
+    occupied, empty = labels.cells == Label.OCCUPIED, labels.cells == Label.EMPTY
     counts = coverage(log_path, config, grid.shape, (grid.origin_x_m, grid.origin_y_m))
     seen_walls = (t == TruthLabel.OCCUPIED) & within_one_cell(observed)
     missed_walls = seen_walls & ~within_one_cell(occupied)

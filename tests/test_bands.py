@@ -14,6 +14,7 @@ from sonarmap.fuse import fuse_logs
 from sonarmap.integrate import Integration, row_bands
 from sonarmap.integrators import INTEGRATORS
 from sonarmap.io import LogOptions, read_log
+from sonarmap.tiles import TiledState
 
 LAB = Path(__file__).resolve().parents[1] / "samples" / "laboratory.csv"
 
@@ -26,16 +27,18 @@ def test_bands_fused_alone_put_together_are_the_whole_grid(settings: list[str]) 
     whole = fuse_logs([log], config)
     chunk = beams_from_logs([log], config)[1]
     bands = [(0, 17), (17, 18), (18, whole.grid.height)]
-    joined = INTEGRATORS[config.integrator.method].create(*whole.grid.shape)
-    initial = joined.copy()
+    initial = TiledState(INTEGRATORS[config.integrator.method].initial, *whole.grid.shape)
+    joined = initial.copy()
     for lo, hi in bands:
         state = initial.copy()
         Integration(state, whole.grid, config, rows=(lo, hi)).integrate(chunk)
         outside = np.ones(whole.grid.height, dtype=bool)
         outside[lo:hi] = False
-        assert np.array_equal(state[:, outside], initial[:, outside])  # only its rows change
-        joined[:, lo:hi] = state[:, lo:hi]
-    assert np.array_equal(joined, whole.state)
+        assert np.array_equal(state.dense()[:, outside], initial.dense()[:, outside])  # only its rows
+        joined.adopt_rows(state, lo, hi)
+    assert np.array_equal(joined.dense(), whole.state.dense())
+    assert sorted((tj, ti) for tj, ti, _ in joined.tiles()) == sorted(
+        (tj, ti) for tj, ti, _ in whole.state.tiles())
 
 
 def test_row_bands_within_rows_cover_those_rows_once() -> None:

@@ -25,6 +25,7 @@ from sonarmap.fuse import fuse, fuse_logs, fuse_sources
 from sonarmap.integrate import Integration
 from sonarmap.integrators import INTEGRATORS
 from sonarmap.io import iter_log, log_options, read_log
+from sonarmap.tiles import TiledState
 
 ROOT = Path(__file__).resolve().parents[1]
 LAB = ROOT / "samples" / "laboratory.csv"
@@ -63,8 +64,10 @@ def test_the_cluster_makes_the_map_of_one_process_bit_for_bit(client: distribute
     sources = [functools.partial(iter_log, log, options, 300) for log in (LAB, OFFICE)]
     one = fuse_sources(sources, config)
     many = fuse_sources(sources, config, integration=ClusterIntegration.on(client))
-    assert np.array_equal(many.state, one.state)
-    assert np.array_equal(many.labels, one.labels)
+    assert np.array_equal(many.state.dense(), one.state.dense())
+    assert np.array_equal(many.labels(), one.labels())
+    assert sorted((tj, ti) for tj, ti, _ in many.state.tiles()) == sorted(
+        (tj, ti) for tj, ti, _ in one.state.tiles())  # the same tiles held
     assert many.summary["cells_updated"] == one.summary["cells_updated"] > 0
     drop = {"kernel_seconds", "compile_seconds"}
     assert ({k: v for k, v in many.summary.items() if k not in drop}
@@ -82,9 +85,9 @@ def test_every_worker_thread_owns_a_band_of_rows(client: distributed.Client) -> 
     assert len(kernel.bands) == 2 and len(set(kernel.workers)) == 2
     state = kernel.finish()
     kernel.close()
-    alone = INTEGRATORS[config.integrator.method].create(*grid.shape)
+    alone = TiledState(INTEGRATORS[config.integrator.method].initial, *grid.shape)
     Integration(alone, grid, config).integrate(chunk)
-    assert np.array_equal(state, alone)
+    assert np.array_equal(state.dense(), alone.dense())
 
 
 def test_an_empty_log_gives_the_initial_grid(client: distributed.Client, tmp_path: Path) -> None:
@@ -93,7 +96,7 @@ def test_an_empty_log_gives_the_initial_grid(client: distributed.Client, tmp_pat
     config = load_config()
     one = fuse([log], config)
     many = fuse([log], config, integration=ClusterIntegration.on(client))
-    assert np.array_equal(many.state, one.state)
+    assert np.array_equal(many.state.dense(), one.state.dense())
     assert many.summary["cells_updated"] == 0
 
 
@@ -128,7 +131,7 @@ def test_each_on_the_cluster(client: distributed.Client, tmp_path: Path) -> None
     assert "bad.csv:2" in str(outcomes[1].error)
     for log, outcome in ((LAB, outcomes[0]), (OFFICE, outcomes[2])):
         with np.load(tmp_path / "maps" / outcome.out_dir / "grid.npz") as written:
-            assert np.array_equal(written["labels"], fuse([log], config).labels)
+            assert np.array_equal(written["labels"], fuse([log], config).labels())
     index = json.loads((tmp_path / "maps" / EACH_INDEX).read_text())
     assert [entry["status"] for entry in index["logs"]] == ["ok", "failed", "ok"]
     assert not (tmp_path / "maps" / "bad").exists()

@@ -134,8 +134,8 @@ def test_the_exemption_opens_a_recognised_doorway(tmp_path) -> None:
     opened = fuse([log], load_config())
     closed = fuse([log], load_config(None, ["doorway.exemption=false"]))
     j, i = opened.grid.cell_of(2.6, 0.0)  # in the doorway, beyond the wall line
-    assert opened.occupancy[j, i] < closed.occupancy[j, i] - 0.05
-    assert closed.occupancy[j, i] == pytest.approx(0.5)  # the circle (M = 2 m) stops short
+    assert opened.occupancy()[j, i] < closed.occupancy()[j, i] - 0.05
+    assert closed.occupancy()[j, i] == pytest.approx(0.5)  # the circle (M = 2 m) stops short
 
 
 def test_ring_positions_follow_the_mounts_counter_clockwise() -> None:
@@ -317,7 +317,8 @@ def test_the_exemption_empties_the_laboratorys_north_doorway_and_beyond() -> Non
     def empty_in_opening(overrides: list[str], y: float) -> int:
         result = fuse([sample], load_config(None, overrides))
         cells = {result.grid.cell_of(float(x), y) for x in np.linspace(1.75, 2.35, 40)}
-        return sum(int(result.labels[j, i] == Label.EMPTY) for j, i in cells)
+        labels = result.labels()
+        return sum(int(labels[j, i] == Label.EMPTY) for j, i in cells)
 
     # against the paper's plain circle (§4: M the half-scan's nearest echo), which the issue's
     # "plain safety circle leaves them unknown" means

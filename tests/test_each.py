@@ -54,8 +54,8 @@ def test_each_log_gets_its_own_map_and_a_failing_one_does_not_stop_the_others(tm
         assert sorted(p.name for p in (out / name).iterdir()) == sorted(OUTPUT_FILES)
         alone = fuse([log], config)
         with np.load(out / name / "grid.npz") as written:
-            assert np.array_equal(written["log_odds"], alone.state[0])
-            assert np.array_equal(written["labels"], alone.labels)
+            assert np.array_equal(written["log_odds"], alone.state.dense()[0])
+            assert np.array_equal(written["labels"], alone.labels())
     assert not (out / "bad").exists()  # all outputs or none
     index = json.loads((out / EACH_INDEX).read_text())
     assert (index["ok"], index["failed"]) == (2, 1)
@@ -95,7 +95,7 @@ def test_each_on_the_command_line_in_two_processes_with_logs_of_one_stem(tmp_pat
     assert [(e["out_dir"], e["status"]) for e in index["logs"]] == [
         ("run.csv-1", "ok"), ("run.csv-2", "ok"), ("bad", "failed")]
     with np.load(out / "run.csv-2" / "grid.npz") as written:
-        assert np.array_equal(written["labels"], fuse([OFFICE], load_config()).labels)
+        assert np.array_equal(written["labels"], fuse([OFFICE], load_config()).labels())
 
 
 def test_fuse_help_explains_each_and_scheduler() -> None:

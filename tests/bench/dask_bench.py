@@ -46,6 +46,7 @@ from sonarmap.integrators import INTEGRATORS, State
 from sonarmap.io import log_options, read_log
 from sonarmap.io.native_mcap import write_native_mcap
 from sonarmap.readings import SonarLog
+from sonarmap.tiles import TiledState
 
 if TYPE_CHECKING:
     from distributed import Client
@@ -69,13 +70,13 @@ class _NoKernel:
     """A :class:`sonarmap.integrate.Fusing` that fuses nothing: times the rest of ``fuse``."""
 
     def __init__(self, grid: GridGeometry, config: Config) -> None:
-        self.state = INTEGRATORS[config.integrator.method].create(grid.height, grid.width)
+        self.state = TiledState(INTEGRATORS[config.integrator.method].initial, grid.height, grid.width)
         self.cells, self.kernel_s, self.compile_s = 0, 0.0, 0.0
 
     def integrate(self, chunk: BeamChunk) -> None:
         pass
 
-    def finish(self) -> State:
+    def finish(self) -> TiledState:
         return self.state
 
     def close(self) -> None:
@@ -95,7 +96,7 @@ def measure_dask(quick: bool, room_log: RoomLog) -> tuple[int, list[DaskRow]]:
             fuse([log], config, integration=integration)  # compiles, or loads numba's cached kernel
         for resolution_m in (0.1, 0.02):
             config = load_config(None, [f"grid.resolution_m={resolution_m}"])
-            one = fuse([log], config).state
+            one = fuse([log], config).state.dense()
             first: tuple[float, float] | None = None
             for how, run in _runs(log, config, client, workers).items():
                 best = (math.inf, math.inf, math.inf)
@@ -133,10 +134,10 @@ def _runs(log: Path, config: Config, client: Client, workers: int
     def no_kernel() -> None:
         fuse([log], config, integration=_NoKernel)
 
-    return {"one process, 1 thread": lambda: fuse([log], config).state,
-            f"one process, --jobs {workers}": lambda: fuse([log], config, jobs=workers).state,
+    return {"one process, 1 thread": lambda: fuse([log], config).state.dense(),
+            f"one process, --jobs {workers}": lambda: fuse([log], config, jobs=workers).state.dense(),
             f"LocalCluster, {workers} x 1 thread": lambda: fuse(
-                [log], config, integration=ClusterIntegration.on(client)).state,
+                [log], config, integration=ClusterIntegration.on(client)).state.dense(),
             "LocalCluster, workers read the log": workers_read,
             "reading + beams alone (no kernel)": no_kernel}
 
@@ -145,11 +146,10 @@ def _band_read_by_worker(log: Path, config: Config, rows: tuple[int, int]
                          ) -> tuple[tuple[int, int], State]:
     """The other scheme: a worker reads the log and makes every beam itself, for its band."""
     def integration(grid: GridGeometry, config: Config) -> Integration:
-        state = INTEGRATORS[config.integrator.method].create(grid.height, grid.width)
+        state = TiledState(INTEGRATORS[config.integrator.method].initial, grid.height, grid.width)
         return Integration(state, grid, config, rows=rows)
 
-    state = fuse([log], config, integration=integration).state
-    return rows, state[:, rows[0]:rows[1]].copy()
+    return rows, fuse([log], config, integration=integration).state.rows(*rows)
 
 
 def _placed(grid: GridGeometry, config: Config, bands: list[tuple[tuple[int, int], State]]) -> State:
