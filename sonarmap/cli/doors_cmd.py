@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import csv
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import click
@@ -31,6 +31,14 @@ from sonarmap.world import load_world
 
 DOOR_FILES = ("doors.csv", "doorways.csv", "doors.png")
 MARK_RGB = (0, 90, 200)
+
+
+def _split_options(command: Callable[..., None]) -> Callable[..., None]:
+    """--seeds and --held-out: how many simulated runs of each world, and how many of them test."""
+    command = click.option("--held-out", default=2, show_default=True, type=click.IntRange(1, 99),
+                           help="Of those, how many test (the others train).")(command)
+    return click.option("--seeds", default=6, show_default=True, type=click.IntRange(2, 100),
+                        help="Simulated runs of each world.")(command)
 
 
 class _FindByDefault(click.Group):
@@ -142,10 +150,7 @@ def _write_picture(path: Path, result: FuseResult, doorways: Sequence[Doorway]) 
 @click.argument("worlds", nargs=-1, required=True, type=click.Path(readable=False, path_type=Path))
 @click.option("--out", "-o", "out_path", required=True, type=click.Path(readable=False),
               help="The thresholds file to write (YAML, a doorway: section).")
-@click.option("--seeds", default=6, show_default=True, type=click.IntRange(2, 100),
-              help="Simulated runs of each world.")
-@click.option("--held-out", default=2, show_default=True, type=click.IntRange(1, 99),
-              help="Of those, how many test (the others train).")
+@_split_options
 @config_options
 @click.option("--overwrite", is_flag=True, help="Replace an existing thresholds file.")
 @reports_errors
@@ -184,10 +189,7 @@ def train_command(worlds: Sequence[Path], out_path: str, seeds: int, held_out: i
 @click.argument("worlds", nargs=-1, required=True, type=click.Path(readable=False, path_type=Path))
 @click.option("--unseen", multiple=True, type=click.Path(readable=False, path_type=Path),
               help="A world only tested on, never trained on (repeatable).")
-@click.option("--seeds", default=6, show_default=True, type=click.IntRange(2, 100),
-              help="Simulated runs of each world.")
-@click.option("--held-out", default=2, show_default=True, type=click.IntRange(1, 99),
-              help="Of those, how many test (the others train).")
+@_split_options
 @config_options
 @reports_errors
 def bench_command(worlds: Sequence[Path], unseen: Sequence[Path], seeds: int, held_out: int,
