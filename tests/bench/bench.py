@@ -8,8 +8,10 @@ For every beam model × integrator and resolution, the compiled cone walker of
 into the same fitted grid, one thread, in one process; readings/s is comparable
 across reading counts, so the slow baseline runs on fewer readings.
 
-Targets (reported, never enforced): at least 100 M cell updates/s on one core
-for the default model, and at least 20 times the numpy baseline.
+Targets (issue 7's; reported, never enforced), for every model × integrator, one
+core: more readings/s than MRPT's C++ sonar insertion on this workload (at least
+700,000 at 0.1 m, 340,000 at 0.05 m, 50,000 at 0.02 m; ``make bench-peers`` runs
+MRPT itself), and at least 50 times the numpy baseline.
 
 Then the I/O rows: reading the same readings from a CSV log and from a native
 MCAP recording (readings/s, and as ratios to the CSV reader and to a bare
@@ -75,8 +77,9 @@ from sonarmap.sweep import Sweep, build_sweep, sector_bounds, whole_grid
 
 ROOM_M = 10.0
 WALL_CLEARANCE_M = 0.5  # robot centres stay this far from the walls, so the ring is inside
-TARGET_CELLS_PER_S = 100e6
-TARGET_RATIO = 20.0
+TARGET_READINGS_PER_S = {0.1: 700e3, 0.05: 340e3, 0.02: 50e3}
+"""MRPT's readings/s on this workload and this class of machine, per cell size (issue 7)."""
+TARGET_RATIO = 50.0
 REPEATS = 3
 
 
@@ -206,14 +209,14 @@ def measure(model: BeamModelName, method: IntegratorName, safety_circle: bool,
 def report(rows: list[Row], default: tuple[BeamModelName, IntegratorName, bool]) -> None:
     """Print the table, each row marked against both targets, and the default model's verdict."""
     print(f"{'model':<23} {'integrator':<9} {'circle':<6} {'res m':>5} {'cells/rd':>8} "
-          f"{'kernel rd/s':>12} {'M cells/s':>9} {'numpy rd/s':>10} {'ratio':>6}  >=100M  >=20x")
+          f"{'kernel rd/s':>12} {'M cells/s':>9} {'numpy rd/s':>10} {'ratio':>6}  >MRPT   >=50x")
     for row in rows:
         print(f"{row.model.value:<23} {row.method.value:<9} {'yes' if row.safety_circle else 'no':<6} "
               f"{row.resolution_m:>5.2f} "
               f"{row.kernel_cells / row.kernel_readings:>8.0f} "
               f"{row.kernel_readings / row.kernel_s:>12,.0f} {row.cells_per_s / 1e6:>9.1f} "
               f"{row.numpy_readings / row.numpy_s:>10,.0f} {row.ratio:>6.1f}  "
-              f"{_mark(row.cells_per_s >= TARGET_CELLS_PER_S):<6}  "
+              f"{_mark(_beats_mrpt(row)):<6}  "
               f"{_mark(row.ratio >= TARGET_RATIO)}")
     kernel_counts = sorted(row.kernel_readings for row in rows)
     numpy_counts = sorted(row.numpy_readings for row in rows)
@@ -222,13 +225,18 @@ def report(rows: list[Row], default: tuple[BeamModelName, IntegratorName, bool])
           f"{numpy_counts[0]:,}-{numpy_counts[-1]:,}")
     circle = " + safety circle" if default[2] else ""
     print(f"\ntargets for the default model ({default[0].value} + {default[1].value}{circle}): "
-          f">= {TARGET_CELLS_PER_S / 1e6:.0f} M cell updates/s on one core, "
+          f"more readings/s on one core than MRPT ("
+          f"{', '.join(f'{rate:,.0f} at {res} m' for res, rate in TARGET_READINGS_PER_S.items())}), "
           f">= {TARGET_RATIO:.0f}x the numpy baseline")
     for row in rows:
         if (row.model, row.method, row.safety_circle) == default:
-            print(f"  {row.resolution_m:.2f} m: {row.cells_per_s / 1e6:.1f} M cells/s "
-                  f"({_mark(row.cells_per_s >= TARGET_CELLS_PER_S)}), {row.ratio:.1f}x numpy "
+            print(f"  {row.resolution_m:.2f} m: {row.kernel_readings / row.kernel_s:,.0f} readings/s "
+                  f"({_mark(_beats_mrpt(row))}), {row.ratio:.1f}x numpy "
                   f"({_mark(row.ratio >= TARGET_RATIO)})")
+
+
+def _beats_mrpt(row: Row) -> bool:
+    return row.kernel_readings / row.kernel_s > TARGET_READINGS_PER_S[row.resolution_m]
 
 
 def _mark(met: bool) -> str:
