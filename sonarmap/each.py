@@ -17,7 +17,7 @@ import multiprocessing
 from collections import Counter
 from collections.abc import Iterator, Sequence
 from concurrent.futures import Executor, Future, ProcessPoolExecutor, ThreadPoolExecutor, as_completed
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -60,6 +60,9 @@ def map_dirs(logs: Sequence[Path]) -> list[str]:
     """A directory name for each log's map: its stem; logs sharing a stem get their file
     name, and logs sharing that too (``a/run.csv``, ``b/run.csv``) ``-1``, ``-2``, ... after
     it in the order given.  ``log-`` goes before a name sonarmap uses in ``DIR`` itself.
+    Names are unique even where a file system ignores case: a name already taken (by
+    these rules, e.g. ``a/run.csv`` and ``b/run.csv.csv`` both asking for ``run.csv``) gets
+    the next free ``-k``.
 
     Raises :class:`InputError` for a log given twice.
     """
@@ -69,6 +72,7 @@ def map_dirs(logs: Sequence[Path]) -> list[str]:
         raise InputError(f"{twice[0]}: given more than once; --each makes one map per log")
     stems, names = Counter(log.stem for log in logs), Counter(log.name for log in logs)
     numbered: Counter[str] = Counter()
+    taken: set[str] = set()
     dirs = []
     for log in logs:
         if stems[log.stem] == 1:
@@ -79,7 +83,13 @@ def map_dirs(logs: Sequence[Path]) -> list[str]:
             numbered[log.name] += 1
             name = f"{log.name}-{numbered[log.name]}"
         # not the index, nor a name the output set's recovery would take for its own and remove
-        dirs.append(f"log-{name}" if name == EACH_INDEX or name.startswith(".sonarmap-") else name)
+        name = f"log-{name}" if name == EACH_INDEX or name.startswith(".sonarmap-") else name
+        base, k = name, 0
+        while name.casefold() in taken:
+            k += 1
+            name = f"{base}-{k}"
+        taken.add(name.casefold())
+        dirs.append(name)
     return dirs
 
 
@@ -120,21 +130,24 @@ def fuse_each(logs: Sequence[Path], out_dir: str | Path, config: Config, *, skip
     if not logs:
         raise InputError("no logs to fuse")
     names = map_dirs(logs)
+    # what the tasks get is absolute: a cluster's workers run in directories of their own
+    absolute = [Path(log).resolve() for log in logs]
     processes = 1 if client is not None else max(1, min(jobs, len(logs)))
     threads = 1 if client is not None else max(1, jobs // processes)
     with StagedOutput(out_dir, overwrite=overwrite, names=(EACH_INDEX,)) as staged:
         outcomes: dict[int, EachOutcome] = {}
         with _executor(client, processes) as executor:
             runs: dict[Future[EachOutcome], int] = {
-                executor.submit(fuse_one, log, staged.out_dir / name, config, skip_bad=skip_bad,
-                                overwrite=overwrite, jobs=threads): k
-                for k, (log, name) in enumerate(zip(logs, names, strict=True))}
+                executor.submit(fuse_one, log, staged.out_dir.resolve() / name, config,
+                                skip_bad=skip_bad, overwrite=overwrite, jobs=threads): k
+                for k, (log, name) in enumerate(zip(absolute, names, strict=True))}
             for run in as_completed(runs):
                 k = runs[run]
                 outcomes[k] = _outcome(run, logs[k], names[k])
                 if progress is not None:
                     progress(len(outcomes), len(logs))
-        ordered = [outcomes[k] for k in range(len(logs))]
+        # the index names each log as it was given
+        ordered = [replace(outcomes[k], log=str(log)) for k, log in enumerate(logs)]
         staged.write_with(lambda stage: _write_index(stage / EACH_INDEX, ordered))
     return ordered
 

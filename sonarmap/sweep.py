@@ -156,8 +156,8 @@ def window_spans(spans: Any, j0: int, j1: int, cells: int, touched: Any, tile_sh
     ``touched[tj, ti]`` is set for every tile (2^tile_shift cells a side, of the whole grid)
     holding a cell of spans[j0..j1], before clipping: it tells exactly which tiles the beam
     reaches, and whether any lies outside the window of ``rows`` x ``cols`` cells whose
-    corner is cell (row_offset, col_offset).  Returns (j0, j1, cells) of the clipped spans
-    (``cells`` counts the unclipped ones), which the kernel then updates; the window only
+    corner is cell (row_offset, col_offset).  Returns (j0, j1, cells) of the clipped spans,
+    which the kernel then updates (``cells``: the cells they hold); the window only
     ever restricts, never moves, a cell.  A span inside the window is left as it is.
     """
     k0, k1 = max(j0, row_offset), min(j1, row_offset + rows - 1)

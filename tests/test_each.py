@@ -33,6 +33,38 @@ def test_map_dirs_are_stems_unless_logs_share_them() -> None:
         "log-each.json", "log-.sonarmap-staging-x"]
 
 
+@pytest.mark.parametrize("logs", [
+    ["a/run.csv", "b/run.mcap", "c/run.csv.mcap"],   # run.csv by two rules
+    ["a/run.csv", "b/run.csv", "c/run.csv-1.csv"],   # run.csv-1 by two rules
+    ["a/each.json.csv", "b/log-each.json.csv"],      # log-each.json by two rules
+    ["a/Run.csv", "b/run.csv"],                      # one directory where case is ignored
+])
+def test_map_dirs_never_collide_even_ignoring_case(logs: list[str]) -> None:
+    dirs = map_dirs([Path(log) for log in logs])
+    assert len({name.casefold() for name in dirs}) == len(logs), dirs
+
+
+def test_tasks_get_absolute_paths_and_the_index_the_given_ones(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import sonarmap.each
+
+    calls: list[tuple[Path, Path]] = []
+    real = sonarmap.each.fuse_one
+
+    def spy(log: Path, out_dir: Path, *args: object, **kwargs: object) -> object:
+        calls.append((log, out_dir))
+        return real(log, out_dir, *args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(sonarmap.each, "fuse_one", spy)
+    shutil.copy(LAB, tmp_path / "lab.csv")
+    monkeypatch.chdir(tmp_path)
+    outcomes = fuse_each([Path("lab.csv")], "maps", load_config(), jobs=1)
+    assert outcomes[0].ok and outcomes[0].log == "lab.csv"
+    assert calls == [(tmp_path / "lab.csv", tmp_path / "maps" / "lab")]
+    index = json.loads((tmp_path / "maps" / EACH_INDEX).read_text())
+    assert index["logs"][0]["log"] == "lab.csv"
+
+
 def test_a_log_given_twice_is_an_error(tmp_path: Path) -> None:
     with pytest.raises(InputError, match="given more than once"):
         map_dirs([LAB, ROOT / "samples" / ".." / "samples" / "laboratory.csv"])

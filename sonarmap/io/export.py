@@ -178,7 +178,8 @@ class StagedOutput:
 
 
 MAX_PNG_PIXELS = 64_000_000
-"""Pictures stay below this (about 200 MB of RGB in a file): a large grid gets a smaller scale."""
+"""Pictures stay below this (about 200 MB of RGB in a file) where a smaller scale can do it: a
+large grid gets a smaller scale, down to one pixel a cell (a grid of more cells is drawn at that)."""
 
 PREVIEW_PX = 2048
 """preview.png's longest side is at most this many pixels."""
