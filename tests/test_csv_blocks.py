@@ -212,3 +212,29 @@ def test_long_decimals_round_as_float_does() -> None:
                          MAX_INDEX + 1, -math.inf, -math.inf)
     assert values is not None
     assert values["x"].tobytes() == np.array([float(text) for text in texts]).tobytes()
+
+
+@pytest.mark.parametrize("line_end", ["\r", "\r\n", "\n"])
+def test_blocks_stay_bounded_whatever_the_line_ends(tmp_path: Path, line_end: str) -> None:
+    # a CR-only log has no LF at all: its blocks must still be cut at its line ends
+    path = tmp_path / "log.csv"
+    rows = [HEADER] + [f"{k * 0.1:.1f},1.0,1.0,0.0,{k % 20},2.5" for k in range(2_000)]
+    path.write_bytes(line_end.join(rows).encode() + line_end.encode())
+    with mock.patch.object(csv_log, "BLOCK_BYTES", 1_000):
+        blocks = list(csv_log._blocks(path))
+    data = path.read_bytes()
+    assert b"".join(blocks) == (data if data.endswith(b"\n") else data + b"\n")  # one LF added
+    # a block: what was read, with the part line left over from the read before
+    assert len(blocks) > 20 and max(map(len, blocks)) <= 1_000 + 40
+    # never between the halves of a CRLF
+    assert not any(block.endswith(b"\r") and later.startswith(b"\n")
+                   for block, later in zip(blocks, blocks[1:]))
+    assert_same_logs(outcome(path, LogOptions(sensor_count=20), 300, True, 1_000)[0],
+                     outcome(path, LogOptions(sensor_count=20), 300, False, 1_000)[0])
+
+
+def test_chunks_of_no_readings_are_refused(tmp_path: Path) -> None:
+    path = tmp_path / "log.csv"
+    path.write_text(f"{HEADER}\n0.0,1,1,0,0,2.5\n")
+    with pytest.raises(ValueError, match="chunk_readings"):
+        next(iter_csv_log(path, LogOptions(sensor_count=20), 0))

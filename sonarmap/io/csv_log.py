@@ -74,6 +74,8 @@ def iter_csv_log(path: Path, options: LogOptions, chunk_readings: int, *,
     it row by row only (the reference the block parser, :mod:`csv_blocks`, is
     tested against); the result is the same.
     """
+    if chunk_readings < 1:
+        raise ValueError(f"chunk_readings must be at least 1, not {chunk_readings}")
     units = _units(path) if by_blocks else _reference_units(path)
     first = next(units, None)
     if first is None:
@@ -181,15 +183,23 @@ def _units(path: Path) -> Iterator[list[tuple[int, str]] | Iterator[tuple[int, s
 
 
 def _blocks(path: Path) -> Iterator[bytes]:
-    """The file in blocks of whole lines, about :data:`BLOCK_BYTES` each; each ends in ``\\n``."""
+    """The file in blocks of whole lines, about :data:`BLOCK_BYTES` each; each ends in a line end.
+
+    A block is cut after the last LF, or after the last CR not ending what was read
+    (it may be the first half of a CRLF).  Only the bytes just read are searched, so a
+    file with no line end for a long stretch is gathered in pieces, not copied again
+    and again.
+    """
     with open_input(path, "rb") as handle:
-        rest = b""
+        pieces: list[bytes] = []
         while data := handle.read(BLOCK_BYTES):
-            data = rest + data
-            cut = data.rfind(b"\n") + 1
+            cut = max(data.rfind(b"\n"), data.rfind(b"\r", 0, len(data) - 1)) + 1
             if cut:
-                yield data[:cut]
-            rest = data[cut:]
+                yield b"".join((*pieces, data[:cut]))
+                pieces = [data[cut:]]
+            else:
+                pieces.append(data)
+        rest = b"".join(pieces)
         if rest:
             yield rest + b"\n"  # the same lines: a line end at the end of the file adds none
 
