@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from itertools import pairwise
 import tempfile
 from dataclasses import fields
 from pathlib import Path
@@ -228,7 +229,7 @@ def test_blocks_stay_bounded_whatever_the_line_ends(tmp_path: Path, line_end: st
     assert len(blocks) > 20 and max(map(len, blocks)) <= 1_000 + 40
     # never between the halves of a CRLF
     assert not any(block.endswith(b"\r") and later.startswith(b"\n")
-                   for block, later in zip(blocks, blocks[1:]))
+                   for block, later in pairwise(blocks))
     assert_same_logs(outcome(path, LogOptions(sensor_count=20), 300, True, 1_000)[0],
                      outcome(path, LogOptions(sensor_count=20), 300, False, 1_000)[0])
 

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from mcap_ros2._dynamic import generate_dynamic, serialize_dynamic
-from ros2_recording import SCHEMAS, SEPARATOR, schema_text
+from ros2_recording import RANGE_HUMBLE, SCHEMAS, SEPARATOR, schema_text
 
 from sonarmap.io.ros2_cdr import fast_decoder
 
@@ -116,6 +116,41 @@ def test_any_other_layout_is_left_to_the_general_decoder(key: str, change: tuple
     text = schema_text(key)
     assert change[0] in text
     assert fast_decoder(_name(key), text.replace(*change, 1)) is None
+
+
+def _appended(key: str, name: str, body: str) -> str:
+    return f"{schema_text(key)}{SEPARATOR}\nMSG: {name}\n{body}"
+
+
+@pytest.mark.parametrize(("name", "text"), [
+    # mcap_ros2 resolves an unqualified Header in the message's own package (sensor_msgs/Header)
+    (_name("range_humble"), schema_text("range_humble").replace("std_msgs/Header header",
+                                                                "Header header", 1)),
+    # a second section filed under the main type's key: the general decoder reads that one
+    (_name("range_humble"), _appended("range_humble", "sensor_msgs/Range",
+                                      RANGE_HUMBLE.replace("float32 range", "float64 range"))),
+    # std_msgs/x/Header is filed under std_msgs/Header too, over the real one
+    (_name("range_humble"), _appended("range_humble", "std_msgs/x/Header",
+                                      "builtin_interfaces/Time stamp\nstring frame_id\nuint32 pad\n")),
+    # the schema named short, a longer-named section filed under the same key
+    ("sensor_msgs/Range", _appended("range_humble", "sensor_msgs/v2/Range",
+                                    RANGE_HUMBLE.replace("float32 range", "float64 range"))),
+    # without a Time section mcap_ros2 reads sec unsigned
+    (_name("range_humble"),
+     schema_text("range_humble").split(f"{SEPARATOR}\nMSG: builtin_interfaces/Time")[0]),
+])
+def test_schemas_the_general_decoder_reads_otherwise_are_declined(name: str, text: str) -> None:
+    assert fast_decoder(name, text) is None
+
+
+def test_sections_are_found_as_mcap_ros2_finds_them() -> None:
+    # three '=' make a separator, and empty lines go, for mcap_ros2 as for the fast path
+    text = schema_text("range_humble").replace(SEPARATOR, "===").replace("\n", "\n\n")
+    data = _encode("range_humble", {"header": {"stamp": {"sec": -5, "nanosec": 7}, "frame_id": "s"},
+                                    "radiation_type": 0, "field_of_view": 0.5, "min_range": 0.2,
+                                    "max_range": 7.0, "range": 3.0})
+    assert _read("range_humble", _fast("range_humble", text)(data)) == _read(
+        "range_humble", _general("range_humble", text)(data))
 
 
 def test_dependencies_must_be_given() -> None:

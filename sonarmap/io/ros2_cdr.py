@@ -25,6 +25,7 @@ on generated and on damaged messages.
 
 from __future__ import annotations
 
+import re
 import struct
 from collections.abc import Callable
 from typing import Any, NamedTuple
@@ -58,7 +59,6 @@ DEFINITIONS: dict[str, tuple[tuple[str, str], ...]] = {
                           ("float32", "max_range"), ("float32", "range")),
 }
 _RANGE_JAZZY = (*DEFINITIONS["sensor_msgs/Range"], ("float32", "variance"))
-_SEPARATOR = "=" * 80
 
 
 class Stamp(NamedTuple):
@@ -251,16 +251,25 @@ def _range(floats: int) -> Callable[[bytes], Range | None]:
     return read
 
 
-def _type(name: str) -> str:
-    """``pkg/Type`` for ``pkg/msg/Type`` (arrays keep their brackets)."""
-    package, _, base = name.rpartition("/")
-    return f"{package.removesuffix('/msg')}/{base}" if package else name
+_PRIMITIVES = frozenset({"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16",
+                         "uint16", "int32", "uint32", "int64", "uint64", "string", "wstring"})
+# how mcap_ros2 cuts a schema into sections and names them (mcap_ros2._dynamic._for_each_msgdef)
+_SEPARATOR_LINE = re.compile(r"^={3,}$", re.MULTILINE)
+_MSG_LINE = re.compile(r"^MSG:\s+(\S+)$", re.MULTILINE)
+
+
+def _short(name: str) -> str:
+    """The key mcap_ros2 also files a section under: ``pkg/Type`` of ``pkg/.../Type``."""
+    parts = name.split("/")
+    return f"{parts[0]}/{parts[-1]}"
 
 
 def _fields(section: str, package: str) -> tuple[tuple[str, str], ...] | None:
     """(type, name) of each field of a .msg text; constants and comments dropped.
 
-    A type without a package is ``package``'s, except Header (std_msgs').
+    As ROS 2's msg parser resolves them: a type without a package is ``package``'s.
+    None for anything that parser might read otherwise (a type ``pkg/msg/Type``, a
+    line that is neither a field nor a constant).
     """
     fields = []
     for line in section.splitlines():
@@ -270,34 +279,48 @@ def _fields(section: str, package: str) -> tuple[tuple[str, str], ...] | None:
         if len(words) not in (2, 3):  # type, name and an optional default value
             return None
         kind = words[0]
-        if "/" not in kind and kind[:1].isupper():
-            kind = ("std_msgs/" if kind.split("[")[0] == "Header" else f"{package}/") + kind
-        fields.append((_type(kind), words[1]))
+        base = kind.split("[", 1)[0]
+        if "/" not in base and base not in _PRIMITIVES:
+            kind = f"{package}/{kind}"
+        elif base.count("/") > 1:
+            return None
+        fields.append((kind, words[1]))
     return tuple(fields)
 
 
 def _matches(schema_name: str, schema_text: str) -> str | None:
-    """The layout of the schema (a key of DEFINITIONS, or "range_jazzy"), if it is one of ours."""
-    name = _type(schema_name)
-    main, *dependencies = schema_text.split(_SEPARATOR)
-    sections = {name: _fields(main, name.split("/")[0])}
-    for dependency in dependencies:
-        first, _, body = dependency.strip("\n").partition("\n")
-        if not first.startswith("MSG: "):
+    """The layout of the schema (a key of DEFINITIONS, or "range_jazzy"), if it is one of ours.
+
+    The sections are found and named as mcap_ros2 does (empty lines dropped, a line of
+    three or more ``=`` between sections, ``MSG: name`` naming one, filed under its name
+    and its ``pkg/Type``); a schema where two sections share a key is declined, since
+    which of them the general decoder uses then depends on its internals.
+    """
+    text = "\n".join(line for line in schema_text.splitlines() if line.strip())
+    # (without a Time section mcap_ros2 uses a Time of its own, sec unsigned: declined below)
+    defs: dict[str, tuple[tuple[str, str], ...] | None] = {}
+    name = schema_name
+    for section in _SEPARATOR_LINE.split(text):
+        section = section.strip()
+        found = _MSG_LINE.match(section)
+        if found:
+            name = found.group(1)
+            section = _MSG_LINE.sub("", section)
+        keys = {name, _short(name)}
+        if keys & defs.keys():
             return None
-        dependency_name = _type(first.removeprefix("MSG: ").strip())
-        sections[dependency_name] = _fields(body, dependency_name.split("/")[0])
-    if name == "sensor_msgs/Range" and sections[name] == _RANGE_JAZZY:
-        sections[name] = DEFINITIONS[name]
-        layout = "range_jazzy"
-    else:
-        layout = name
-    needed = [name]
-    for kind in needed:  # the type and everything it is made of, each exactly as ROS 2 has it
-        if kind not in DEFINITIONS or sections.get(kind) != DEFINITIONS[kind]:
+        fields = _fields(section, name.split("/")[0])
+        defs.update(dict.fromkeys(keys, fields))
+    main, layout = defs.get(schema_name), _short(schema_name)
+    if layout == "sensor_msgs/Range" and main == _RANGE_JAZZY:
+        main, layout = DEFINITIONS[layout], "range_jazzy"
+    if layout not in _DECODERS or main != DEFINITIONS.get(_short(schema_name)):
+        return None
+    needed = [kind.split("[", 1)[0] for kind, _ in DEFINITIONS[_short(schema_name)] if "/" in kind]
+    for kind in needed:  # everything the type is made of, each exactly as ROS 2 has it
+        if defs.get(kind) != DEFINITIONS[kind]:
             return None
-        needed.extend(field.removesuffix("[]").split("[")[0] for field, _ in DEFINITIONS[kind]
-                      if "/" in field)
+        needed.extend(field.split("[", 1)[0] for field, _ in DEFINITIONS[kind] if "/" in field)
     return layout
 
 
