@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import math
-from itertools import pairwise
 import tempfile
 from dataclasses import fields
+from itertools import pairwise
 from pathlib import Path
 from unittest import mock
 
