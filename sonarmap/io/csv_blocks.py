@@ -51,7 +51,9 @@ _COMMA_TO_LINE_END = bytes.maketrans(b",", b"\n")
 _WORDS = ((b"inf", np.inf), (b"-inf", -np.inf), (b"nan", np.nan))  # float() of each
 _POW10 = 10.0 ** np.arange(_MAX_DIGITS + 1)  # exact: 10**k is 5**k * 2**k and 5**18 < 2**53
 _POW10_EXTENDED = (10 ** np.arange(_MAX_DIGITS + 1)).astype(np.longdouble)  # from exact int64s
-_EXTENDED = np.finfo(np.longdouble).nmant >= 63  # x86's 80-bit or a quad long double
+# x86's 80-bit or an IEEE quad long double, whose division is correctly rounded; not
+# IBM double-double (ppc64, 105+ bits), whose is not
+_EXTENDED = np.finfo(np.longdouble).nmant in (63, 112)
 
 
 class _Column:
