@@ -81,7 +81,10 @@ class FuseResult:
 
     def occupancy(self, lo: int = 0, hi: int | None = None) -> npt.NDArray[np.float64]:
         """Occupancy in [0, 1] (0.5 unknown) of rows lo <= j < hi (default: all), float64."""
-        rows = self.state.rows(lo, self.grid.height if hi is None else hi)
+        hi = self.grid.height if hi is None else hi
+        if not 0 <= lo <= hi <= self.grid.height:
+            raise ValueError(f"rows {lo}..{hi} are not within the grid's 0..{self.grid.height}")
+        rows = self.state.rows(lo, hi)
         return INTEGRATORS[self.config.integrator.method].occupancy(rows)
 
     def labels(self, lo: int = 0, hi: int | None = None) -> npt.NDArray[np.int8]:
@@ -91,6 +94,8 @@ class FuseResult:
     def strips(self, rows: int | None = None) -> Iterator[tuple[int, int]]:
         """Bands of rows (lo, hi) covering the grid from the top (highest y) down, each of
         ``rows`` rows (default: about :data:`STRIP_CELLS` cells) or fewer at the bottom."""
+        if rows is not None and rows < 1:
+            raise ValueError(f"a strip has at least one row, not {rows}")
         step = rows if rows is not None else max(1, STRIP_CELLS // self.grid.width)
         for hi in range(self.grid.height, 0, -step):
             yield max(0, hi - step), hi

@@ -69,6 +69,17 @@ def test_the_picture_does_not_depend_on_the_strips(result: FuseResult, rows: int
     np.testing.assert_array_equal(strips, whole)
 
 
+@pytest.mark.parametrize(("lo", "hi"), [(-1, 5), (5, 4), (0, 10**6)])
+def test_rows_outside_the_grid_are_refused(result: FuseResult, lo: int, hi: int) -> None:
+    with pytest.raises(ValueError, match="not within the grid"):
+        result.labels(lo, hi)
+
+
+def test_a_strip_of_no_rows_is_refused(result: FuseResult) -> None:
+    with pytest.raises(ValueError, match="at least one row"):
+        next(result.strips(0))
+
+
 def test_streamed_pngs_and_pgm_hold_the_maps_pixels(result: FuseResult, tmp_path: Path) -> None:
     write_map_png(tmp_path / "map.png", result)
     write_probability_png(tmp_path / "probability.png", result)
