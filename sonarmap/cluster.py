@@ -44,8 +44,7 @@ from sonarmap.config import Config
 from sonarmap.errors import ClusterError
 from sonarmap.grid import GridGeometry
 from sonarmap.integrate import Integration, default_jobs, row_bands
-from sonarmap.integrators import INTEGRATORS
-from sonarmap.tiles import TiledState
+from sonarmap.tiles import TiledState, unknown_state
 
 if TYPE_CHECKING:
     from distributed import Client, Future
@@ -116,8 +115,7 @@ class Band:
 
 
 def _new_band(grid: GridGeometry, config: Config, rows: tuple[int, int]) -> Band:
-    return Band(rows, TiledState(INTEGRATORS[config.integrator.method].initial, grid.height,
-                                 grid.width))
+    return Band(rows, unknown_state(config.integrator.method, grid.height, grid.width))
 
 
 def _fused_band(band: Band, chunk: BeamChunk, grid: GridGeometry, config: Config) -> Band:
@@ -129,11 +127,7 @@ def _fused_band(band: Band, chunk: BeamChunk, grid: GridGeometry, config: Config
 
 
 def _rows_only(band: Band) -> Band:
-    lo, hi = band.rows
-    own = TiledState(tuple(band.state.initial.tolist()), band.state.height, band.state.width,
-                     band.state.tile_shift)
-    own.adopt_rows(band.state, lo, hi)
-    return replace(band, state=own)
+    return replace(band, state=band.state.band(*band.rows))
 
 
 def _result(future: Future) -> Band:
@@ -199,8 +193,7 @@ class ClusterIntegration:
                 _result(future)
 
     def finish(self) -> TiledState:
-        state = TiledState(INTEGRATORS[self.config.integrator.method].initial, self.grid.height,
-                           self.grid.width)
+        state = unknown_state(self.config.integrator.method, self.grid.height, self.grid.width)
         if not self.bands:
             return state
         rows = [self.client.submit(_rows_only, band, pure=False) for band in self.bands]

@@ -37,7 +37,7 @@ from sonarmap.integrate import Fusing, Integration
 from sonarmap.integrators import INTEGRATORS
 from sonarmap.io import iter_log, log_options
 from sonarmap.readings import SonarLog
-from sonarmap.tiles import STRIP_CELLS, TiledState
+from sonarmap.tiles import STRIP_CELLS, TiledState, unknown_state
 
 Progress = Callable[[int, int], None]
 """Called as ``progress(readings_done, readings_total)`` while the kernel runs."""
@@ -191,8 +191,8 @@ def fuse_sources(sources: Sequence[LogSource], config: Config, *,
 
 
 def _in_process(grid: GridGeometry, config: Config, jobs: int) -> Integration:
-    state = TiledState(INTEGRATORS[config.integrator.method].initial, grid.height, grid.width)
-    return Integration(state, grid, config, jobs)
+    return Integration(unknown_state(config.integrator.method, grid.height, grid.width), grid, config,
+                       jobs)
 
 
 def _survey(source: LogSource, config: Config) -> LogFacts:

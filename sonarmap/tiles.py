@@ -26,7 +26,8 @@ from collections.abc import Iterator
 import numpy as np
 import numpy.typing as npt
 
-from sonarmap.integrators import State
+from sonarmap.config import IntegratorName
+from sonarmap.integrators import INTEGRATORS, State
 
 TILE_SHIFT = 6
 TILE = 1 << TILE_SHIFT
@@ -114,12 +115,22 @@ class TiledState:
                                                                     :right - ti * t]
         return cells
 
+    def _like(self) -> TiledState:
+        """A state of the same grid and layers, with no tiles."""
+        return TiledState(tuple(self.initial.tolist()), self.height, self.width, self.tile_shift)
+
     def copy(self) -> TiledState:
         """An independent copy (its tiles copied too)."""
-        twin = TiledState(tuple(self.initial.tolist()), self.height, self.width, self.tile_shift)
+        twin = self._like()
         twin._tiles = {tj: {ti: tile.copy() for ti, tile in row.items()}
                        for tj, row in self._tiles.items()}
         return twin
+
+    def band(self, lo: int, hi: int) -> TiledState:
+        """A state holding rows lo <= j < hi of this one only (see :meth:`adopt_rows`)."""
+        own = self._like()
+        own.adopt_rows(self, lo, hi)
+        return own
 
     def adopt_rows(self, other: TiledState, lo: int, hi: int) -> None:
         """Take rows lo <= j < hi from ``other`` (same grid) wherever ``other`` has a tile.
@@ -141,4 +152,9 @@ class TiledState:
         return self.rows(0, self.height)
 
 
-__all__ = ["STRIP_CELLS", "TILE", "TILE_SHIFT", "TileBox", "TiledState"]
+def unknown_state(method: IntegratorName, height: int, width: int) -> TiledState:
+    """A ``height`` x ``width`` grid's state under integration ``method``, every cell unknown."""
+    return TiledState(INTEGRATORS[method].initial, height, width)
+
+
+__all__ = ["STRIP_CELLS", "TILE", "TILE_SHIFT", "TileBox", "TiledState", "unknown_state"]

@@ -46,7 +46,7 @@ from sonarmap.integrators import INTEGRATORS, State
 from sonarmap.io import log_options, read_log
 from sonarmap.io.native_mcap import write_native_mcap
 from sonarmap.readings import SonarLog
-from sonarmap.tiles import TiledState
+from sonarmap.tiles import TiledState, unknown_state
 
 if TYPE_CHECKING:
     from distributed import Client
@@ -70,7 +70,7 @@ class _NoKernel:
     """A :class:`sonarmap.integrate.Fusing` that fuses nothing: times the rest of ``fuse``."""
 
     def __init__(self, grid: GridGeometry, config: Config) -> None:
-        self.state = TiledState(INTEGRATORS[config.integrator.method].initial, grid.height, grid.width)
+        self.state = unknown_state(config.integrator.method, grid.height, grid.width)
         self.cells, self.kernel_s, self.compile_s = 0, 0.0, 0.0
 
     def integrate(self, chunk: BeamChunk) -> None:
@@ -146,8 +146,8 @@ def _band_read_by_worker(log: Path, config: Config, rows: tuple[int, int]
                          ) -> tuple[tuple[int, int], State]:
     """The other scheme: a worker reads the log and makes every beam itself, for its band."""
     def integration(grid: GridGeometry, config: Config) -> Integration:
-        state = TiledState(INTEGRATORS[config.integrator.method].initial, grid.height, grid.width)
-        return Integration(state, grid, config, rows=rows)
+        return Integration(unknown_state(config.integrator.method, grid.height, grid.width), grid,
+                           config, rows=rows)
 
     return rows, fuse([log], config, integration=integration).state.rows(*rows)
 
