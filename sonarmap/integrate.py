@@ -17,7 +17,7 @@ of it: the tiles covering the call's beams (their circles' boxes, a cell wider),
 assembled with absent tiles at the initial value; the kernel computes every cell
 from the whole grid's origin and resolution and only indexes the window with
 offsets, so the cells and their values are the dense grid's bit for bit.  The
-kernel marks the tiles its scan-line spans reach (:func:`sonarmap.sweep.window_spans`);
+kernel marks the tiles its scan-line spans reach (:func:`sonarmap.sweep.sector_spans`);
 exactly those go back into the state.  Should a span ever reach beyond the window
 (it cannot, short of a bug in the boxes), the call is run again on a window that
 holds it, from the unchanged tiles.  A call whose beams spread so far that the

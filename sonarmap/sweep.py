@@ -123,56 +123,62 @@ def max_sector_cells(r_max_m: float, beam_width_rad: float, resolution_m: float)
 
 
 @register_jitable
-def sector_spans(spans: Any, sx: float, sy: float, r_max: float, uy: float, lx: float,
+def sector_spans(spans: Any, touched: Any, sx: float, sy: float, r_max: float, uy: float, lx: float,
                  ly: float, rx: float, ry: float, cos_half: float, origin_x_m: float,
-                 origin_y_m: float, resolution_m: float, width: int, height: int,
-                 row_lo: int, row_hi: int) -> tuple[int, int, int]:
+                 origin_y_m: float, resolution_m: float, width: int, height: int, row_lo: int,
+                 row_hi: int, tile_shift: int, row_offset: int, col_offset: int, rows: int,
+                 cols: int) -> tuple[int, int, int]:
     """Scan-line arc filling (§6): per grid row j, the columns spans[j] = (first, last).
 
-    ``cos_half`` is cos(ω/2); only rows row_lo <= j < row_hi are filled (a band of the
-    grid, see :func:`build_sweep`).  Returns (j0, j1, cells): the rows crossing the
-    sector and the number of cells.
+    ``cos_half`` is cos(ω/2); only rows row_lo <= j < row_hi are taken (a band of the
+    grid, see :func:`build_sweep`).  ``touched[tj, ti]`` is set for every tile
+    (2^tile_shift cells a side, of the whole grid) holding a cell of those rows' spans:
+    it tells exactly which tiles the beam reaches, and whether any lies outside the
+    window of ``rows`` x ``cols`` cells whose corner is cell (row_offset, col_offset).
+    The spans are then clipped to that window, which the kernel writes: it only ever
+    restricts, never moves, a cell.  Returns (j0, j1, cells): the window's rows crossing
+    the sector, the cells of their clipped spans.
     """
     if r_max <= 0.0:  # a no-echo reading shorter than ε: no empty region, no cells
         return 0, -1, 0
     y_lo, y_hi = sector_y_range(sy, r_max, uy, ly, ry, cos_half)
     j0, j1 = centre_span(y_lo, y_hi, origin_y_m, resolution_m, height)
     j0, j1 = max(j0, row_lo), min(j1, row_hi - 1)
-    cells = 0
-    for j in range(j0, j1 + 1):
-        lo, hi = sector_interval(origin_y_m + (j + 0.5) * resolution_m - sy, r_max,
-                                 lx, ly, rx, ry)
-        first, last = centre_span(sx + lo, sx + hi, origin_x_m, resolution_m, width)
-        spans[j, 0], spans[j, 1] = first, last
-        cells += max(0, last - first + 1)
-    return j0, j1, cells
-
-
-@register_jitable
-def window_spans(spans: Any, j0: int, j1: int, cells: int, touched: Any, tile_shift: int,
-                 row_offset: int, col_offset: int, rows: int, cols: int) -> tuple[int, int, int]:
-    """Marks the tiles of the spans' cells, then clips the spans to the window the kernel writes.
-
-    ``touched[tj, ti]`` is set for every tile (2^tile_shift cells a side, of the whole grid)
-    holding a cell of spans[j0..j1], before clipping: it tells exactly which tiles the beam
-    reaches, and whether any lies outside the window of ``rows`` x ``cols`` cells whose
-    corner is cell (row_offset, col_offset).  Returns (j0, j1, cells) of the clipped spans,
-    which the kernel then updates (``cells``: the cells they hold); the window only
-    ever restricts, never moves, a cell.  A span inside the window is left as it is.
-    """
     k0, k1 = max(j0, row_offset), min(j1, row_offset + rows - 1)
     right = col_offset + cols - 1
+    cells = 0
     for j in range(j0, j1 + 1):
-        first, last = spans[j, 0], spans[j, 1]
+        lo, hi = sector_interval(origin_y_m + (j + 0.5) * resolution_m - sy, r_max, lx, ly, rx, ry)
+        first, last = centre_span(sx + lo, sx + hi, origin_x_m, resolution_m, width)
         if first <= last:
             for ti in range(first >> tile_shift, (last >> tile_shift) + 1):
                 touched[j >> tile_shift, ti] = 1
-            if j < k0 or j > k1:
-                cells -= last - first + 1
-            elif first < col_offset or last > right:
-                spans[j, 0], spans[j, 1] = max(first, col_offset), min(last, right)
-                cells -= last - first + 1 - max(0, spans[j, 1] - spans[j, 0] + 1)
+        first, last = max(first, col_offset), min(last, right)
+        spans[j, 0], spans[j, 1] = first, last
+        if k0 <= j <= k1:
+            cells += max(0, last - first + 1)
     return k0, k1, cells
+
+
+@register_jitable
+def geometry_run(geometry: Any, q: int, cells: int, x_first: float, dy: float, ux: float, uy: float,
+                 range_sq: float, end_sq: float, weight: Any, resolution_m: float) -> None:
+    """The geometry of :func:`fill_geometry` of ``cells`` cells of a row from x offset ``x_first``,
+    into geometry[:, q:]: a whole number of vectors, the excess for the next run to overwrite.
+
+    Indexed with unsigned integers, so the compiler knows no index is negative (numba wraps
+    negative ones) and vectorises the run without setting up a view per run.
+    """
+    start = np.uint64(q)
+    for t in range(padded_count(cells)):
+        dx = x_first + t * resolution_m
+        dist_sq = dx * dx + dy * dy
+        at = start + np.uint64(t)
+        geometry[0, at] = dist_sq
+        geometry[1, at] = ux * dy - uy * dx
+        geometry[2, at] = ux * dx + uy * dy
+        geometry[3, at] = dist_sq - range_sq
+        geometry[4, at] = weight if dist_sq <= end_sq else np.float32(0.0)
 
 
 @register_jitable(inline='always')
@@ -193,31 +199,22 @@ def fill_geometry(geometry: Any, spans: Any, cuts: Any, j0: int, j1: int, sx: fl
     end_sq = empty_end_m * empty_end_m if empty_end_m >= 0.0 else -1.0
     range_sq = range_m * range_m
     weight = np.float32(empty_weight)
+    gap = gap_end_m > 0.0 and gap_end_m > empty_end_m
     q = 0
     for j in range(j0, j1 + 1):
         n = max(spans[j, 1] - spans[j, 0] + 1, 0)
         x0 = origin_x_m + (spans[j, 0] + 0.5) * resolution_m - sx
         dy = origin_y_m + (j + 0.5) * resolution_m - sy
+        if not gap:
+            geometry_run(geometry, q, n, x0, dy, ux, uy, range_sq, end_sq, weight, resolution_m)
+            q += n
+            continue
         c0, c1, c2, c3 = gap_cuts(x0, dy, resolution_m, n, empty_end_m, gap_end_m)
         cuts[j, 0], cuts[j, 1], cuts[j, 2], cuts[j, 3] = c0, c1, c2, c3
-        starts, stops = (0, c1, c3), (c0, c2, n)
-        for run in range(3):  # the row's cells outside the gap: [0, c0), [c1, c2), [c3, n)
-            t0, cells = starts[run], stops[run] - starts[run]
-            # a view indexed from 0: the compiler then knows no index is negative (numba
-            # wraps negative indices), which lets it vectorise the run; a whole number of
-            # vectors long, its cells past the run's end overwritten by the next run's
-            padded = padded_count(cells)
-            cell = geometry[:, q:q + padded]
-            x_first = x0 + t0 * resolution_m
-            for t in range(padded):
-                dx = x_first + t * resolution_m
-                dist_sq = dx * dx + dy * dy
-                cell[0, t] = dist_sq
-                cell[1, t] = ux * dy - uy * dx
-                cell[2, t] = ux * dx + uy * dy
-                cell[3, t] = dist_sq - range_sq
-                cell[4, t] = weight if dist_sq <= end_sq else np.float32(0.0)
-            q += cells
+        for t0, stop in ((0, c0), (c1, c2), (c3, n)):  # the cells outside the gap
+            geometry_run(geometry, q, stop - t0, x0 + t0 * resolution_m, dy, ux, uy, range_sq,
+                         end_sq, weight, resolution_m)
+            q += stop - t0
     return q
 
 
@@ -277,7 +274,7 @@ def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: boo
     holds a window of that grid: its cell (j - row_offset, i - col_offset) is the
     grid's (j, i), and cells outside it are left alone; ``touched`` (uint8, one per
     tile of 2^tile_shift cells a side) is marked for every tile the beams reach,
-    inside the window or not (:func:`window_spans`).  Cells are computed from the
+    inside the window or not (:func:`sector_spans`).  Cells are computed from the
     whole grid's geometry whatever the band and the window, so kernels given
     disjoint bands or windows of one grid, in any order or at once, update every
     cell exactly as one kernel given all of it does.  Per reading it finds the beam's cells
@@ -323,11 +320,10 @@ def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: boo
             ux, uy = math.cos(yaw), math.sin(yaw)
             lx, ly = ux * cos_half - uy * sin_half, uy * cos_half + ux * sin_half
             rx, ry = ux * cos_half + uy * sin_half, uy * cos_half - ux * sin_half
-            j0, j1, count = sector_spans(spans, sx, sy, reach_m(r, max_error_m, occ_weight[k]), uy,
-                                         lx, ly, rx, ry, cos_half, origin_x_m, origin_y_m,
-                                         resolution_m, width, height, row_lo, row_hi)
-            j0, j1, count = window_spans(spans, j0, j1, count, touched, tile_shift, row_offset,
-                                         col_offset, state.shape[1], state.shape[2])
+            j0, j1, count = sector_spans(spans, touched, sx, sy, reach_m(r, max_error_m, occ_weight[k]),
+                                         uy, lx, ly, rx, ry, cos_half, origin_x_m, origin_y_m,
+                                         resolution_m, width, height, row_lo, row_hi, tile_shift,
+                                         row_offset, col_offset, state.shape[1], state.shape[2])
             end = empty_region_end_m(r, max_error_m, safe_radius_m[k],
                                      safety_circle and confine_to_safety_circle != 0.0)
             gap_end = r - max_error_m
