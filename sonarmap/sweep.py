@@ -61,26 +61,24 @@ def sector_interval(
     (lx, ly) and (rx, ry) are unit vectors along the sector's left (axis + ω/2) and
     right (axis - ω/2) edges.  A point v is inside iff |v| <= r_max,
     cross(right, v) >= 0 and cross(v, left) >= 0.  Returns lo > hi when empty.
+
+    Free of branches (each edge's side is chosen by a select on its direction, the same
+    for every row), so the compiler vectorises a loop over rows; the divisions by ry and
+    ly, the same for every row, it turns into multiplications.
     """
-    if dy * dy > r_max * r_max:
-        return 1.0, -1.0
-    half_chord = math.sqrt(r_max * r_max - dy * dy)
+    dy_sq, r_sq = dy * dy, r_max * r_max
+    half_chord = math.sqrt(max(r_sq - dy_sq, 0.0))
     lo, hi = -half_chord, half_chord
-    # cross(right, v) = rx·dy - ry·x >= 0
-    if ry > 0.0:
-        hi = min(hi, rx * dy / ry)
-    elif ry < 0.0:
-        lo = max(lo, rx * dy / ry)
-    elif rx * dy < 0.0:
-        return 1.0, -1.0
-    # cross(v, left) = x·ly - dy·lx >= 0
-    if ly > 0.0:
-        lo = max(lo, lx * dy / ly)
-    elif ly < 0.0:
-        hi = min(hi, lx * dy / ly)
-    elif lx * dy > 0.0:
-        return 1.0, -1.0
-    return lo, hi
+    # cross(right, v) = rx·dy - ry·x >= 0: an upper bound on x if ry > 0, a lower one if ry < 0
+    right = rx * dy / (ry if ry != 0.0 else 1.0)
+    hi = min(hi, right) if ry > 0.0 else hi
+    lo = max(lo, right) if ry < 0.0 else lo
+    # cross(v, left) = x·ly - dy·lx >= 0: a lower bound on x if ly > 0, an upper one if ly < 0
+    left = lx * dy / (ly if ly != 0.0 else 1.0)
+    lo = max(lo, left) if ly > 0.0 else lo
+    hi = min(hi, left) if ly < 0.0 else hi
+    empty = dy_sq > r_sq or (ry == 0.0 and rx * dy < 0.0) or (ly == 0.0 and lx * dy > 0.0)
+    return (1.0, -1.0) if empty else (lo, hi)
 
 
 @register_jitable
@@ -128,7 +126,7 @@ def sector_spans(spans: Any, touched: Any, sx: float, sy: float, r_max: float, u
                  origin_y_m: float, resolution_m: float, width: int, height: int, row_lo: int,
                  row_hi: int, tile_shift: int, row_offset: int, col_offset: int, rows: int,
                  cols: int) -> tuple[int, int, int]:
-    """Scan-line arc filling (§6): per grid row j, the columns spans[j] = (first, last).
+    """Scan-line arc filling (§6): per grid row j, the columns first..last = spans[:, j].
 
     ``cos_half`` is cos(ω/2); only rows row_lo <= j < row_hi are taken (a band of the
     grid, see :func:`build_sweep`).  ``touched[tj, ti]`` is set for every tile
@@ -138,6 +136,10 @@ def sector_spans(spans: Any, touched: Any, sx: float, sy: float, r_max: float, u
     The spans are then clipped to that window, which the kernel writes: it only ever
     restricts, never moves, a cell.  Returns (j0, j1, cells): the window's rows crossing
     the sector, the cells of their clipped spans.
+
+    Two passes over the rows: the spans, in a loop the compiler vectorises (each row's
+    span a function of the row alone, whatever the band and the window), then the tiles
+    and the window.
     """
     if r_max <= 0.0:  # a no-echo reading shorter than ε: no empty region, no cells
         return 0, -1, 0
@@ -146,15 +148,18 @@ def sector_spans(spans: Any, touched: Any, sx: float, sy: float, r_max: float, u
     j0, j1 = max(j0, row_lo), min(j1, row_hi - 1)
     k0, k1 = max(j0, row_offset), min(j1, row_offset + rows - 1)
     right = col_offset + cols - 1
-    cells = 0
     for j in range(j0, j1 + 1):
         lo, hi = sector_interval(origin_y_m + (j + 0.5) * resolution_m - sy, r_max, lx, ly, rx, ry)
-        first, last = centre_span(sx + lo, sx + hi, origin_x_m, resolution_m, width)
+        row = np.uint64(j)  # j0 >= 0: unsigned, so that numba does not wrap the index
+        spans[0, row], spans[1, row] = centre_span(sx + lo, sx + hi, origin_x_m, resolution_m, width)
+    cells = 0
+    for j in range(j0, j1 + 1):
+        first, last = spans[0, j], spans[1, j]
         if first <= last:
             for ti in range(first >> tile_shift, (last >> tile_shift) + 1):
                 touched[j >> tile_shift, ti] = 1
         first, last = max(first, col_offset), min(last, right)
-        spans[j, 0], spans[j, 1] = first, last
+        spans[0, j], spans[1, j] = first, last
         if k0 <= j <= k1:
             cells += max(0, last - first + 1)
     return k0, k1, cells
@@ -202,8 +207,8 @@ def fill_geometry(geometry: Any, spans: Any, cuts: Any, j0: int, j1: int, sx: fl
     gap = gap_end_m > 0.0 and gap_end_m > empty_end_m
     q = 0
     for j in range(j0, j1 + 1):
-        n = max(spans[j, 1] - spans[j, 0] + 1, 0)
-        x0 = origin_x_m + (spans[j, 0] + 0.5) * resolution_m - sx
+        n = max(spans[1, j] - spans[0, j] + 1, 0)
+        x0 = origin_x_m + (spans[0, j] + 0.5) * resolution_m - sx
         dy = origin_y_m + (j + 0.5) * resolution_m - sy
         if not gap:
             geometry_run(geometry, q, n, x0, dy, ux, uy, range_sq, end_sq, weight, resolution_m)
@@ -301,7 +306,7 @@ def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: boo
         # reading instead of three
         cos_half, sin_half = math.cos(0.5 * beam_width_rad), math.sin(0.5 * beam_width_rad)
         width32, error32, confidence32 = F32(beam_width_rad), F32(max_error_m), F32(max_confidence)
-        spans = np.zeros((height, 2), dtype=np.int64)
+        spans = np.zeros((2, height), dtype=np.int64)
         cuts = np.zeros((height, 4), dtype=np.int64)
         gap_evidence = evidence(F32(0.0), F32(0.0), confidence32)
         longest = 0.0
@@ -314,6 +319,8 @@ def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: boo
         # subnormal there would slow the vector units)
         work = np.zeros((9, min(max_sector_cells(longest, beam_width_rad, resolution_m),
                                 height * width) + LANES), dtype=np.float32)
+        cols = state.shape[2]
+        flat = state.reshape(state.shape[0], 1, state.shape[1] * cols)  # a view: state is C-contiguous
         cells = 0
         for k in range(range_m.size):
             sx, sy, yaw, r = sensor_x_m[k], sensor_y_m[k], sensor_yaw_rad[k], range_m[k]
@@ -345,27 +352,27 @@ def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: boo
             if kept < count:
                 p, q = 0, 0
                 for j in range(j0, j1 + 1):
-                    n = max(spans[j, 1] - spans[j, 0] + 1, 0)
+                    n = max(spans[1, j] - spans[0, j] + 1, 0)
                     p = place_row_evidence(work, (7, 8), (5, 6), p, q, n, cuts, j, gap_evidence)
                     q += n
-            q = 0
+            q = np.uint64(0)
             for j in range(j0, j1 + 1):
-                n = max(spans[j, 1] - spans[j, 0] + 1, 0)
-                # the full C-contiguous state at an unsigned column (numba wraps negative signed
+                n = max(spans[1, j] - spans[0, j] + 1, 0)
+                # the state as one row, at an unsigned offset (numba wraps negative signed
                 # indices, and a strided view hides that the row is contiguous): the compiler
                 # then sees consecutive cells and vectorises the update
-                first, jw = np.uint64(spans[j, 0] - col_offset), j - row_offset
-                e0, e1 = work[5, q:q + n], work[6, q:q + n]
+                at = np.uint64((j - row_offset) * cols + spans[0, j] - col_offset)
                 if decay_amplitude > 0.0:
-                    x0 = origin_x_m + (spans[j, 0] + 0.5) * resolution_m - robot_x_m[k]
+                    x0 = origin_x_m + (spans[0, j] + 0.5) * resolution_m - robot_x_m[k]
                     ddy = origin_y_m + (j + 0.5) * resolution_m - robot_y_m[k]
                     for t in range(n):
                         ddx = x0 + t * resolution_m
-                        forget(state, jw, first + np.uint64(t), decay_multiplier(
+                        forget(flat, 0, at + np.uint64(t), decay_multiplier(
                             ddx * ddx + ddy * ddy, decay_amplitude, decay_inv_two_sigma_sq))
                 for t in range(n):
-                    update(state, jw, first + np.uint64(t), e0[t], e1[t])
-                q += n
+                    cell = q + np.uint64(t)
+                    update(flat, 0, at + np.uint64(t), work[5, cell], work[6, cell])
+                q += np.uint64(n)
             cells += count
         return cells
 
