@@ -355,7 +355,7 @@ def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: boo
                     n = max(spans[1, j] - spans[0, j] + 1, 0)
                     p = place_row_evidence(work, (7, 8), (5, 6), p, q, n, cuts, j, gap_evidence)
                     q += n
-            q = np.uint64(0)
+            done = np.uint64(0)  # cells updated so far: evidence 0 and 1 of the next are at done
             for j in range(j0, j1 + 1):
                 n = max(spans[1, j] - spans[0, j] + 1, 0)
                 # the state as one row, at an unsigned offset (numba wraps negative signed
@@ -370,9 +370,9 @@ def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: boo
                         forget(flat, 0, at + np.uint64(t), decay_multiplier(
                             ddx * ddx + ddy * ddy, decay_amplitude, decay_inv_two_sigma_sq))
                 for t in range(n):
-                    cell = q + np.uint64(t)
+                    cell = done + np.uint64(t)
                     update(flat, 0, at + np.uint64(t), work[5, cell], work[6, cell])
-                q += np.uint64(n)
+                done += np.uint64(n)
             cells += count
         return cells
 
