@@ -137,9 +137,8 @@ def sector_spans(spans: Any, touched: Any, sx: float, sy: float, r_max: float, u
     restricts, never moves, a cell.  Returns (j0, j1, cells): the window's rows crossing
     the sector, the cells of their clipped spans.
 
-    Two passes over the rows: the spans, in a loop the compiler vectorises (each row's
-    span a function of the row alone, whatever the band and the window), then the tiles
-    and the window.
+    The spans in a loop over the rows the compiler vectorises (each row's span a function
+    of the row alone, whatever the band and the window), then the tiles, then the window.
     """
     if r_max <= 0.0:  # a no-echo reading shorter than ε: no empty region, no cells
         return 0, -1, 0
@@ -152,16 +151,20 @@ def sector_spans(spans: Any, touched: Any, sx: float, sy: float, r_max: float, u
         lo, hi = sector_interval(origin_y_m + (j + 0.5) * resolution_m - sy, r_max, lx, ly, rx, ry)
         row = np.uint64(j)  # j0 >= 0: unsigned, so that numba does not wrap the index
         spans[0, row], spans[1, row] = centre_span(sx + lo, sx + hi, origin_x_m, resolution_m, width)
-    cells = 0
     for j in range(j0, j1 + 1):
-        first, last = spans[0, j], spans[1, j]
+        first, last = spans[0, np.uint64(j)], spans[1, np.uint64(j)]
         if first <= last:
-            for ti in range(first >> tile_shift, (last >> tile_shift) + 1):
-                touched[j >> tile_shift, ti] = 1
-        first, last = max(first, col_offset), min(last, right)
-        spans[0, j], spans[1, j] = first, last
-        if k0 <= j <= k1:
-            cells += max(0, last - first + 1)
+            tj, ti0, ti1 = np.uint64(j >> tile_shift), first >> tile_shift, last >> tile_shift
+            touched[tj, np.uint64(ti0)] = 1
+            touched[tj, np.uint64(ti1)] = 1
+            for ti in range(ti0 + 1, ti1):
+                touched[tj, np.uint64(ti)] = 1
+    cells = 0
+    for j in range(k0, k1 + 1):  # vectorised too
+        row = np.uint64(j)
+        first, last = max(spans[0, row], col_offset), min(spans[1, row], right)
+        spans[0, row], spans[1, row] = first, last
+        cells += max(0, last - first + 1)
     return k0, k1, cells
 
 
