@@ -55,8 +55,9 @@ def gap_pays(empty_end_m: float, gap_end_m: float, beam_width_rad: float, resolu
 
 @register_jitable(inline='always')
 def padded_count(cells: int) -> int:
-    """``cells`` rounded up to a whole number of :data:`LANES`."""
-    return (cells + LANES - 1) // LANES * LANES
+    """``cells`` (>= 0) rounded up to a whole number of :data:`LANES` (a power of two: a mask,
+    where ``//`` on signed integers costs a correction for negative ones)."""
+    return (cells + LANES - 1) & -LANES
 
 
 @register_jitable
