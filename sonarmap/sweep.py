@@ -126,7 +126,7 @@ def sector_spans(spans: Any, touched: Any, sx: float, sy: float, r_max: float, u
                  origin_y_m: float, resolution_m: float, width: int, height: int, row_lo: int,
                  row_hi: int, tile_shift: int, row_offset: int, col_offset: int, rows: int,
                  cols: int) -> tuple[int, int, int]:
-    """Scan-line arc filling (§6): per grid row j, the columns first..last = spans[:, j].
+    """Scan-line arc filling (§6): per grid row j, the columns first..last = spans[0:2, j].
 
     ``cos_half`` is cos(ω/2); only rows row_lo <= j < row_hi are taken (a band of the
     grid, see :func:`build_sweep`).  ``touched[tj, ti]`` is set for every tile
@@ -134,8 +134,9 @@ def sector_spans(spans: Any, touched: Any, sx: float, sy: float, r_max: float, u
     it tells exactly which tiles the beam reaches, and whether any lies outside the
     window of ``rows`` x ``cols`` cells whose corner is cell (row_offset, col_offset).
     The spans are then clipped to that window, which the kernel writes: it only ever
-    restricts, never moves, a cell.  Returns (j0, j1, cells): the window's rows crossing
-    the sector, the cells of their clipped spans.
+    restricts, never moves, a cell; spans[2, j] is where the clipped span starts in the
+    window, its cells taken row after row.  Returns (j0, j1, cells): the window's rows
+    crossing the sector, the cells of their clipped spans.
 
     The spans in a loop over the rows the compiler vectorises (each row's span a function
     of the row alone, whatever the band and the window), then the tiles, then the window.
@@ -164,6 +165,7 @@ def sector_spans(spans: Any, touched: Any, sx: float, sy: float, r_max: float, u
         row = np.uint64(j)
         first, last = max(spans[0, row], col_offset), min(spans[1, row], right)
         spans[0, row], spans[1, row] = first, last
+        spans[2, row] = (j - row_offset) * cols + first - col_offset
         cells += max(0, last - first + 1)
     return k0, k1, cells
 
@@ -309,7 +311,7 @@ def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: boo
         # reading instead of three
         cos_half, sin_half = math.cos(0.5 * beam_width_rad), math.sin(0.5 * beam_width_rad)
         width32, error32, confidence32 = F32(beam_width_rad), F32(max_error_m), F32(max_confidence)
-        spans = np.zeros((2, height), dtype=np.int64)
+        spans = np.zeros((3, height), dtype=np.int64)
         cuts = np.zeros((height, 4), dtype=np.int64)
         gap_evidence = evidence(F32(0.0), F32(0.0), confidence32)
         longest = 0.0
@@ -364,7 +366,7 @@ def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: boo
                 # the state as one row, at an unsigned offset (numba wraps negative signed
                 # indices, and a strided view hides that the row is contiguous): the compiler
                 # then sees consecutive cells and vectorises the update
-                at = np.uint64((j - row_offset) * cols + spans[0, j] - col_offset)
+                at = np.uint64(spans[2, j])
                 if decay_amplitude > 0.0:
                     x0 = origin_x_m + (spans[0, j] + 0.5) * resolution_m - robot_x_m[k]
                     ddy = origin_y_m + (j + 0.5) * resolution_m - robot_y_m[k]
