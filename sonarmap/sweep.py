@@ -209,16 +209,20 @@ def fill_geometry(geometry: Any, spans: Any, cuts: Any, j0: int, j1: int, sx: fl
     end_sq = empty_end_m * empty_end_m if empty_end_m >= 0.0 else -1.0
     range_sq = range_m * range_m
     weight = np.float32(empty_weight)
-    gap = gap_end_m > 0.0 and gap_end_m > empty_end_m
     q = 0
+    if not (gap_end_m > 0.0 and gap_end_m > empty_end_m):  # no gap: a row is one run
+        for j in range(j0, j1 + 1):
+            row = np.uint64(j)
+            n = max(spans[1, row] - spans[0, row] + 1, 0)
+            x0 = origin_x_m + (spans[0, row] + 0.5) * resolution_m - sx
+            geometry_run(geometry, q, n, x0, origin_y_m + (j + 0.5) * resolution_m - sy, ux, uy,
+                         range_sq, end_sq, weight, resolution_m)
+            q += n
+        return q
     for j in range(j0, j1 + 1):
         n = max(spans[1, j] - spans[0, j] + 1, 0)
         x0 = origin_x_m + (spans[0, j] + 0.5) * resolution_m - sx
         dy = origin_y_m + (j + 0.5) * resolution_m - sy
-        if not gap:
-            geometry_run(geometry, q, n, x0, dy, ux, uy, range_sq, end_sq, weight, resolution_m)
-            q += n
-            continue
         c0, c1, c2, c3 = gap_cuts(x0, dy, resolution_m, n, empty_end_m, gap_end_m)
         cuts[j, 0], cuts[j, 1], cuts[j, 2], cuts[j, 3] = c0, c1, c2, c3
         for t0, stop in ((0, c0), (c1, c2), (c3, n)):  # the cells outside the gap
@@ -362,11 +366,12 @@ def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: boo
                     q += n
             done = np.uint64(0)  # cells updated so far: evidence 0 and 1 of the next are at done
             for j in range(j0, j1 + 1):
-                n = max(spans[1, j] - spans[0, j] + 1, 0)
+                row = np.uint64(j)
+                n = max(spans[1, row] - spans[0, row] + 1, 0)
                 # the state as one row, at an unsigned offset (numba wraps negative signed
                 # indices, and a strided view hides that the row is contiguous): the compiler
                 # then sees consecutive cells and vectorises the update
-                at = np.uint64(spans[2, j])
+                at = np.uint64(spans[2, row])
                 if decay_amplitude > 0.0:
                     x0 = origin_x_m + (spans[0, j] + 0.5) * resolution_m - robot_x_m[k]
                     ddy = origin_y_m + (j + 0.5) * resolution_m - robot_y_m[k]
