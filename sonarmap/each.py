@@ -25,7 +25,8 @@ from sonarmap import __version__
 from sonarmap.config import Config
 from sonarmap.errors import InputError, SonarmapError
 from sonarmap.fuse import Progress, fuse
-from sonarmap.io.export import StagedOutput
+from sonarmap.io.export import OUTPUT_FILES, StagedOutput
+from sonarmap.io.output_set import owned
 
 if TYPE_CHECKING:
     from distributed import Client
@@ -101,6 +102,8 @@ def fuse_one(log: Path, out_dir: Path, config: Config, *, skip_bad: bool = False
             result = fuse([log], config, skip_bad=skip_bad, jobs=jobs, beam_sink=staged.beam_sink())
             staged.write(result)
     except SonarmapError as err:
+        if overwrite:
+            _remove_previous_map(out_dir)
         return EachOutcome(str(log), out_dir.name, error=str(err))
     summary = result.summary
     counts = {"readings": {key: summary["readings"][key] for key in ("read", "used", "skipped")},
@@ -108,6 +111,15 @@ def fuse_one(log: Path, out_dir: Path, config: Config, *, skip_bad: bool = False
               "grid": {key: summary["grid"][key] for key in ("width", "height")},
               "warnings": len(summary["warnings"])}
     return EachOutcome(str(log), out_dir.name, counts=counts)
+
+
+def _remove_previous_map(out_dir: Path) -> None:
+    """Remove what an earlier run wrote in ``out_dir``: with ``--overwrite`` this run replaces
+    the log's map, so a log that fails now leaves none, not a map of an earlier run beside an
+    index that says it failed.  Left alone if the directory is not usable or another run holds it."""
+    with contextlib.suppress(OSError, SonarmapError), owned(out_dir):
+        for name in OUTPUT_FILES:
+            (out_dir / name).unlink(missing_ok=True)
 
 
 def fuse_each(logs: Sequence[Path], out_dir: str | Path, config: Config, *, skip_bad: bool = False,

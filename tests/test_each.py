@@ -110,6 +110,25 @@ def test_a_second_run_needs_overwrite(tmp_path: Path) -> None:
     assert [o.ok for o in fuse_each([LAB, OFFICE], tmp_path, config, overwrite=True)] == [True, True]
 
 
+def test_a_log_failing_in_a_rerun_leaves_no_map_of_the_earlier_run(tmp_path: Path) -> None:
+    """With --overwrite the run replaces each log's map: a failure now removes the old one."""
+    config = load_config()
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    run = logs / "run.csv"
+    shutil.copy(LAB, run)
+    out = tmp_path / "maps"
+    assert [o.ok for o in fuse_each([run, OFFICE], out, config)] == [True, True]
+    assert sorted(p.name for p in (out / "run").iterdir()) == sorted(OUTPUT_FILES)
+    shutil.copy(_bad_log(tmp_path), run)
+    outcomes = fuse_each([run, OFFICE], out, config, overwrite=True)
+    assert [o.ok for o in outcomes] == [False, True]
+    assert not [p.name for p in (out / "run").iterdir() if p.name in OUTPUT_FILES]
+    assert sorted(p.name for p in (out / "office").iterdir()) == sorted(OUTPUT_FILES)
+    index = json.loads((out / EACH_INDEX).read_text())
+    assert [entry["status"] for entry in index["logs"]] == ["failed", "ok"]
+
+
 def test_each_on_the_command_line_in_two_processes_with_logs_of_one_stem(tmp_path: Path) -> None:
     (tmp_path / "a").mkdir()
     (tmp_path / "b").mkdir()
