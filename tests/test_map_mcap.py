@@ -21,7 +21,8 @@ from sonarmap.config import load_config
 from sonarmap.fuse import FuseResult, fuse
 from sonarmap.io import iter_log, log_options, read_log
 from sonarmap.io.export import StagedOutput
-from sonarmap.io.map_mcap import ARC_POINTS, MapMcapWriter, write_map_mcap
+from sonarmap.io.map_mcap import MapMcapWriter, write_map_mcap
+from sonarmap.io.scene_update import ARC_POINTS
 
 # the laboratory has doorways (§5) and no-echo readings, and fuses in well under a second
 SAMPLE = Path(__file__).resolve().parents[1] / "samples" / "laboratory.csv"
@@ -285,24 +286,24 @@ def test_negative_log_times_are_shifted_to_zero(tmp_path: Path) -> None:
 @pytest.mark.parametrize("block", [7, 256])
 def test_beam_json_is_byte_for_byte_the_json_of_the_beam_dicts(
         result: FuseResult, beams: BeamChunk, block: int, monkeypatch: pytest.MonkeyPatch) -> None:
-    from sonarmap.io import map_mcap
+    from sonarmap.io import scene_update
 
-    monkeypatch.setattr(map_mcap, "_UPDATES_A_BLOCK", block)
-    times = map_mcap._Times.of(result.time_span_s)
-    fast = list(map_mcap.beam_updates_json(beams, times))
-    assert fast == [(stamp_ns, map_mcap._json(update))
-                    for stamp_ns, update in map_mcap.beam_updates(beams, times)]
+    monkeypatch.setattr(scene_update, "_UPDATES_A_BLOCK", block)
+    times = scene_update.McapTimes.of(result.time_span_s)
+    fast = list(scene_update.beam_updates_json(beams, times))
+    assert fast == [(stamp_ns, scene_update.encode_json(update))
+                    for stamp_ns, update in scene_update.beam_updates(beams, times)]
 
 
 def test_beams_the_template_cannot_hold_take_the_dicts(result: FuseResult,
                                                        beams: BeamChunk) -> None:
-    from sonarmap.io.map_mcap import _json, _Times, beam_updates, beam_updates_json
+    from sonarmap.io.scene_update import McapTimes, beam_updates, beam_updates_json, encode_json
 
-    times = _Times.of(result.time_span_s)
+    times = McapTimes.of(result.time_span_s)
     far = dataclasses.replace(beams, batch=dataclasses.replace(
         beams.batch, sensor_x_m=beams.batch.sensor_x_m + 2e9))  # beyond json_text.MAX_DECIMAL
     assert list(beam_updates_json(far, times)) == [
-        (stamp_ns, _json(update)) for stamp_ns, update in beam_updates(far, times)]
+        (stamp_ns, encode_json(update)) for stamp_ns, update in beam_updates(far, times)]
     broken = dataclasses.replace(beams, batch=dataclasses.replace(
         beams.batch, range_m=np.where(np.arange(len(beams.batch)) == 5, np.inf,
                                       beams.batch.range_m)))

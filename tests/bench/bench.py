@@ -68,9 +68,10 @@ from sonarmap.integrators import INTEGRATORS
 from sonarmap.io import CHUNK_READINGS, LogOptions, read_log
 from sonarmap.io.csv_log import iter_csv_log
 from sonarmap.io.csv_writer import write_csv_log
-from sonarmap.io.map_mcap import _json, _Times, beam_updates, write_map_mcap
+from sonarmap.io.map_mcap import write_map_mcap
 from sonarmap.io.mcap_records import McapReadReport, iter_mcap_messages
 from sonarmap.io.native_mcap import write_native_mcap
+from sonarmap.io.scene_update import McapTimes, beam_updates, encode_json
 from sonarmap.readings import SonarLog
 from sonarmap.ring import ring_mounts
 from sonarmap.sweep import Sweep, build_sweep, sector_bounds, whole_grid
@@ -291,10 +292,10 @@ def measure_io(plan: Plan, config: Config) -> list[IoRow]:
         loads_s, _ = best_seconds(lambda: len([json.loads(data) for data in messages]))
         result = fuse([mcap_path], config)
         beams = beams_from_logs([read_log(mcap_path, options)], config)[1]
-        times = _Times.of(result.time_span_s)
+        times = McapTimes.of(result.time_span_s)
         write_s, _ = best_seconds(lambda: write_map_mcap(Path(temp) / "map.mcap", result, beams)
                                   or 0)
-        dumps_s, _ = best_seconds(lambda: sum(len(_json(update))
+        dumps_s, _ = best_seconds(lambda: sum(len(encode_json(update))
                                               for _, update in beam_updates(beams, times)))
     n = len(log)
     return [IoRow("read_log CSV", "readings", n, csv_s, "CSV", csv_s),
