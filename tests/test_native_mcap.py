@@ -16,11 +16,11 @@ from mcap.reader import make_reader
 from sonarmap.errors import LogFormatError, OutputError
 from sonarmap.io import LogOptions
 from sonarmap.io.mcap_records import McapReadReport, iter_mcap_messages
+from sonarmap.io.native_collector import NativeCollector
 from sonarmap.io.native_mcap import (
     READING_SCHEMA,
     SCHEMA_NAME,
     TOPIC,
-    NativeCollector,
     NativeMcapWriter,
     write_native_mcap,
 )

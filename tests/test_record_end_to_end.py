@@ -22,7 +22,7 @@ from sonarmap.devices.fake_device import FakeDevice, device_run
 from sonarmap.errors import InputError
 from sonarmap.io import LogOptions, read_log
 from sonarmap.io.mcap_records import McapReadReport, iter_mcap_messages
-from sonarmap.io.native_mcap import NativeCollector
+from sonarmap.io.native_collector import NativeCollector
 from sonarmap.readings import SonarLog
 from sonarmap.record import (
     ProtocolOptions,

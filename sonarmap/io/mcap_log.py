@@ -26,7 +26,7 @@ from typing import Protocol
 from sonarmap.errors import InputError
 from sonarmap.io.csv_log import LogOptions
 from sonarmap.io.mcap_records import McapMessage, McapReadReport, iter_mcap_messages
-from sonarmap.io.native_mcap import NativeCollector
+from sonarmap.io.native_collector import NativeCollector
 from sonarmap.io.ros2_mcap import Ros2Collector
 from sonarmap.readings import SonarLog
 
