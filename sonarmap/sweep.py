@@ -21,7 +21,9 @@ import functools
 import hashlib
 import math
 import os
+import shutil
 import tempfile
+import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -233,6 +235,26 @@ def _sources_digest(package: Path) -> str:
     return digest.hexdigest()[:16]
 
 
+WALKER_CACHE_PREFIX = "sonarmap-walker-"
+STALE_AFTER_S = 3600.0
+
+
+def _remove_stale_walkers(pycache: Path) -> None:
+    """Remove the walkers compiled for earlier sources of this package (an upgrade, or every edit
+    of a working copy, leaves one more directory of them in its ``__pycache__``), best effort.
+
+    Only the package's own ``__pycache__``: a directory given as ``$NUMBA_CACHE_DIR``, or the
+    temporary one, may be shared with other installations, whose walkers are theirs to keep.
+    A directory changed in the last :data:`STALE_AFTER_S` is left: a process started before
+    the sources changed may still be writing its walker there.
+    """
+    now = time.time()
+    for stale in pycache.glob(f"{WALKER_CACHE_PREFIX}*"):
+        with contextlib.suppress(OSError):
+            if now - stale.stat().st_mtime > STALE_AFTER_S:
+                shutil.rmtree(stale, ignore_errors=True)
+
+
 @contextlib.contextmanager
 def _kernel_cache_dir() -> Iterator[None]:
     """Make numba cache the walker in a directory named after the package's sources.
@@ -251,7 +273,9 @@ def _kernel_cache_dir() -> Iterator[None]:
         base = os.path.join(tempfile.gettempdir(), "sonarmap-numba-cache")
     settings: Any = numba.config
     previous = settings.CACHE_DIR
-    settings.CACHE_DIR = os.path.join(base, f"sonarmap-walker-{digest}")
+    settings.CACHE_DIR = os.path.join(base, f"{WALKER_CACHE_PREFIX}{digest}")
+    if base == str(package / "__pycache__") and not os.path.isdir(settings.CACHE_DIR):
+        _remove_stale_walkers(Path(base))
     try:
         yield
     finally:

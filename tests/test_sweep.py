@@ -162,3 +162,21 @@ def test_sector_bounds_contain_every_cell_a_reading_touches() -> None:
         for j, i in np.argwhere(state[0] + state[1] > 0):
             x, y = (i + 0.5) * 0.1, (j + 0.5) * 0.1
             assert x0 - 1e-9 <= x <= x1 + 1e-9 and y0 - 1e-9 <= y <= y1 + 1e-9
+
+
+def test_walkers_of_earlier_sources_are_removed_unless_recent(tmp_path) -> None:
+    import os
+    import time
+
+    from sonarmap.sweep import STALE_AFTER_S, WALKER_CACHE_PREFIX, _remove_stale_walkers
+    old, recent = tmp_path / f"{WALKER_CACHE_PREFIX}0001", tmp_path / f"{WALKER_CACHE_PREFIX}0002"
+    other = tmp_path / "score._flood-103.py311.nbi"
+    for directory in (old, recent):
+        directory.mkdir()
+        (directory / "sweep.nbi").write_bytes(b"index")
+    other.write_bytes(b"index")
+    long_ago = time.time() - 2 * STALE_AFTER_S
+    os.utime(old, (long_ago, long_ago))
+    _remove_stale_walkers(tmp_path)
+    assert not old.exists()
+    assert (recent / "sweep.nbi").exists() and other.exists()
