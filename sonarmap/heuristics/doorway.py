@@ -12,9 +12,17 @@ axis* the line of d3 (its transducer and its direction):
 A doorway is at d3 iff |α - 90°| < max_angle, |β - α| < max_angle and
 |d| < max_dist (§5), and — a condition the paper implies but does not write —
 d3 reaches beyond the wall the other four see by at least ``min_depth_m``:
-d3 longer than the distance from its transducer to B plus that depth, or no
-echo at all.  Without it every flat wall seen squarely would be a "doorway";
-the four neighbours must have echoes, since a line needs its points.
+d3 longer than the distance from its transducer to B plus that depth.  Without
+it every flat wall seen squarely would be a "doorway"; the four neighbours
+must have echoes, since a line needs its points.
+
+A d3 with no echo (at or beyond max range) is no view through a doorway
+(beyond the paper): one such reading cannot be told from a dropout, an echo
+lost in front of the wall, and a dropout in front of a flat wall passes every
+other test (README, Doorway benchmark, counts them on the simulated worlds).
+What it costs: a doorway whose far side lies beyond max range is recognised
+only from readings that hear something behind it (a jamb's side, a wall
+further in).
 
 Where the echo points lie (beyond the paper): a sonar reports the *first*
 echo anywhere in its lobe (ω wide), not the one on its axis, so a reading of
@@ -162,7 +170,7 @@ class DoorwayCandidates:
     point_x_m: FloatArray  # B, in the world
     point_y_m: FloatArray
     wall_yaw_rad: FloatArray  # direction of the line P2-P4, in the world
-    deeper: npt.NDArray[np.bool_]  # d3 reaches beyond the wall by min_depth_m (or has no echo)
+    deeper: npt.NDArray[np.bool_]  # d3 has an echo beyond the wall by min_depth_m
     valid: npt.NDArray[np.bool_]  # all five readings present, the four neighbours with echoes
 
     def detected(self, thresholds: DoorwayConfig) -> npt.NDArray[np.bool_]:
@@ -205,8 +213,7 @@ def doorway_candidates(time_s: FloatArray, ring_position: IntArray, count: int,
     _all_features(np.flatnonzero(valid), rows, ex, ey, sensor_x_m, sensor_y_m, sensor_yaw_rad,
                   reach, half, features, wall_yaw)
     alpha, beta, d, t_b = features.T
-    no_echo = range_m >= max_range_m  # +inf included; -inf and NaN are neither echo nor this
-    deeper = valid & (no_echo | (echo & (range_m > t_b + min_depth_m)))
+    deeper = valid & echo & (range_m > t_b + min_depth_m)  # no echo: no doorway (docstring)
     with np.errstate(invalid="ignore"):  # no B (NaN, or inf along the axis): NaN points, by design
         point_x, point_y = sensor_x_m + t_b * ux, sensor_y_m + t_b * uy
     return DoorwayCandidates(
