@@ -87,11 +87,13 @@ def test_a_doorway_and_the_depth_condition() -> None:
     wall = doorway_candidates(np.zeros(n), np.arange(n), n, np.zeros(n), np.zeros(n), YAWS,
                               square_wall(2.0), 7.0, 0.0, 1.0, 0.5)
     assert not wall.detected(DoorwayConfig()).any()  # a plain wall is no doorway
-    no_echo = ranges.copy()
-    no_echo[2] = math.inf
-    open_door = doorway_candidates(np.zeros(n), np.arange(n), n, np.zeros(n), np.zeros(n), YAWS,
-                                   no_echo, 7.0, 0.0, 1.0, 0.5)
-    assert open_door.detected(DoorwayConfig())[2]
+    for lost in (math.inf, 7.0):  # no echo, or at max range: a dropout is no doorway
+        no_echo = ranges.copy()
+        no_echo[2] = lost
+        dropout = doorway_candidates(np.zeros(n), np.arange(n), n, np.zeros(n), np.zeros(n),
+                                     YAWS, no_echo, 7.0, 0.0, 1.0, 0.5)
+        assert dropout.valid[2] and not dropout.deeper[2]
+        assert not dropout.detected(DoorwayConfig()).any()
 
 
 def test_a_corner() -> None:
@@ -117,6 +119,23 @@ def test_the_scan_takes_each_neighbours_reading_nearest_in_time() -> None:
     stale = doorway_candidates(time * 10, order, 5, np.zeros(5), np.zeros(5), YAWS[order], ranges,
                                7.0, 0.0, 1.0, 0.5)
     assert not stale.valid[1]  # d2 and d4 are 2 s away: not in d3's scan
+
+
+def test_a_neighbour_without_an_echo_gives_way_to_its_next_reading() -> None:
+    """d2's reading in d3's round is lost; its reading of the next round, 0.4 s on, stands in,
+    and one 2 s on is out of the scan."""
+    ranges = square_wall(2.0)
+    ranges[2] = 4.0
+    order = np.array([0, 1, 2, 3, 4, 1])
+    for later, found in ((0.4, True), (2.0, False)):
+        time = np.array([0.0, 0.0, 0.0, 0.0, 0.0, later])
+        scan = np.append(ranges, ranges[1])
+        scan[1] = math.inf
+        got = doorway_candidates(time, order, 5, np.zeros(6), np.zeros(6), YAWS[order], scan, 7.0,
+                                 0.0, 1.0, 0.5)
+        assert got.valid[2] == found and got.detected(DoorwayConfig())[2] == found
+        if found:
+            assert (got.alpha_deg[2], got.d_m[2]) == pytest.approx((90.0, 0.0), abs=1e-9)
 
 
 def test_the_exemption_opens_a_recognised_doorway(tmp_path) -> None:

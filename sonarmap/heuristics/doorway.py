@@ -48,7 +48,9 @@ the log, or the open ends of a partial ring), and the five readings are those
 of one scan: each neighbour's reading nearest in time to d3 within
 ``window_s``, as for the safety circle
 (:mod:`sonarmap.heuristics.safety_circle`), each point placed in the world
-where its reading was taken.
+where its reading was taken.  A neighbour's reading without an echo is passed
+over for that transducer's next nearest one (beyond the paper): a lost echo
+says nothing about the wall, and the line needs the point.
 """
 
 from __future__ import annotations
@@ -135,22 +137,26 @@ def _all_features(readings, rows, ex, ey, sensor_x_m, sensor_y_m, yaw, reach, ha
 
 
 @numba.njit(cache=True, nogil=True)
-def _scan_neighbours(time_s, ring_position, count, window_s):  # type: ignore[no-untyped-def]
-    """For every reading, the indices of its ring neighbours' readings nearest in time (-1: none)."""
+def _scan_neighbours(time_s, ring_position, count, window_s, echo):  # type: ignore[no-untyped-def]
+    """For every reading k, its own index and those of its four ring neighbours' readings with
+    an echo nearest in time (-1: none within ``window_s``)."""
     n = time_s.size
     before = np.full((n, count), -1, dtype=np.int64)
     after = np.full((n, count), -1, dtype=np.int64)
     latest = np.full(count, -1, dtype=np.int64)
     for k in range(n):
-        latest[ring_position[k]] = k
+        if echo[k]:
+            latest[ring_position[k]] = k
         before[k] = latest
     latest[:] = -1
     for k in range(n - 1, -1, -1):
-        latest[ring_position[k]] = k
+        if echo[k]:
+            latest[ring_position[k]] = k
         after[k] = latest
     out = np.full((n, 5), -1, dtype=np.int64)
     for k in range(n):
-        for slot in range(5):
+        out[k, 2] = k
+        for slot in (0, 1, 3, 4):
             t = (ring_position[k] + slot - 2) % count
             best, gap = -1, window_s
             for j in (before[k, t], after[k, t]):
@@ -197,10 +203,10 @@ def doorway_candidates(time_s: FloatArray, ring_position: IntArray, count: int,
     reach = np.where(echo, range_m, 0.0)
     ex = sensor_x_m + reach * np.cos(sensor_yaw_rad)
     ey = sensor_y_m + reach * np.sin(sensor_yaw_rad)
-    near = _scan_neighbours(time_s, ring_position, count, window_s) if n else np.zeros((0, 5), int)
+    near = (_scan_neighbours(time_s, ring_position, count, window_s, echo) if n
+            else np.zeros((0, 5), int))
     valid = np.all(near >= 0, axis=1)
     rows = np.where(valid[:, None], near, 0)
-    valid &= echo[rows[:, [0, 1, 3, 4]]].all(axis=1) if n else valid
     # consecutive: evenly spaced, counter-clockwise, within half a turn (module docstring)
     gaps = np.mod(np.diff(sensor_yaw_rad[rows], axis=1), 2.0 * np.pi)
     valid &= ((gaps.max(axis=1) < 1.5 * gaps.min(axis=1)) & (gaps.sum(axis=1) < np.pi)
