@@ -28,8 +28,8 @@ safety_circle:
   critical_angle_deg: 10.0  # surfaces: γ, no larger than the smallest critical angle of smooth surfaces
 doorway:
   exemption: false  # no safety circle for readings recognised as doorways (§5)
-  max_angle_deg: 10.0  # max_angle: |α - 90°| and |β - α| below it (§5)
-  max_dist_m: 0.15  # max_dist: |d| below it (§5)
+  max_angle_deg: 29.0  # max_angle: |α - 90°| and |β - α| below it (§5; learned, see README)
+  max_dist_m: 0.16  # max_dist: |d| below it (§5; learned, see README)
   min_depth_m: 0.5  # d3 must reach this far beyond the wall (not in the paper)
   min_sightings: 2  # a doorway needs this many recognitions (not in the paper)
 integrator:

@@ -183,8 +183,11 @@ class DoorwayConfig:
     """Doorway detection (§5): thresholds, and the doorway exemption from the safety circle."""
 
     exemption: bool = _key(True, "no safety circle for readings recognised as doorways (§5)")
-    max_angle_deg: float = _key(10.0, "max_angle: |α - 90°| and |β - α| below it (§5)", gt=0, le=90)
-    max_dist_m: float = _key(0.15, "max_dist: |d| below it (§5)", gt=0, le=100)
+    # Learned by `sonarmap detect-doors train` on seeds 0-3 of the laboratory and corridor worlds
+    # (`make bench-doors`; README, Doorway benchmark), as §5 says the constants are obtained.
+    max_angle_deg: float = _key(29.0, "max_angle: |α - 90°| and |β - α| below it (§5; learned, see README)",
+                                gt=0, le=90)
+    max_dist_m: float = _key(0.16, "max_dist: |d| below it (§5; learned, see README)", gt=0, le=100)
     min_depth_m: float = _key(0.5, "d3 must reach this far beyond the wall (not in the paper)",
                               ge=0, le=100)
     min_sightings: int = _key(2, "a doorway needs this many recognitions (not in the paper)",
