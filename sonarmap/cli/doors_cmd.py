@@ -80,7 +80,9 @@ def find_command(logs: Sequence[Path], out_dir: str, config_path: Path | None,
              the main axis
     A doorway is recognised iff |alpha - 90| < doorway.max_angle_deg,
     |beta - alpha| < doorway.max_angle_deg, |d| < doorway.max_dist_m, and d3
-    reaches doorway.min_depth_m beyond the wall (or returns no echo).
+    has an echo doorway.min_depth_m or more beyond the wall (a d3 without an
+    echo is taken for a dropout; a neighbour without one gives way to that
+    transducer's next nearest reading).
 
     \b
     Outputs:
