@@ -22,7 +22,7 @@ import numpy.typing as npt
 from sonarmap.chunks import InContext
 from sonarmap.config import Config, NoEcho, SafetyBound, SensorConfig
 from sonarmap.errors import InputError
-from sonarmap.heuristics.doorway import doorway_candidates
+from sonarmap.heuristics.doorway import doorway_windows
 from sonarmap.heuristics.safety_circle import safe_radii
 from sonarmap.heuristics.surfaces import surface_safe_radii
 from sonarmap.readings import RangeKind, SonarLog, classify_ranges, concat_logs
@@ -222,10 +222,10 @@ def beams_in_context(part: InContext, ring: Ring, config: Config) -> BeamChunk:
                                   sensor_yaw, log.range_m, min_range, max_range, beam_width,
                                   safety_circle.window_s, safety_circle.critical_angle_rad,
                                   sensors.max_error_m)
-    candidates = doorway_candidates(log.time_s, ring_position, ring.count,
-                                    sensor_x, sensor_y, sensor_yaw, log.range_m, max_range,
-                                    beam_width, safety_circle.window_s, config.doorway.min_depth_m)
-    door = candidates.detected(config.doorway)
+    door, candidates = doorway_windows(log.time_s, ring_position, ring.count,
+                                       sensor_x, sensor_y, sensor_yaw, log.range_m, max_range,
+                                       beam_width, safety_circle.window_s,
+                                       config.doorway.min_depth_m).recognised(config.doorway)
     door[:part.start] = door[part.stop:] = False  # the context's own doorways are its chunks'
     if config.doorway.exemption:  # §5: no safety circle where the scan is a doorway
         safe = np.where(door & (kinds == RangeKind.ECHO), np.maximum(safe, log.range_m), safe)

@@ -138,6 +138,29 @@ def test_a_neighbour_without_an_echo_gives_way_to_its_next_reading() -> None:
             assert (got.alpha_deg[2], got.d_m[2]) == pytest.approx((90.0, 0.0), abs=1e-9)
 
 
+def test_each_reading_is_d3_of_the_scans_before_and_after_it() -> None:
+    """Interlaced: d1, d3, d5 at 0.4 s; d2, d4 at 0.0 s and 0.8 s (a table in front of d2)."""
+    from sonarmap.heuristics.doorway import doorway_windows
+
+    order = np.array([1, 3, 0, 2, 4, 1, 3])
+    time = np.array([0.0, 0.0, 0.4, 0.4, 0.4, 0.8, 0.8])
+    ranges = square_wall(2.0)[order]
+    ranges[3] = 4.0  # d3 through a door
+    ranges[5] = 1.2  # d2 at 0.8 s hears a table: the wall line is off
+    windows = doorway_windows(time, order, 5, np.zeros(7), np.zeros(7), YAWS[order], ranges, 7.0,
+                              0.0, 1.0, 0.5)
+    thresholds = DoorwayConfig(max_angle_deg=10.0, max_dist_m=0.15)
+    assert not windows.nearest.detected(thresholds)[3]  # equally near: the round after
+    assert windows.other_side.detected(thresholds)[3]
+    found, features = windows.recognised(thresholds)
+    assert found.tolist() == [False, False, False, True, False, False, False]
+    assert (features.alpha_deg[3], features.d_m[3]) == pytest.approx((90.0, 0.0), abs=1e-9)
+    # every reading of one round stamped alike: the two windows are the same
+    same = doorway_windows(np.zeros(5), np.arange(5), 5, np.zeros(5), np.zeros(5), YAWS,
+                           square_wall(2.0), 7.0, 0.0, 1.0, 0.5)
+    np.testing.assert_array_equal(same.nearest.alpha_deg, same.other_side.alpha_deg)
+
+
 def test_the_exemption_opens_a_recognised_doorway(tmp_path) -> None:
     """A wall 2 m ahead with a door in front of the middle transducer (d3 sees 4 m)."""
     from sonarmap.config import load_config

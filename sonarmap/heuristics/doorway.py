@@ -51,10 +51,20 @@ of one scan: each neighbour's reading nearest in time to d3 within
 where its reading was taken.  A neighbour's reading without an echo is passed
 over for that transducer's next nearest one (beyond the paper): a lost echo
 says nothing about the wall, and the line needs the point.
+
+Each reading is d3 of two windows (beyond the paper): with interlaced firing
+its round makes one scan with the round before and another with the round
+after, and a moving robot sees the wall and the jambs differently from the
+two.  The first window takes each neighbour's reading nearest in time, the
+second its reading on the other side of d3 in time where there is one within
+``window_s`` (with every reading of a round stamped alike, the neighbours of
+d3's own round are the same in both).  A reading is a doorway when either
+window passes the test (:class:`ScanWindows`).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -137,9 +147,11 @@ def _all_features(readings, rows, ex, ey, sensor_x_m, sensor_y_m, yaw, reach, ha
 
 
 @numba.njit(cache=True, nogil=True)
-def _scan_neighbours(time_s, ring_position, count, window_s, echo):  # type: ignore[no-untyped-def]
+def _scan_neighbours(time_s, ring_position, count, window_s, echo,  # type: ignore[no-untyped-def]
+                     other_side):
     """For every reading k, its own index and those of its four ring neighbours' readings with
-    an echo nearest in time (-1: none within ``window_s``)."""
+    an echo nearest in time (-1: none within ``window_s``); with ``other_side``, where a
+    neighbour also has one on the other side of k in time within ``window_s``, that one."""
     n = time_s.size
     before = np.full((n, count), -1, dtype=np.int64)
     after = np.full((n, count), -1, dtype=np.int64)
@@ -162,6 +174,11 @@ def _scan_neighbours(time_s, ring_position, count, window_s, echo):  # type: ign
             for j in (before[k, t], after[k, t]):
                 if j >= 0 and abs(time_s[j] - time_s[k]) <= gap:
                     best, gap = j, abs(time_s[j] - time_s[k])
+            other = after[k, t] if best == before[k, t] else before[k, t]
+            if (other_side and best >= 0 and other >= 0
+                    and abs(time_s[other] - time_s[k]) <= window_s
+                    and (time_s[other] - time_s[k]) * (time_s[best] - time_s[k]) < 0):
+                best = other
             out[k, slot] = best
     return out
 
@@ -187,23 +204,60 @@ class DoorwayCandidates:
                 & (np.abs(self.d_m) < thresholds.max_dist_m))
 
 
+@dataclass(frozen=True)
+class ScanWindows:
+    """Each reading's two five-reading windows (module docstring): ``nearest``, its neighbours'
+    readings nearest in time, and ``other_side``, those on the other side of d3 in time."""
+
+    nearest: DoorwayCandidates
+    other_side: DoorwayCandidates
+
+    @property
+    def valid(self) -> npt.NDArray[np.bool_]:
+        """Readings with at least one complete window."""
+        return self.nearest.valid | self.other_side.valid
+
+    def recognised(self, thresholds: DoorwayConfig) -> tuple[npt.NDArray[np.bool_],
+                                                             DoorwayCandidates]:
+        """Which readings are doorways in either window, and every reading's features: those of
+        the nearest window unless only the other one recognises it."""
+        nearest, other = self.nearest.detected(thresholds), self.other_side.detected(thresholds)
+        use = other & ~nearest
+        features = {field.name: np.where(use, getattr(self.other_side, field.name),
+                                         getattr(self.nearest, field.name))
+                    for field in dataclasses.fields(DoorwayCandidates)}
+        return nearest | other, DoorwayCandidates(**features)
+
+
+def doorway_windows(time_s: FloatArray, ring_position: IntArray, count: int,
+                    sensor_x_m: FloatArray, sensor_y_m: FloatArray, sensor_yaw_rad: FloatArray,
+                    range_m: FloatArray, max_range_m: float | FloatArray,
+                    beam_width_rad: float | FloatArray, window_s: float,
+                    min_depth_m: float) -> ScanWindows:
+    """Both windows of every reading taken as d3 (:func:`doorway_candidates`, the same arguments)."""
+    args = (time_s, ring_position, count, sensor_x_m, sensor_y_m, sensor_yaw_rad, range_m,
+            max_range_m, beam_width_rad, window_s, min_depth_m)
+    return ScanWindows(doorway_candidates(*args), doorway_candidates(*args, other_side=True))
+
+
 def doorway_candidates(time_s: FloatArray, ring_position: IntArray, count: int,
                        sensor_x_m: FloatArray, sensor_y_m: FloatArray, sensor_yaw_rad: FloatArray,
                        range_m: FloatArray, max_range_m: float | FloatArray,
                        beam_width_rad: float | FloatArray, window_s: float,
-                       min_depth_m: float) -> DoorwayCandidates:
+                       min_depth_m: float, other_side: bool = False) -> DoorwayCandidates:
     """The §5 features of every reading of one log taken as d3 (world-frame transducer poses).
 
     ``ring_position`` is each reading's transducer's place in the ring's angular
     order (0..count-1, counter-clockwise); ``range_m`` the raw ranges;
-    ``max_range_m`` and the beam width ω one for all readings or one per reading.
+    ``max_range_m`` and the beam width ω one for all readings or one per reading;
+    ``other_side`` picks the window of :class:`ScanWindows`.
     """
     n = time_s.size
     echo = np.isfinite(range_m) & (range_m < max_range_m) & (range_m > 0)
     reach = np.where(echo, range_m, 0.0)
     ex = sensor_x_m + reach * np.cos(sensor_yaw_rad)
     ey = sensor_y_m + reach * np.sin(sensor_yaw_rad)
-    near = (_scan_neighbours(time_s, ring_position, count, window_s, echo) if n
+    near = (_scan_neighbours(time_s, ring_position, count, window_s, echo, other_side) if n
             else np.zeros((0, 5), int))
     valid = np.all(near >= 0, axis=1)
     rows = np.where(valid[:, None], near, 0)

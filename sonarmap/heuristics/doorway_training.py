@@ -5,7 +5,8 @@ normal wall (diffuse reflectivity ...), smooth wall (specular reflectivity ...)
 and normal walls with door in it" (§5).  The labelled scans here are simulated:
 each world file (:mod:`sonarmap.world`) knows its walls, their surfaces and its
 doorways, and :func:`sonarmap.simulate.simulate` fires the ring along its
-trajectory with several seeds.  Every reading whose five-reading features exist
+trajectory with several seeds.  Every reading with a complete five-reading
+window (either of its two, :class:`~sonarmap.heuristics.doorway.ScanWindows`)
 is a labelled example.
 
 What counts (the benchmark's and the training's definitions):
@@ -52,7 +53,7 @@ import numpy.typing as npt
 from sonarmap.batch import DoorwayReadings, transducer_poses
 from sonarmap.config import Config, DoorwayConfig
 from sonarmap.doorways import cluster_doorways
-from sonarmap.heuristics.doorway import DoorwayCandidates, doorway_candidates
+from sonarmap.heuristics.doorway import ScanWindows, doorway_windows
 from sonarmap.simulate import simulate
 from sonarmap.world import World
 
@@ -65,7 +66,7 @@ DISTS_M = np.round(np.arange(0.02, 1.0001, 0.02), 2)
 class Examples:
     """Labelled five-reading scans: their features, and where d3 points and looks through a doorway."""
 
-    candidates: DoorwayCandidates
+    candidates: ScanWindows
     door: npt.NDArray[np.bool_]  # points through a doorway (module docstring)
     through: npt.NDArray[np.bool_]  # looks through one
     doorways_m: tuple[tuple[tuple[float, float], tuple[float, float]], ...]  # the world's
@@ -116,9 +117,9 @@ def examples(world: World, config: Config, seed: int) -> Examples:
     log = simulate(world, config.sensors, seed).log
     x, y, yaw, position, count = transducer_poses(log, config.sensors)
     sensors = config.sensors
-    candidates = doorway_candidates(log.time_s, position, count, x, y, yaw, log.range_m,
-                                    sensors.max_range_m, sensors.beam_width_rad,
-                                    config.safety_circle.window_s, config.doorway.min_depth_m)
+    candidates = doorway_windows(log.time_s, position, count, x, y, yaw, log.range_m,
+                                 sensors.max_range_m, sensors.beam_width_rad,
+                                 config.safety_circle.window_s, config.doorway.min_depth_m)
     reach = np.where(np.isfinite(log.range_m) & (log.range_m > 0),
                      np.minimum(log.range_m, sensors.max_range_m), sensors.max_range_m)
     ux, uy = np.cos(yaw), np.sin(yaw)
@@ -156,7 +157,7 @@ def train(train_set: Sequence[Examples], base: DoorwayConfig) -> DoorwayConfig:
 
 def evaluate(test_set: Sequence[Examples], thresholds: DoorwayConfig) -> Counts:
     """Reading-level detections of ``thresholds`` on ``test_set``, summed."""
-    return _summed([count(e.candidates.detected(thresholds), e) for e in test_set])
+    return _summed([count(e.candidates.recognised(thresholds)[0], e) for e in test_set])
 
 
 def evaluate_doorways(test_set: Sequence[Examples], thresholds: DoorwayConfig,
@@ -164,8 +165,7 @@ def evaluate_doorways(test_set: Sequence[Examples], thresholds: DoorwayConfig,
     """Doorway-level counts: recognitions clustered (:mod:`sonarmap.doorways`), see the module docstring."""
     totals = []
     for run in test_set:
-        c = run.candidates
-        found = c.detected(thresholds)
+        found, c = run.candidates.recognised(thresholds)
         n = int(np.count_nonzero(found))
         readings = DoorwayReadings(np.zeros(n), np.zeros(n, dtype=np.int64), c.point_x_m[found],
                                    c.point_y_m[found], c.alpha_deg[found], c.beta_deg[found],
