@@ -373,3 +373,24 @@ def test_the_exemption_empties_the_laboratorys_north_doorway_and_beyond() -> Non
     # too, but not the corridor beyond: that is the exemption's
     assert empty_in_opening(["doorway.exemption=false"], 5.95) >= 5
     assert empty_in_opening(["doorway.exemption=false"], 6.25) <= 1
+
+
+def test_a_cluster_finds_a_doorway_only_if_it_points_through_it() -> None:
+    """Two scans recognise an opening at (2, 0); a doorway segment through it is found, one
+    0.35 m beside it (within the 0.5 m match, but no recognition points through it) is not."""
+    from sonarmap.heuristics.doorway import doorway_windows
+    from sonarmap.heuristics.doorway_training import Examples, evaluate_doorways
+
+    ranges = np.tile(square_wall(2.0), 2)
+    ranges[[2, 7]] = 4.0
+    time = np.repeat([0.0, 5.0], 5)
+    windows = doorway_windows(time, np.tile(np.arange(5), 2), 5, np.zeros(10), np.zeros(10),
+                              np.tile(YAWS, 2), ranges, 7.0, 0.0, 1.0, 0.5)
+    through = np.isin(np.arange(10), [2, 7])
+    for segment, found in ((((2.0, -0.45), (2.0, 0.45)), True),
+                           (((2.0, 0.35), (2.0, 1.25)), False)):
+        pointed = np.where(through & found, 0, -1)
+        run = Examples(windows, pointed >= 0, pointed, through & found, (segment,),
+                       np.array([True]))
+        counts = evaluate_doorways([run], DoorwayConfig())
+        assert (counts.true_positives, counts.false_positives) == ((1, 0) if found else (0, 1))

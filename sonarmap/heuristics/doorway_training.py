@@ -28,8 +28,10 @@ What counts (the benchmark's and the training's definitions):
 * per doorway, recognitions are clustered as ``detect-doors`` does
   (:mod:`sonarmap.doorways`); a cluster of at least ``doorway.min_sightings``
   recognitions is a found doorway; one within :data:`MATCH_M` of a doorway
-  segment is **true** (finds that doorway), any other **false**; a doorway some
-  reading of the run looks through but no true cluster found is **missed**.
+  segment, with at least one of its recognitions pointing through that doorway,
+  is **true** (finds that doorway), any other **false** (recognitions of a wall
+  beside a door are no finding of it); a doorway some reading of the run looks
+  through but no true cluster found is **missed**.
   Each simulated run is one map: counts are summed over runs.
 
 Seeds ``0 .. n-1`` (added to each world's own seed) make the examples; the
@@ -68,6 +70,7 @@ class Examples:
 
     candidates: ScanWindows
     door: npt.NDArray[np.bool_]  # points through a doorway (module docstring)
+    pointed: npt.NDArray[np.int64]  # which of ``doorways_m`` it points through; -1: none
     through: npt.NDArray[np.bool_]  # looks through one
     doorways_m: tuple[tuple[tuple[float, float], tuple[float, float]], ...]  # the world's
     seen: npt.NDArray[np.bool_]  # which of those some reading of the run looks through
@@ -124,15 +127,19 @@ def examples(world: World, config: Config, seed: int) -> Examples:
                      np.minimum(log.range_m, sensors.max_range_m), sensors.max_range_m)
     ux, uy = np.cos(yaw), np.sin(yaw)
     door = np.zeros(len(log), dtype=bool)
+    pointed = np.full(len(log), -1, dtype=np.int64)
     through = np.zeros(len(log), dtype=bool)
     seen = []
-    for segment in world.doorways_m:
+    for number, segment in enumerate(world.doorways_m):
         t = crossing_m(x, y, ux, uy, segment)
-        door |= (t <= reach) & candidates.valid
+        points = (t <= reach) & candidates.valid
+        door |= points
+        pointed[points] = number
         looks = (t + sensors.max_error_m < reach) & candidates.valid
         through |= looks
         seen.append(bool(looks.any()))
-    return Examples(candidates, door, through, world.doorways_m, np.array(seen, dtype=bool))
+    return Examples(candidates, door, pointed, through, world.doorways_m,
+                    np.array(seen, dtype=bool))
 
 
 def count(found: npt.NDArray[np.bool_], run: Examples) -> Counts:
@@ -170,13 +177,16 @@ def evaluate_doorways(test_set: Sequence[Examples], thresholds: DoorwayConfig,
         readings = DoorwayReadings(np.zeros(n), np.zeros(n, dtype=np.int64), c.point_x_m[found],
                                    c.point_y_m[found], c.alpha_deg[found], c.beta_deg[found],
                                    c.d_m[found], c.wall_yaw_rad[found])
-        _, clusters = cluster_doorways(readings, min_sightings=thresholds.min_sightings)
+        index, clusters = cluster_doorways(readings, min_sightings=thresholds.min_sightings)
+        pointed = run.pointed[found]
         hit = np.zeros(len(run.doorways_m), dtype=bool)
         false = 0
-        for cluster in clusters:
-            near = [_distance(cluster.x_m, cluster.y_m, s) < match_m for s in run.doorways_m]
-            hit |= np.array(near, dtype=bool)
-            false += not any(near)
+        for number, cluster in enumerate(clusters):
+            near = np.array([_distance(cluster.x_m, cluster.y_m, s) < match_m
+                             and bool(np.any(pointed[index == number] == j))
+                             for j, s in enumerate(run.doorways_m)], dtype=bool)
+            hit |= near
+            false += not near.any()
         totals.append(Counts(int(np.count_nonzero(hit)), false,
                              int(np.count_nonzero(~hit & run.seen))))
     return _summed(totals)
