@@ -169,8 +169,8 @@ def train_command(worlds: Sequence[Path], out_path: str, seeds: int, held_out: i
     a doorway, false when it does not point through one; a reading that looks
     through one and is not recognised is missed.  Per doorway,
     clusters of at least doorway.min_sightings recognitions within 0.5 m of a
-    doorway find it, others are false; a doorway some reading looks through
-    and no cluster found is missed.  The thresholds with the best F1 per
+    doorway, one of them pointing through it, find it, others are false; a
+    doorway some reading looks through and no cluster found is missed.  The thresholds with the best F1 per
     doorway on the training runs (then per reading) are written to --out;
     precision and recall on the held-out runs are printed per world and
     overall.  Give the file to `fuse` or `detect-doors` with --thresholds.
