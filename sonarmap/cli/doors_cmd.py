@@ -80,7 +80,9 @@ def find_command(logs: Sequence[Path], out_dir: str, config_path: Path | None,
              the main axis
     A doorway is recognised iff |alpha - 90| < doorway.max_angle_deg,
     |beta - alpha| < doorway.max_angle_deg, |d| < doorway.max_dist_m, and d3
-    reaches doorway.min_depth_m beyond the wall (or returns no echo).
+    has an echo doorway.min_depth_m or more beyond the wall (a d3 without an
+    echo is taken for a dropout; a neighbour without one gives way to that
+    transducer's next nearest reading).
 
     \b
     Outputs:
@@ -167,8 +169,8 @@ def train_command(worlds: Sequence[Path], out_path: str, seeds: int, held_out: i
     a doorway, false when it does not point through one; a reading that looks
     through one and is not recognised is missed.  Per doorway,
     clusters of at least doorway.min_sightings recognitions within 0.5 m of a
-    doorway find it, others are false; a doorway some reading looks through
-    and no cluster found is missed.  The thresholds with the best F1 per
+    doorway, one of them pointing through it, find it, others are false; a
+    doorway some reading looks through and no cluster found is missed.  The thresholds with the best F1 per
     doorway on the training runs (then per reading) are written to --out;
     precision and recall on the held-out runs are printed per world and
     overall.  Give the file to `fuse` or `detect-doors` with --thresholds.

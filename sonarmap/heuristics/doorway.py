@@ -12,9 +12,17 @@ axis* the line of d3 (its transducer and its direction):
 A doorway is at d3 iff |α - 90°| < max_angle, |β - α| < max_angle and
 |d| < max_dist (§5), and — a condition the paper implies but does not write —
 d3 reaches beyond the wall the other four see by at least ``min_depth_m``:
-d3 longer than the distance from its transducer to B plus that depth, or no
-echo at all.  Without it every flat wall seen squarely would be a "doorway";
-the four neighbours must have echoes, since a line needs its points.
+d3 longer than the distance from its transducer to B plus that depth.  Without
+it every flat wall seen squarely would be a "doorway"; the four neighbours
+must have echoes, since a line needs its points.
+
+A d3 with no echo (at or beyond max range) is no view through a doorway
+(beyond the paper): one such reading cannot be told from a dropout, an echo
+lost in front of the wall, and a dropout in front of a flat wall passes every
+other test (README, Doorway benchmark, counts them on the simulated worlds).
+What it costs: a doorway whose far side lies beyond max range is recognised
+only from readings that hear something behind it (a jamb's side, a wall
+further in).
 
 Where the echo points lie (beyond the paper): a sonar reports the *first*
 echo anywhere in its lobe (ω wide), not the one on its axis, so a reading of
@@ -40,11 +48,23 @@ the log, or the open ends of a partial ring), and the five readings are those
 of one scan: each neighbour's reading nearest in time to d3 within
 ``window_s``, as for the safety circle
 (:mod:`sonarmap.heuristics.safety_circle`), each point placed in the world
-where its reading was taken.
+where its reading was taken.  A neighbour's reading without an echo is passed
+over for that transducer's next nearest one (beyond the paper): a lost echo
+says nothing about the wall, and the line needs the point.
+
+Each reading is d3 of two windows (beyond the paper): with interlaced firing
+its round makes one scan with the round before and another with the round
+after, and a moving robot sees the wall and the jambs differently from the
+two.  The first window takes each neighbour's reading nearest in time, the
+second its reading on the other side of d3 in time where there is one within
+``window_s`` (with every reading of a round stamped alike, the neighbours of
+d3's own round are the same in both).  A reading is a doorway when either
+window passes the test (:class:`ScanWindows`).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -127,27 +147,38 @@ def _all_features(readings, rows, ex, ey, sensor_x_m, sensor_y_m, yaw, reach, ha
 
 
 @numba.njit(cache=True, nogil=True)
-def _scan_neighbours(time_s, ring_position, count, window_s):  # type: ignore[no-untyped-def]
-    """For every reading, the indices of its ring neighbours' readings nearest in time (-1: none)."""
+def _scan_neighbours(time_s, ring_position, count, window_s, echo,  # type: ignore[no-untyped-def]
+                     other_side):
+    """For every reading k, its own index and those of its four ring neighbours' readings with
+    an echo nearest in time (-1: none within ``window_s``); with ``other_side``, where a
+    neighbour also has one on the other side of k in time within ``window_s``, that one."""
     n = time_s.size
     before = np.full((n, count), -1, dtype=np.int64)
     after = np.full((n, count), -1, dtype=np.int64)
     latest = np.full(count, -1, dtype=np.int64)
     for k in range(n):
-        latest[ring_position[k]] = k
+        if echo[k]:
+            latest[ring_position[k]] = k
         before[k] = latest
     latest[:] = -1
     for k in range(n - 1, -1, -1):
-        latest[ring_position[k]] = k
+        if echo[k]:
+            latest[ring_position[k]] = k
         after[k] = latest
     out = np.full((n, 5), -1, dtype=np.int64)
     for k in range(n):
-        for slot in range(5):
+        out[k, 2] = k
+        for slot in (0, 1, 3, 4):
             t = (ring_position[k] + slot - 2) % count
             best, gap = -1, window_s
             for j in (before[k, t], after[k, t]):
                 if j >= 0 and abs(time_s[j] - time_s[k]) <= gap:
                     best, gap = j, abs(time_s[j] - time_s[k])
+            other = after[k, t] if best == before[k, t] else before[k, t]
+            if (other_side and best >= 0 and other >= 0
+                    and abs(time_s[other] - time_s[k]) <= window_s
+                    and (time_s[other] - time_s[k]) * (time_s[best] - time_s[k]) < 0):
+                best = other
             out[k, slot] = best
     return out
 
@@ -162,7 +193,7 @@ class DoorwayCandidates:
     point_x_m: FloatArray  # B, in the world
     point_y_m: FloatArray
     wall_yaw_rad: FloatArray  # direction of the line P2-P4, in the world
-    deeper: npt.NDArray[np.bool_]  # d3 reaches beyond the wall by min_depth_m (or has no echo)
+    deeper: npt.NDArray[np.bool_]  # d3 has an echo beyond the wall by min_depth_m
     valid: npt.NDArray[np.bool_]  # all five readings present, the four neighbours with echoes
 
     def detected(self, thresholds: DoorwayConfig) -> npt.NDArray[np.bool_]:
@@ -173,26 +204,63 @@ class DoorwayCandidates:
                 & (np.abs(self.d_m) < thresholds.max_dist_m))
 
 
+@dataclass(frozen=True)
+class ScanWindows:
+    """Each reading's two five-reading windows (module docstring): ``nearest``, its neighbours'
+    readings nearest in time, and ``other_side``, those on the other side of d3 in time."""
+
+    nearest: DoorwayCandidates
+    other_side: DoorwayCandidates
+
+    @property
+    def valid(self) -> npt.NDArray[np.bool_]:
+        """Readings with at least one complete window."""
+        return self.nearest.valid | self.other_side.valid
+
+    def recognised(self, thresholds: DoorwayConfig) -> tuple[npt.NDArray[np.bool_],
+                                                             DoorwayCandidates]:
+        """Which readings are doorways in either window, and every reading's features: those of
+        the nearest window unless only the other one recognises it."""
+        nearest, other = self.nearest.detected(thresholds), self.other_side.detected(thresholds)
+        use = other & ~nearest
+        features = {field.name: np.where(use, getattr(self.other_side, field.name),
+                                         getattr(self.nearest, field.name))
+                    for field in dataclasses.fields(DoorwayCandidates)}
+        return nearest | other, DoorwayCandidates(**features)
+
+
+def doorway_windows(time_s: FloatArray, ring_position: IntArray, count: int,
+                    sensor_x_m: FloatArray, sensor_y_m: FloatArray, sensor_yaw_rad: FloatArray,
+                    range_m: FloatArray, max_range_m: float | FloatArray,
+                    beam_width_rad: float | FloatArray, window_s: float,
+                    min_depth_m: float) -> ScanWindows:
+    """Both windows of every reading taken as d3 (:func:`doorway_candidates`, the same arguments)."""
+    args = (time_s, ring_position, count, sensor_x_m, sensor_y_m, sensor_yaw_rad, range_m,
+            max_range_m, beam_width_rad, window_s, min_depth_m)
+    return ScanWindows(doorway_candidates(*args), doorway_candidates(*args, other_side=True))
+
+
 def doorway_candidates(time_s: FloatArray, ring_position: IntArray, count: int,
                        sensor_x_m: FloatArray, sensor_y_m: FloatArray, sensor_yaw_rad: FloatArray,
                        range_m: FloatArray, max_range_m: float | FloatArray,
                        beam_width_rad: float | FloatArray, window_s: float,
-                       min_depth_m: float) -> DoorwayCandidates:
+                       min_depth_m: float, other_side: bool = False) -> DoorwayCandidates:
     """The §5 features of every reading of one log taken as d3 (world-frame transducer poses).
 
     ``ring_position`` is each reading's transducer's place in the ring's angular
     order (0..count-1, counter-clockwise); ``range_m`` the raw ranges;
-    ``max_range_m`` and the beam width ω one for all readings or one per reading.
+    ``max_range_m`` and the beam width ω one for all readings or one per reading;
+    ``other_side`` picks the window of :class:`ScanWindows`.
     """
     n = time_s.size
     echo = np.isfinite(range_m) & (range_m < max_range_m) & (range_m > 0)
     reach = np.where(echo, range_m, 0.0)
     ex = sensor_x_m + reach * np.cos(sensor_yaw_rad)
     ey = sensor_y_m + reach * np.sin(sensor_yaw_rad)
-    near = _scan_neighbours(time_s, ring_position, count, window_s) if n else np.zeros((0, 5), int)
+    near = (_scan_neighbours(time_s, ring_position, count, window_s, echo, other_side) if n
+            else np.zeros((0, 5), int))
     valid = np.all(near >= 0, axis=1)
     rows = np.where(valid[:, None], near, 0)
-    valid &= echo[rows[:, [0, 1, 3, 4]]].all(axis=1) if n else valid
     # consecutive: evenly spaced, counter-clockwise, within half a turn (module docstring)
     gaps = np.mod(np.diff(sensor_yaw_rad[rows], axis=1), 2.0 * np.pi)
     valid &= ((gaps.max(axis=1) < 1.5 * gaps.min(axis=1)) & (gaps.sum(axis=1) < np.pi)
@@ -205,8 +273,7 @@ def doorway_candidates(time_s: FloatArray, ring_position: IntArray, count: int,
     _all_features(np.flatnonzero(valid), rows, ex, ey, sensor_x_m, sensor_y_m, sensor_yaw_rad,
                   reach, half, features, wall_yaw)
     alpha, beta, d, t_b = features.T
-    no_echo = range_m >= max_range_m  # +inf included; -inf and NaN are neither echo nor this
-    deeper = valid & (no_echo | (echo & (range_m > t_b + min_depth_m)))
+    deeper = valid & echo & (range_m > t_b + min_depth_m)  # no echo: no doorway (docstring)
     with np.errstate(invalid="ignore"):  # no B (NaN, or inf along the axis): NaN points, by design
         point_x, point_y = sensor_x_m + t_b * ux, sensor_y_m + t_b * uy
     return DoorwayCandidates(

@@ -5,7 +5,8 @@ normal wall (diffuse reflectivity ...), smooth wall (specular reflectivity ...)
 and normal walls with door in it" (§5).  The labelled scans here are simulated:
 each world file (:mod:`sonarmap.world`) knows its walls, their surfaces and its
 doorways, and :func:`sonarmap.simulate.simulate` fires the ring along its
-trajectory with several seeds.  Every reading whose five-reading features exist
+trajectory with several seeds.  Every reading with a complete five-reading
+window (either of its two, :class:`~sonarmap.heuristics.doorway.ScanWindows`)
 is a labelled example.
 
 What counts (the benchmark's and the training's definitions):
@@ -27,8 +28,10 @@ What counts (the benchmark's and the training's definitions):
 * per doorway, recognitions are clustered as ``detect-doors`` does
   (:mod:`sonarmap.doorways`); a cluster of at least ``doorway.min_sightings``
   recognitions is a found doorway; one within :data:`MATCH_M` of a doorway
-  segment is **true** (finds that doorway), any other **false**; a doorway some
-  reading of the run looks through but no true cluster found is **missed**.
+  segment, with at least one of its recognitions pointing through that doorway,
+  is **true** (finds that doorway), any other **false** (recognitions of a wall
+  beside a door are no finding of it); a doorway some reading of the run looks
+  through but no true cluster found is **missed**.
   Each simulated run is one map: counts are summed over runs.
 
 Seeds ``0 .. n-1`` (added to each world's own seed) make the examples; the
@@ -52,7 +55,7 @@ import numpy.typing as npt
 from sonarmap.batch import DoorwayReadings, transducer_poses
 from sonarmap.config import Config, DoorwayConfig
 from sonarmap.doorways import cluster_doorways
-from sonarmap.heuristics.doorway import DoorwayCandidates, doorway_candidates
+from sonarmap.heuristics.doorway import ScanWindows, doorway_windows
 from sonarmap.simulate import simulate
 from sonarmap.world import World
 
@@ -65,8 +68,9 @@ DISTS_M = np.round(np.arange(0.02, 1.0001, 0.02), 2)
 class Examples:
     """Labelled five-reading scans: their features, and where d3 points and looks through a doorway."""
 
-    candidates: DoorwayCandidates
+    candidates: ScanWindows
     door: npt.NDArray[np.bool_]  # points through a doorway (module docstring)
+    pointed: npt.NDArray[np.int64]  # which of ``doorways_m`` it points through; -1: none
     through: npt.NDArray[np.bool_]  # looks through one
     doorways_m: tuple[tuple[tuple[float, float], tuple[float, float]], ...]  # the world's
     seen: npt.NDArray[np.bool_]  # which of those some reading of the run looks through
@@ -116,22 +120,26 @@ def examples(world: World, config: Config, seed: int) -> Examples:
     log = simulate(world, config.sensors, seed).log
     x, y, yaw, position, count = transducer_poses(log, config.sensors)
     sensors = config.sensors
-    candidates = doorway_candidates(log.time_s, position, count, x, y, yaw, log.range_m,
-                                    sensors.max_range_m, sensors.beam_width_rad,
-                                    config.safety_circle.window_s, config.doorway.min_depth_m)
+    candidates = doorway_windows(log.time_s, position, count, x, y, yaw, log.range_m,
+                                 sensors.max_range_m, sensors.beam_width_rad,
+                                 config.safety_circle.window_s, config.doorway.min_depth_m)
     reach = np.where(np.isfinite(log.range_m) & (log.range_m > 0),
                      np.minimum(log.range_m, sensors.max_range_m), sensors.max_range_m)
     ux, uy = np.cos(yaw), np.sin(yaw)
     door = np.zeros(len(log), dtype=bool)
+    pointed = np.full(len(log), -1, dtype=np.int64)
     through = np.zeros(len(log), dtype=bool)
     seen = []
-    for segment in world.doorways_m:
+    for number, segment in enumerate(world.doorways_m):
         t = crossing_m(x, y, ux, uy, segment)
-        door |= (t <= reach) & candidates.valid
+        points = (t <= reach) & candidates.valid
+        door |= points
+        pointed[points] = number
         looks = (t + sensors.max_error_m < reach) & candidates.valid
         through |= looks
         seen.append(bool(looks.any()))
-    return Examples(candidates, door, through, world.doorways_m, np.array(seen, dtype=bool))
+    return Examples(candidates, door, pointed, through, world.doorways_m,
+                    np.array(seen, dtype=bool))
 
 
 def count(found: npt.NDArray[np.bool_], run: Examples) -> Counts:
@@ -156,7 +164,7 @@ def train(train_set: Sequence[Examples], base: DoorwayConfig) -> DoorwayConfig:
 
 def evaluate(test_set: Sequence[Examples], thresholds: DoorwayConfig) -> Counts:
     """Reading-level detections of ``thresholds`` on ``test_set``, summed."""
-    return _summed([count(e.candidates.detected(thresholds), e) for e in test_set])
+    return _summed([count(e.candidates.recognised(thresholds)[0], e) for e in test_set])
 
 
 def evaluate_doorways(test_set: Sequence[Examples], thresholds: DoorwayConfig,
@@ -164,19 +172,21 @@ def evaluate_doorways(test_set: Sequence[Examples], thresholds: DoorwayConfig,
     """Doorway-level counts: recognitions clustered (:mod:`sonarmap.doorways`), see the module docstring."""
     totals = []
     for run in test_set:
-        c = run.candidates
-        found = c.detected(thresholds)
+        found, c = run.candidates.recognised(thresholds)
         n = int(np.count_nonzero(found))
         readings = DoorwayReadings(np.zeros(n), np.zeros(n, dtype=np.int64), c.point_x_m[found],
                                    c.point_y_m[found], c.alpha_deg[found], c.beta_deg[found],
                                    c.d_m[found], c.wall_yaw_rad[found])
-        _, clusters = cluster_doorways(readings, min_sightings=thresholds.min_sightings)
+        index, clusters = cluster_doorways(readings, min_sightings=thresholds.min_sightings)
+        pointed = run.pointed[found]
         hit = np.zeros(len(run.doorways_m), dtype=bool)
         false = 0
-        for cluster in clusters:
-            near = [_distance(cluster.x_m, cluster.y_m, s) < match_m for s in run.doorways_m]
-            hit |= np.array(near, dtype=bool)
-            false += not any(near)
+        for number, cluster in enumerate(clusters):
+            near = np.array([_distance(cluster.x_m, cluster.y_m, s) < match_m
+                             and bool(np.any(pointed[index == number] == j))
+                             for j, s in enumerate(run.doorways_m)], dtype=bool)
+            hit |= near
+            false += not near.any()
         totals.append(Counts(int(np.count_nonzero(hit)), false,
                              int(np.count_nonzero(~hit & run.seen))))
     return _summed(totals)
