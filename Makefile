@@ -52,7 +52,7 @@ bench: $(VENV)/.installed-test
 
 DOOR_WORLDS := samples/worlds/laboratory.yaml samples/worlds/corridor.yaml
 bench-doors: $(VENV)/.installed
-	$(BIN)/sonarmap detect-doors bench $(DOOR_WORLDS) --unseen samples/worlds/office.yaml
+	$(BIN)/sonarmap detect-doors bench $(DOOR_WORLDS) --unseen samples/worlds/office.yaml --seeds 12 --held-out 8
 
 # MRPT comes from Debian: installed here when apt-get is there and we are root, else the command is printed.
 MRPT_HEADER := /usr/include/mrpt/maps/include/mrpt/maps/COccupancyGridMap2D.h

@@ -202,7 +202,8 @@ def bench_command(worlds: Sequence[Path], unseen: Sequence[Path], seeds: int, he
     \b
     Trains as `train` does on the first seeds of WORLDS, then prints, for the
     held-out seeds of every world (and of every --unseen world, all its
-    seeds held out) and overall, precision and recall per doorway and per
+    seeds held out), overall (the held-out seeds of WORLDS) and overall with
+    the unseen worlds, precision and recall per doorway and per
     reading, with the trained thresholds and with those of the configuration
     (the shipped defaults unless --config, --thresholds or --set say
     otherwise).  What counts as a true or false detection: see `sonarmap
@@ -233,9 +234,13 @@ def _train_and_report(worlds: Sequence[Path], unseen: Sequence[Path], seeds: int
     lines = [f"trained on {', '.join(str(p) for p in worlds)}: {split} of {seeds} seeds each",
              f"max_angle_deg {trained.max_angle_deg:g}, max_dist_m {trained.max_dist_m:g}"]
     held = {str(path): run[split:] for path, run in runs.items()}
+    trained_on = [e for run in held.values() for e in run]
     held.update({f"{path} (unseen)": [examples(load_world(path), config, load_world(path).seed + s)
                                       for s in range(seeds)] for path in unseen})
-    held["overall"] = [e for run in held.values() for e in run]
+    everything = [e for run in held.values() for e in run]
+    held["overall"] = trained_on  # the worlds trained on, as issue 4's target counts
+    if unseen:
+        held["overall with unseen"] = everything
     lines += _report("held out", held, trained)
     if configured is not None:
         lines.append(f"configured: max_angle_deg {configured.max_angle_deg:g}, "
