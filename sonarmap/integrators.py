@@ -129,6 +129,9 @@ class Integrator:
     update: Callable[..., None]
     decay: Callable[..., None]
     occupancy: Callable[[State], npt.NDArray[np.float64]]
+    long_evidence: bool
+    """Whether ``evidence32`` is long (a division and a polynomial, as Bayes' 2·atanh): the
+    walker then computes it in a loop of its own, else in the beam model's loop."""
 
     def create(self, height: int, width: int) -> State:
         """A fresh state: every cell unknown."""
@@ -141,10 +144,10 @@ class Integrator:
 INTEGRATORS: dict[IntegratorName, Integrator] = {
     IntegratorName.BAYES: Integrator(
         ("log_odds",), (0.0,), bayes_log_evidence, bayes_log_evidence32, bayes_update,
-        bayes_decay, bayes_occupancy,
+        bayes_decay, bayes_occupancy, long_evidence=True,
     ),
     IntegratorName.ADDITION: Integrator(
         ("p_empty", "p_occupied"), (0.0, 0.0), addition_evidence, addition_evidence32,
-        addition_update, addition_decay, addition_occupancy,
+        addition_update, addition_decay, addition_occupancy, long_evidence=False,
     ),
 }

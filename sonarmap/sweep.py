@@ -37,7 +37,7 @@ from sonarmap.decay import decay_multiplier
 from sonarmap.gap import LANES, gap_cuts, gap_pays, padded_count, place_row_evidence
 from sonarmap.integrators import INTEGRATORS
 from sonarmap.tiles import TILE_SHIFT
-from sonarmap.vecmath import bearing32
+from sonarmap.vecmath import bearing_of_half_tangent32, two_quotients32
 
 if TYPE_CHECKING:
     from sonarmap.batch import BeamBatch
@@ -282,10 +282,10 @@ def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: boo
     disjoint bands or windows of one grid, in any order or at once, update every
     cell exactly as one kernel given all of it does.  Per reading it finds the beam's cells
     (:func:`sector_spans`), evaluates the beam model's f_E, f_O of all of them
-    in one flat loop the compiler vectorises and the integrator's evidence in a second,
-    then updates the cells row by row (vectorised too); decay (see
-    :mod:`sonarmap.decay`) is applied to each cell just before its update when
-    ``decay_amplitude > 0``.  With ``safety_circle`` every reading's emptiness is
+    in one flat loop the compiler vectorises, with the integrator's evidence (in a second
+    loop if the integrator's ``long_evidence``), then updates the cells row by row
+    (vectorised too); decay (see :mod:`sonarmap.decay`) is applied to each cell just
+    before its update when ``decay_amplitude > 0``.  With ``safety_circle`` every reading's emptiness is
     the safety circle's (§4), e^{-δ/M} with its ``safe_radius_m`` M, instead of the
     model's; the choice is made when compiling, not per cell.
     """
@@ -294,6 +294,7 @@ def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: boo
     evidence = INTEGRATORS[method].evidence32
     update = INTEGRATORS[method].update
     forget = INTEGRATORS[method].decay
+    separate = INTEGRATORS[method].long_evidence
 
     def sweep(state, origin_x_m, origin_y_m, resolution_m, sensor_x_m, sensor_y_m,  # type: ignore[no-untyped-def]
               sensor_yaw_rad, range_m, empty_weight, occ_weight, robot_x_m, robot_y_m,
@@ -339,13 +340,21 @@ def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: boo
             r32, m32, wo32 = F32(r), F32(safe_radius_m[k]), F32(occ_weight[k])
             for q in range(padded_count(kept)):  # the vectorised loops: float32, no state, no branches
                 delta = math.sqrt(work[0, q])
-                an = angular32(bearing32(work[1, q], work[2, q], delta), width32)
-                work[ev0, q] = work[4, q] * an * emptiness(delta, r32, error32, m32)
-                work[ev1, q] = wo32 * an * occupancy(work[3, q] / (delta + r32), r32, error32)
-            # a loop of its own: one chain of dependent divisions and polynomials per cell is
-            # too long for the processor to overlap enough cells
-            for q in range(padded_count(kept)):
-                work[ev0, q], work[ev1, q] = evidence(work[ev0, q], work[ev1, q], confidence32)
+                # tan(θ/2) = cross/(δ + dot) and δ - R = (δ² - R²)/(δ + R), for one division
+                half_tan, offset = two_quotients32(work[1, q], delta + work[2, q], work[3, q],
+                                                   delta + r32)
+                an = angular32(bearing_of_half_tangent32(half_tan), width32)
+                f_empty = work[4, q] * an * emptiness(delta, r32, error32, m32)
+                f_occ = wo32 * an * occupancy(offset, r32, error32)
+                if separate:
+                    work[ev0, q], work[ev1, q] = f_empty, f_occ
+                else:
+                    work[ev0, q], work[ev1, q] = evidence(f_empty, f_occ, confidence32)
+            # a loop of its own for a long evidence: one chain of dependent divisions and
+            # polynomials per cell is too long for the processor to overlap enough cells
+            if separate:
+                for q in range(padded_count(kept)):
+                    work[ev0, q], work[ev1, q] = evidence(work[ev0, q], work[ev1, q], confidence32)
             if kept < count:
                 p, q = 0, 0
                 for j in range(j0, j1 + 1):

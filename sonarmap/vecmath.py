@@ -213,13 +213,30 @@ def exp_neg32(x: Float32) -> Float32:
 
 
 @register_jitable
-def bearing32(cross: Float32, dot: Float32, dist: Float32) -> Float32:
-    """θ = atan2(cross, dot) in float32 for |θ| <= 45°, absolute error < 3e-7.
+def two_quotients32(a: Float32, b: Float32, c: Float32, d: Float32) -> tuple[Float32, Float32]:
+    """(a/b, c/d) in float32 with one division, for b, d >= 0; relative error < 2.5e-7 each.
 
-    As :func:`bearing`: t = tan(θ/2), |t| <= 0.415 = tan(π/8), and
-    atan t = t + t³·P(t²) with Cephes' degree-3 minimax P.
+    r = 1/(b·d), then a/b = a·d·r and c/d = c·b·r: four roundings each (< 4·2^-24), where
+    two divisions give one each but cost a division's throughput more (the walker's loops
+    are bound by their divisions and square roots as much as by their other arithmetic).
+    b and d are raised to 1e-18 first, so that neither quotient is 0·∞ when b or d is 0 (the
+    cell at the transducer: a/b is then 0 for a = 0, and c/d stays c/d); their product then
+    stays above float32's smallest normal number.
     """
-    t = cross / max(dist + dot, F32(1e-30))
+    b = max(b, F32(1e-18))
+    d = max(d, F32(1e-18))
+    r = F32(1.0) / (b * d)
+    return a * (d * r), c * (b * r)
+
+
+@register_jitable
+def bearing_of_half_tangent32(t: Float32) -> Float32:
+    """θ = 2·atan(t) in float32 for |t| <= tan(π/8) (|θ| <= 45°), absolute error < 3e-7.
+
+    t = tan(θ/2) is cross/(dist + dot) for a point at distance dist whose cross and dot
+    products with the beam's axis are cross and dot (as :func:`bearing`); atan t =
+    t + t³·P(t²) with Cephes' degree-3 minimax P.
+    """
     u = t * t
     p = horner32(_ATAN_POLY_32, u)
     return F32(2.0) * (t + t * u * p)

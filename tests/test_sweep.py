@@ -96,7 +96,8 @@ def test_kernel_matches_the_reference_on_random_readings(model, method, decay, s
     most a few dozen updates, so 1e-5 bounds the accumulated rounding.  (Measured over
     these cases with 25 and 60 readings: at most 1.2e-6 for Bayes, 2.7e-7 for addition, with
     the minimax polynomials and one-division 2·atanh of vecmath; 1.5e-6 and 3e-7 with the
-    former Taylor series, 6e-7 and 1.1e-7 with the former float64 evidence.)"""
+    former Taylor series, 6e-7 and 1.1e-7 with the former float64 evidence; with 25 readings,
+    9.0e-7 and 3.0e-7 with tan(θ/2) and δ - R from one division, vecmath.two_quotients32.)"""
     rng = np.random.default_rng(zlib.crc32(f"{model}-{method}-{decay}-{safety}".encode()))
     res, shape = 0.1, (30, 30)
     readings = random_readings(rng, 25, extent_m=3.0, safety=safety != "model")

@@ -11,10 +11,11 @@ from sonarmap.vecmath import (
     atanh2,
     atanh2_32,
     bearing,
-    bearing32,
+    bearing_of_half_tangent32,
     exp_neg,
     exp_neg32,
     mantissa_exponent32,
+    two_quotients32,
 )
 
 X = np.linspace(0.0, 60.0, 6001)
@@ -59,8 +60,7 @@ def compiled32(x, z, theta):  # type: ignore[no-untyped-def]
     for k in range(x.size):
         out[0, k] = exp_neg32(x[k])
         out[1, k] = atanh2_32(z[k])
-        out[2, k] = bearing32(np.float32(math.sin(theta[k])), np.float32(math.cos(theta[k])),
-                              np.float32(1.0))
+        out[2, k] = bearing_of_half_tangent32(np.float32(math.tan(0.5 * theta[k])))
     return out
 
 
@@ -93,3 +93,29 @@ def test_mantissa_exponent32_is_exact_and_in_its_interval() -> None:
     assert np.array_equal(np.ldexp(mantissa.astype(np.float64), exponent.astype(int)), x)
     python = np.array([mantissa_exponent32(v) for v in x[::37]], dtype=np.float32).T
     assert np.array_equal(python, np.stack([mantissa[::37], exponent[::37]]))
+
+
+@njit
+def compiled_quotients(a, b, c, d):  # type: ignore[no-untyped-def]
+    out = np.empty((2, a.size), dtype=np.float32)
+    for k in range(a.size):
+        out[0, k], out[1, k] = two_quotients32(a[k], b[k], c[k], d[k])
+    return out
+
+
+def test_two_quotients32_within_2_5e_7_relative_and_at_a_zero_divisor() -> None:
+    rng = np.random.default_rng(7)
+    # the walker's ranges: |cross| <= δ, δ + dot in (0, 2δ], δ² - R², δ + R, for δ, R up to 10 m
+    a, b, c, d = (rng.uniform(lo, hi, 20_000).astype(np.float32)
+                  for lo, hi in ((-10.0, 10.0), (1e-3, 20.0), (-100.0, 100.0), (0.05, 20.0)))
+    got = compiled_quotients(a, b, c, d)
+    for quotient, (num, den) in zip(got, ((a, b), (c, d)), strict=True):
+        exact = num.astype(np.float64) / den.astype(np.float64)
+        assert np.max(np.abs(quotient - exact) / np.abs(exact)) < 2.5e-7
+    assert [two_quotients32(a[k], b[k], c[k], d[k]) for k in range(0, a.size, 997)] == [
+        tuple(got[:, k]) for k in range(0, a.size, 997)]
+    # the cell at the transducer: cross = dot = δ = 0, δ² - R² = -R², δ + R = R
+    f32 = np.float32
+    assert compiled_quotients(*(np.array([v], dtype=np.float32) for v in (0.0, 0.0, -4.0, 2.0))
+                              )[:, 0].tolist() == [0.0, -2.0]
+    assert two_quotients32(f32(0.0), f32(0.0), f32(0.0), f32(0.0)) == (0.0, 0.0)
