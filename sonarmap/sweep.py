@@ -37,7 +37,7 @@ from sonarmap.decay import decay_multiplier
 from sonarmap.gap import LANES, gap_cuts, gap_pays, padded_count, place_row_evidence
 from sonarmap.integrators import INTEGRATORS
 from sonarmap.tiles import TILE_SHIFT
-from sonarmap.vecmath import bearing_of_half_tangent32, two_quotients32
+from sonarmap.vecmath import bearing_of_half_tangent32, prefer_widest_vectors, two_quotients32
 
 if TYPE_CHECKING:
     from sonarmap.batch import BeamBatch
@@ -301,6 +301,7 @@ def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: boo
               safe_radius_m, beam_width_rad, max_error_m, max_confidence, decay_amplitude,
               decay_inv_two_sigma_sq, confine_to_safety_circle, row_lo, row_hi, row_offset,
               col_offset, height, width, touched, tile_shift):
+        prefer_widest_vectors()  # type: ignore[call-arg]  # 512-bit vectors where the CPU has them
         # the edges' directions from the axis' by the angle-sum identities: one sincos per
         # reading instead of three
         cos_half, sin_half = math.cos(0.5 * beam_width_rad), math.sin(0.5 * beam_width_rad)

@@ -181,6 +181,26 @@ def _bits_of_float32_compiled(x: Any) -> Any:
     return compiled
 
 
+@intrinsic
+def prefer_widest_vectors(typingctx: Any) -> Any:
+    """Let the compiler vectorise the calling function with the CPU's widest vectors.
+
+    LLVM tunes for 256-bit vectors on AVX-512 processors (some lower their clock for 512-bit
+    work) unless a function asks otherwise; the walker asks, and its loops then take 16
+    float32 (8 float64) cells per instruction where 8 (4) was the limit: measured 1.04-1.15x
+    faster at 0.02 m and 1.02-1.07x at 0.1 m on the bench's workload (README, Performance).
+    Where the CPU has no vectors wider than 256 bits, the request changes nothing.  It
+    marks the function whose code calls it (an intrinsic is emitted in place), so it must be
+    called in the kernel's own body, not through a helper.  (``prefer-vector-width`` is a
+    string attribute, which llvmlite's set of function attributes does not list; it is added
+    to the set directly.)
+    """
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        set.add(builder.function.attributes, '"prefer-vector-width"="512"')
+        return context.get_dummy_value()
+    return types.none(), codegen
+
+
 @register_jitable
 def horner32(coefficients: Any, x: Float32) -> Float32:
     """The polynomial of ``coefficients`` (highest power first) at x, by Horner's scheme.

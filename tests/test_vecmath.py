@@ -15,6 +15,7 @@ from sonarmap.vecmath import (
     exp_neg,
     exp_neg32,
     mantissa_exponent32,
+    prefer_widest_vectors,
     two_quotients32,
 )
 
@@ -119,3 +120,19 @@ def test_two_quotients32_within_2_5e_7_relative_and_at_a_zero_divisor() -> None:
     assert compiled_quotients(*(np.array([v], dtype=np.float32) for v in (0.0, 0.0, -4.0, 2.0))
                               )[:, 0].tolist() == [0.0, -2.0]
     assert two_quotients32(f32(0.0), f32(0.0), f32(0.0), f32(0.0)) == (0.0, 0.0)
+
+
+@njit
+def widest_sum(x):  # type: ignore[no-untyped-def]
+    prefer_widest_vectors()
+    total = np.float32(0.0)
+    for v in x:
+        total += v
+    return total
+
+
+def test_prefer_widest_vectors_marks_its_caller_and_changes_no_result() -> None:
+    x = np.arange(100, dtype=np.float32)
+    assert widest_sum(x) == np.float32(4950.0)
+    (llvm_ir,) = widest_sum.inspect_llvm().values()
+    assert '"prefer-vector-width"="512"' in llvm_ir
