@@ -96,12 +96,16 @@ def addition_update(state: Any, j: int, i: int, r_empty: float, r_occ: float) ->
     """p = p + r - p·r for p_E and p_O (§2.1).
 
     Evaluated as p + r·(1 - p), the same value, which in floating point never
-    decreases p and never exceeds 1.
+    decreases p and never exceeds 1 (for 0 <= r < 1).  In the state's float32, not
+    float64: the walker then updates twice the cells per vector instruction, with no
+    conversions (1.0 as a float64 literal made the whole update float64), for a
+    rounding or two more per update (1 - p is exact for p >= 1/2).
     """
+    one = np.float32(1.0)
     p_empty = state[0, j, i]
     p_occ = state[1, j, i]
-    state[0, j, i] = p_empty + r_empty * (1.0 - p_empty)
-    state[1, j, i] = p_occ + r_occ * (1.0 - p_occ)
+    state[0, j, i] = p_empty + r_empty * (one - p_empty)
+    state[1, j, i] = p_occ + r_occ * (one - p_occ)
 
 
 @register_jitable
