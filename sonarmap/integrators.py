@@ -135,7 +135,10 @@ class Integrator:
     occupancy: Callable[[State], npt.NDArray[np.float64]]
     long_evidence: bool
     """Whether ``evidence32`` is long (a division and a polynomial, as Bayes' 2·atanh): the
-    walker then computes it in a loop of its own, else in the beam model's loop."""
+    walker then computes it in a loop of its own, else in the beam model's loop.  (Measured
+    at 0.02 m: Bayes' in the beam model's loop made the walker 0.86-0.96x as fast, the
+    addition's there 1.01-1.13x, with the one-division quotients of
+    :func:`sonarmap.vecmath.two_quotients32`, neutral for Bayes.)"""
 
     def create(self, height: int, width: int) -> State:
         """A fresh state: every cell unknown."""

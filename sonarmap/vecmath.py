@@ -187,8 +187,9 @@ def prefer_widest_vectors(typingctx: Any) -> Any:
 
     LLVM tunes for 256-bit vectors on AVX-512 processors (some lower their clock for 512-bit
     work) unless a function asks otherwise; the walker asks, and its loops then take 16
-    float32 (8 float64) cells per instruction where 8 (4) was the limit: measured 1.04-1.15x
-    faster at 0.02 m and 1.02-1.07x at 0.1 m on the bench's workload (README, Performance).
+    float32 (8 float64) cells per instruction where 8 (4) was the limit: measured 0.99-1.18x
+    at 0.02 m over the bench's 12 rows (1.05-1.18x for Bayes), with the same results to the
+    bit (README, Performance).
     Where the CPU has no vectors wider than 256 bits, the request changes nothing.  It
     marks the function whose code calls it (an intrinsic is emitted in place), so it must be
     called in the kernel's own body, not through a helper.  (``prefer-vector-width`` is a

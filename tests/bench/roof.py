@@ -3,8 +3,9 @@
 The kernel's innermost work per cell is a read-modify-write of a float32 state
 with evidence computed for that cell.  The roof is the fastest such loop this
 core runs in the same process: ``state[i] += evidence[i]`` over float32 arrays
-resident in L1 (2 × 16 KiB) or L2 (2 × 512 KiB), compiled by numba (LLVM
-vectorises it with the widest SIMD the CPU has), repeated until it runs
+resident in L1 (2 × 16 KiB) or L2 (2 × 512 KiB), compiled by numba with the
+widest vectors the CPU has, as the kernel is (:func:`sonarmap.vecmath.prefer_widest_vectors`:
+LLVM's default stops at 256 bits on AVX-512 processors), repeated until it runs
 :data:`MIN_SECONDS`; the faster of the two sizes, in cell updates/s.  It counts
 no evidence arithmetic, no cone geometry, no cache misses on a large grid and no
 per-reading overhead, so no cone update can reach it: the kernel's cells/s over
@@ -22,6 +23,8 @@ import numba
 import numpy as np
 import numpy.typing as npt
 
+from sonarmap.vecmath import prefer_widest_vectors
+
 SIZES = {"L1": 4_096, "L2": 131_072}
 """float32 cells per array (two arrays: the state and the evidence)."""
 MIN_SECONDS = 0.2
@@ -30,6 +33,7 @@ REPEATS = 3
 
 @numba.njit(cache=True)
 def _add_sweeps(state: npt.NDArray[np.float32], evidence: npt.NDArray[np.float32], sweeps: int) -> None:
+    prefer_widest_vectors()  # type: ignore[call-arg]  # as the kernel: 512-bit vectors where the CPU has them
     for _ in range(sweeps):
         for i in range(state.size):
             state[i] += evidence[i]
