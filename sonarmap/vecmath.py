@@ -189,15 +189,17 @@ def prefer_widest_vectors(typingctx: Any) -> Any:
     work) unless a function asks otherwise; the walker asks, and its loops then take 16
     float32 (8 float64) cells per instruction where 8 (4) was the limit: measured 0.99-1.18x
     at 0.02 m over the bench's 12 rows (1.05-1.18x for Bayes), with the same results to the
-    bit (README, Performance).
-    Where the CPU has no vectors wider than 256 bits, the request changes nothing.  It
-    marks the function whose code calls it (an intrinsic is emitted in place), so it must be
-    called in the kernel's own body, not through a helper.  (``prefer-vector-width`` is a
-    string attribute, which llvmlite's set of function attributes does not list; it is added
-    to the set directly.)
+    bit (README, Performance).  Where the CPU has no vectors wider than 256 bits, the request
+    changes nothing.  It marks the function whose code calls it (an intrinsic is emitted in
+    place), so it must be called in the kernel's own body, not through a helper.
+    (``prefer-vector-width`` is a string attribute, which llvmlite's set of function
+    attributes does not list; it is added to the set directly, and not at all should that set
+    change type: tests/test_vecmath.py would tell.)
     """
     def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
-        set.add(builder.function.attributes, '"prefer-vector-width"="512"')
+        attributes = builder.function.attributes
+        if isinstance(attributes, set):  # should llvmlite's set change, the code is only slower
+            set.add(attributes, '"prefer-vector-width"="512"')
         return context.get_dummy_value()
     return types.none(), codegen
 
