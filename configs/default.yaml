@@ -30,6 +30,7 @@ safety_circle:
   confine: true  # end emptiness at the circle, δ <= min(R, M) - ε (beyond the paper)
   bound: surfaces  # circle: M the half-scan's nearest echo (§4); surfaces: the nearest smooth plane of the scan that could mirror the beam (beyond the paper)
   critical_angle_deg: 10.0  # surfaces: γ, no larger than the smallest critical angle of smooth surfaces
+  known_surfaces: true  # fuse twice: an echo whose arc lies on a cell the first pass labels occupied keeps its emptiness up to the nearest occupied cell of its lobe, beyond M, never past R (beyond the paper)
 doorway:
   exemption: true  # no safety circle for readings recognised as doorways (§5)
   max_angle_deg: 10.0  # max_angle: |α - 90°| and |β - α| below it (§5)

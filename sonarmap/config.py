@@ -172,6 +172,9 @@ class SafetyCircleConfig:
     critical_angle_deg: float = _key(
         10.0, "surfaces: γ, no larger than the smallest critical angle of smooth surfaces",
         gt=0, lt=90)
+    known_surfaces: bool = _key(
+        True, "fuse twice: an echo whose arc lies on a cell the first pass labels occupied keeps its "
+        "emptiness up to the nearest occupied cell of its lobe, beyond M, never past R (beyond the paper)")
 
     @property
     def critical_angle_rad(self) -> float:

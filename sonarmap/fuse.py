@@ -23,6 +23,7 @@ from sonarmap import __version__
 from sonarmap.batch import (
     BeamChunk,
     DoorwayReadings,
+    FirstPass,
     LogFacts,
     LogSurvey,
     beams_in_context,
@@ -122,7 +123,10 @@ def fuse(
     """Fuse every reading of ``logs``, in order, into one certainty grid.
 
     Each log is read twice, in chunks (:data:`sonarmap.io.CHUNK_READINGS`): once to
-    find the grid's extent, the ring and the accounting, once to fuse.  No more
+    find the grid's extent, the ring and the accounting, once to fuse; with
+    ``safety_circle.known_surfaces`` a third time, to fuse again with the safety radii
+    raised to the surfaces the first fusion found
+    (:mod:`sonarmap.heuristics.known_surfaces`; the map is the second's).  No more
     than a chunk's beams are held at a time (``beam_sink`` takes each chunk's), so
     memory does not grow with the logs' length.
 
@@ -154,7 +158,8 @@ def fuse_sources(sources: Sequence[LogSource], config: Config, *,
     ``jobs`` threads share the kernel's work; the map is the same bit for bit
     whatever their number (see :mod:`sonarmap.integrate`), or on whatever
     ``integration`` runs it.  ``beam_sink`` is told the logs' time span after
-    the first pass and given every chunk's beams after the kernel has taken them.
+    the survey and given every chunk's beams of the last fusion after the kernel
+    has taken them.
     """
     if not sources:
         raise InputError("no logs to fuse")
@@ -166,13 +171,35 @@ def fuse_sources(sources: Sequence[LogSource], config: Config, *,
     integrator = INTEGRATORS[config.integrator.method]
     # readings the readers gave (rows dropped as malformed never reach the kernel)
     total = sum(f.read - f.skipped["malformed_row"] - f.skipped["malformed_message"] for f in facts)
+    passes = 2 if config.safety_circle.enabled and config.safety_circle.known_surfaces else 1
+    factory = integration or functools.partial(_in_process, jobs=jobs)
+    first_pass = None
+    totals = {"cells": 0.0, "kernel_s": 0.0, "compile_s": 0.0}  # over the passes
+    for number in range(passes):
+        state, doors, used, kernel = _fusion_pass(
+            sources, facts, grid, config, factory(grid, config), first_pass,
+            _offset(progress, number, total, passes), beam_sink if number == passes - 1 else None)
+        for key, value in (("cells", kernel.cells), ("kernel_s", kernel.kernel_s),
+                           ("compile_s", kernel.compile_s)):
+            totals[key] += value
+        result = FuseResult(config, grid, state, integrator.layers, tuple(f.path_m for f in facts),
+                            {}, doors, time_span_s)
+        first_pass = FirstPass(grid, functools.partial(_occupied_rows, result))
+    return dataclasses.replace(result, summary=_summary(facts, used, len(doors), result, totals,
+                                                        passes))
+
+
+def _fusion_pass(sources: Sequence[LogSource], facts: Sequence[LogFacts], grid: GridGeometry,
+                 config: Config, kernel: Fusing, first_pass: FirstPass | None,
+                 progress: Callable[[int], None] | None, beam_sink: BeamSink | None
+                 ) -> tuple[TiledState, DoorwayReadings, int, Fusing]:
+    """One fusion of every log: the state, the doorway readings, the readings used, the kernel."""
     done = used = 0
-    kernel = (integration or functools.partial(_in_process, jobs=jobs))(grid, config)
     doorways = []
     try:
         for source, log_facts in zip(sources, facts, strict=True):
             for part in in_context(source(), config.safety_circle.window_s):
-                chunk = beams_in_context(part, log_facts.ring, config)
+                chunk = beams_in_context(part, log_facts.ring, config, first_pass)
                 kernel.integrate(chunk)
                 if beam_sink is not None:
                     beam_sink.add(chunk)
@@ -180,14 +207,24 @@ def fuse_sources(sources: Sequence[LogSource], config: Config, *,
                 doorways.append(chunk.doorways)
                 done += part.stop - part.start
                 if progress is not None:
-                    progress(min(done, total), total)
+                    progress(done)
         state = kernel.finish()
     finally:
         kernel.close()
-    doors = join_doorways(doorways)
-    result = FuseResult(config, grid, state, integrator.layers, tuple(f.path_m for f in facts),
-                        {}, doors, time_span_s)
-    return dataclasses.replace(result, summary=_summary(facts, used, len(doors), result, kernel))
+    return state, join_doorways(doorways), used, kernel
+
+
+def _offset(progress: Progress | None, number: int, total: int, passes: int
+            ) -> Callable[[int], None] | None:
+    """``progress`` told of pass ``number``'s readings done, of ``total`` a pass, over all passes."""
+    if progress is None:
+        return None
+    return lambda done: progress(number * total + min(done, total), passes * total)
+
+
+def _occupied_rows(result: FuseResult, lo: int, hi: int) -> npt.NDArray[np.bool_]:
+    occupied: npt.NDArray[np.bool_] = result.labels(lo, hi) == Label.OCCUPIED
+    return occupied
 
 
 def _in_process(grid: GridGeometry, config: Config, jobs: int) -> Integration:
@@ -224,7 +261,7 @@ def _label_counts(result: FuseResult) -> dict[str, int]:
 
 
 def _summary(facts: Sequence[LogFacts], used: int, doorways: int, result: FuseResult,
-             kernel: Fusing) -> dict[str, Any]:
+             kernel: dict[str, float], passes: int) -> dict[str, Any]:
     grid, config = result.grid, result.config
     logs = [f.accounting for f in facts]
     skipped = sum((f.skipped for f in facts), Counter())
@@ -252,9 +289,10 @@ def _summary(facts: Sequence[LogFacts], used: int, doorways: int, result: FuseRe
         },
         "tiles": {"side_cells": result.state.tile, "allocated": len(result.state)},
         "labels": _label_counts(result),
-        "cells_updated": kernel.cells,
-        "kernel_seconds": round(kernel.kernel_s, 6),
-        "compile_seconds": round(kernel.compile_s, 6),
+        "passes": passes,
+        "cells_updated": int(kernel["cells"]),
+        "kernel_seconds": round(kernel["kernel_s"], 6),
+        "compile_seconds": round(kernel["compile_s"], 6),
         "problems": [p for log in logs for p in log.problems],
         "config": config_to_dict(config),
     }
