@@ -1,0 +1,62 @@
+"""Corroborated echoes (sonarmap.heuristics.known_surfaces), on hand-built first-pass maps."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from sonarmap.heuristics.known_surfaces import known_surface_radii
+
+RES, EPS, OMEGA = 0.1, 0.1, math.radians(30.0)
+SENSOR = (1.0, 3.0)  # looking along +x, the lobe ±15°
+
+
+def raised(occupied_cells: list[tuple[int, int]], range_m: float, safe_m: float = 1.0,
+           echo: bool = True) -> float:
+    """M after the known surfaces of a 6 m x 6 m map with the given (row, column) cells occupied."""
+    occupied = np.zeros((60, 60), dtype=bool)
+    for j, i in occupied_cells:
+        occupied[j, i] = True
+    out = known_surface_radii(np.array([SENSOR[0]]), np.array([SENSOR[1]]), np.zeros(1),
+                              np.array([range_m]), np.array([OMEGA]), np.array([safe_m]),
+                              np.array([echo]), occupied, 0.0, 0.0, RES, EPS)
+    return float(out[0])
+
+
+WALL = [(j, 40) for j in range(60)]  # cells of x in [4.0, 4.1): a wall 3 m ahead
+
+
+def test_an_echo_on_a_found_surface_keeps_its_emptiness_up_to_r() -> None:
+    assert raised(WALL, 3.0) == 3.0  # M = 1 m raised to R: the kernel's emptiness ends at R - ε
+
+
+def test_an_echo_where_no_surface_was_found_keeps_m() -> None:
+    assert raised([], 3.0) == 1.0
+    # a multiple reflection: 5 m, though the wall found 3 m ahead is in the lobe; its arc
+    # (x = 6 m) lies on nothing found
+    assert raised(WALL, 5.0) == 1.0
+
+
+def test_a_surface_found_in_the_lobe_ends_the_emptiness_there() -> None:
+    # an occupied cell on the axis, x in [2.5, 2.6): 1.5 m from the transducer
+    assert 1.5 <= raised([*WALL, (30, 25)], 3.0) <= 1.55 + 1e-9
+    # the same cell off the lobe (y = 2.05 at 1.5 m is 32° off the axis): no effect
+    assert raised([*WALL, (20, 25)], 3.0) == 3.0
+    # a corroborated echo 5 m away, with the wall found 3 m ahead across its whole lobe:
+    # the wall bounds it, whatever lies on its arc
+    bounded = raised([*WALL, *[(j, 60 - 1) for j in range(60)]], 5.0 - 0.05)
+    assert 3.0 <= bounded <= 3.05 + 1e-9
+
+
+def test_cells_of_the_echos_own_band_do_not_end_it() -> None:
+    # centres 2.85 m and 2.75 m away on the axis; the band starts R - ε - Δ/√2 = 2.829 m out
+    assert raised([*WALL, (30, 38)], 3.0) == 3.0
+    assert raised([*WALL, (30, 37)], 3.0) == pytest.approx(2.7, abs=0.051)
+
+
+def test_m_is_never_lowered_and_readings_without_an_echo_are_left_alone() -> None:
+    assert raised([*WALL, (30, 12)], 3.0, safe_m=2.0) == 2.0  # the cell at 0.2 m: F < M
+    assert raised(WALL, 3.0, safe_m=3.0) == 3.0
+    assert raised(WALL, 7.0, safe_m=math.inf, echo=False) == math.inf
