@@ -30,6 +30,7 @@ safety_circle:
   known_surfaces: false  # fuse twice: an echo whose arc lies on a cell the first pass labels occupied keeps its emptiness up to the nearest occupied cell of its lobe, beyond M, never past R (beyond the paper)
 doorway:
   exemption: false  # no safety circle for readings recognised as doorways (§5)
+  clear_opening: false  # fuse twice: echoes whose arcs cross a recognised doorway's opening put no occupancy (beyond the paper)
   max_angle_deg: 10.0  # max_angle: |α - 90°| and |β - α| below it (§5)
   max_dist_m: 0.15  # max_dist: |d| below it (§5)
   min_depth_m: 0.5  # d3 must reach this far beyond the wall (not in the paper)

@@ -25,6 +25,7 @@ from sonarmap.errors import InputError
 from sonarmap.grid import GridGeometry
 from sonarmap.heuristics.doorway import doorway_candidates
 from sonarmap.heuristics.known_surfaces import known_surface_radii
+from sonarmap.heuristics.openings import Openings, crosses_opening
 from sonarmap.heuristics.safety_circle import safe_radii
 from sonarmap.heuristics.surfaces import surface_safe_radii
 from sonarmap.readings import RangeKind, SonarLog, classify_ranges, concat_logs
@@ -74,6 +75,7 @@ class DoorwayReadings:
     beta_deg: FloatArray
     d_m: FloatArray
     wall_yaw_rad: FloatArray
+    distance_m: FloatArray  # from d3's transducer to B along its axis (NaN: not known)
 
     def __len__(self) -> int:
         return int(self.time_s.size)
@@ -97,6 +99,8 @@ class FirstPass:
     grid: GridGeometry
     occupied_rows: Callable[[int, int], npt.NDArray[np.bool_]]
     """``occupied_rows(lo, hi)``: the cells of rows lo <= j < hi labelled occupied."""
+    openings: Openings | None
+    """The openings of the doorways it recognised, for ``doorway.clear_opening``."""
 
 
 @dataclass(frozen=True)
@@ -222,7 +226,9 @@ def beams_in_context(part: InContext, ring: Ring, config: Config,
     """The kernel input of the chunk ``part`` (its context feeds the §4 and §5 heuristics).
 
     With ``first_pass``, the safety radii of the chunk's corroborated echoes are raised to
-    the surfaces it found (:mod:`sonarmap.heuristics.known_surfaces`).
+    the surfaces it found (:mod:`sonarmap.heuristics.known_surfaces`) when
+    ``safety_circle.known_surfaces`` is on, and echoes whose arcs cross the openings of
+    the doorways it recognised put no occupancy (:mod:`sonarmap.heuristics.openings`).
     """
     log, sensors, safety_circle = part.log, config.sensors, config.safety_circle
     kernel, (sensor_x, sensor_y, sensor_yaw), kinds, use = _kernel_readings(log, config)
@@ -245,18 +251,28 @@ def beams_in_context(part: InContext, ring: Ring, config: Config,
     door[:part.start] = door[part.stop:] = False  # the context's own doorways are its chunks'
     if config.doorway.exemption:  # §5: no safety circle where the scan is a doorway
         safe = np.where(door & (kinds == RangeKind.ECHO), np.maximum(safe, log.range_m), safe)
+    occ_weight = kernel.batch.occ_weight
     if first_pass is not None:
         echo = kinds == RangeKind.ECHO
         echo[:part.start] = echo[part.stop:] = False
-        safe = _raised_to_known_surfaces(first_pass, (sensor_x, sensor_y, sensor_yaw),
-                                         log.range_m, beam_width, safe, echo, sensors.max_error_m)
+        if safety_circle.enabled and safety_circle.known_surfaces:
+            safe = _raised_to_known_surfaces(first_pass, (sensor_x, sensor_y, sensor_yaw),
+                                             log.range_m, beam_width, safe, echo,
+                                             sensors.max_error_m)
+        if first_pass.openings is not None:
+            width = np.broadcast_to(np.asarray(beam_width, dtype=np.float64), echo.shape)
+            crossing = crosses_opening(sensor_x, sensor_y, sensor_yaw, log.range_m, width, echo,
+                                       first_pass.openings, sensors.max_error_m)
+            occ_weight = np.where(crossing[use], 0.0, occ_weight)
     doorways = DoorwayReadings(log.time_s[door], log.sensor[door], candidates.point_x_m[door],
                                candidates.point_y_m[door], candidates.alpha_deg[door],
                                candidates.beta_deg[door], candidates.d_m[door],
-                               candidates.wall_yaw_rad[door])
+                               candidates.wall_yaw_rad[door],
+                               (candidates.point_x_m[door] - sensor_x[door]) * np.cos(sensor_yaw[door])
+                               + (candidates.point_y_m[door] - sensor_y[door]) * np.sin(sensor_yaw[door]))
     used = np.flatnonzero(use)
     inside = slice(int(np.searchsorted(used, part.start)), int(np.searchsorted(used, part.stop)))
-    batch = dataclasses.replace(kernel.batch, safe_radius_m=safe[use])[inside]
+    batch = dataclasses.replace(kernel.batch, safe_radius_m=safe[use], occ_weight=occ_weight)[inside]
     return BeamChunk(batch, kernel.time_s[inside], kernel.sensor[inside],
                      kernel.beam_width_rad[inside], doorways)
 
@@ -310,7 +326,7 @@ def join_doorways(parts: Sequence[DoorwayReadings]) -> DoorwayReadings:
     """The doorway readings of several chunks, in order."""
     if not parts:
         empty = np.empty(0)
-        return DoorwayReadings(empty, np.empty(0, dtype=np.int64), *[empty] * 6)
+        return DoorwayReadings(empty, np.empty(0, dtype=np.int64), *[empty] * 7)
     joined: DoorwayReadings = _joined(DoorwayReadings, parts)
     return joined
 

@@ -186,6 +186,9 @@ class DoorwayConfig:
     """Doorway detection (§5): thresholds, and the doorway exemption from the safety circle."""
 
     exemption: bool = _key(True, "no safety circle for readings recognised as doorways (§5)")
+    clear_opening: bool = _key(
+        True, "fuse twice: echoes whose arcs cross a recognised doorway's opening put no occupancy "
+        "(beyond the paper)")
     max_angle_deg: float = _key(10.0, "max_angle: |α - 90°| and |β - α| below it (§5)", gt=0, le=90)
     max_dist_m: float = _key(0.15, "max_dist: |d| below it (§5)", gt=0, le=100)
     min_depth_m: float = _key(0.5, "d3 must reach this far beyond the wall (not in the paper)",

@@ -32,8 +32,10 @@ from sonarmap.batch import (
 from sonarmap.chunks import in_context
 from sonarmap.config import Config, config_to_dict
 from sonarmap.decision import Label, label_cells
+from sonarmap.doorways import cluster_doorways
 from sonarmap.errors import InputError
 from sonarmap.grid import GridGeometry, grid_for
+from sonarmap.heuristics.openings import Openings, opening_cells
 from sonarmap.integrate import Fusing, Integration
 from sonarmap.integrators import INTEGRATORS
 from sonarmap.io import iter_log, log_options
@@ -171,7 +173,8 @@ def fuse_sources(sources: Sequence[LogSource], config: Config, *,
     integrator = INTEGRATORS[config.integrator.method]
     # readings the readers gave (rows dropped as malformed never reach the kernel)
     total = sum(f.read - f.skipped["malformed_row"] - f.skipped["malformed_message"] for f in facts)
-    passes = 2 if config.safety_circle.enabled and config.safety_circle.known_surfaces else 1
+    passes = 2 if ((config.safety_circle.enabled and config.safety_circle.known_surfaces)
+                   or config.doorway.clear_opening) else 1
     factory = integration or functools.partial(_in_process, jobs=jobs)
     first_pass = None
     totals = {"cells": 0.0, "kernel_s": 0.0, "compile_s": 0.0}  # over the passes
@@ -184,7 +187,8 @@ def fuse_sources(sources: Sequence[LogSource], config: Config, *,
             totals[key] += value
         result = FuseResult(config, grid, state, integrator.layers, tuple(f.path_m for f in facts),
                             {}, doors, time_span_s)
-        first_pass = FirstPass(grid, functools.partial(_occupied_rows, result))
+        first_pass = FirstPass(grid, functools.partial(_occupied_rows, result),
+                               _openings(result) if config.doorway.clear_opening else None)
     return dataclasses.replace(result, summary=_summary(facts, used, len(doors), result, totals,
                                                         passes))
 
@@ -220,6 +224,16 @@ def _offset(progress: Progress | None, number: int, total: int, passes: int
     if progress is None:
         return None
     return lambda done: progress(number * total + min(done, total), passes * total)
+
+
+def _openings(result: FuseResult) -> Openings:
+    """The openings of the doorways ``result`` recognised often enough."""
+    config = result.config
+    index, _ = cluster_doorways(result.doorways, min_sightings=config.doorway.min_sightings)
+    seen = DoorwayReadings(*(getattr(result.doorways, name)[index >= 0]
+                             for name in DoorwayReadings.__dataclass_fields__))
+    return opening_cells(seen, result.grid, config.sensors.beam_width_rad,
+                         config.safety_circle.critical_angle_rad, config.sensors.max_error_m)
 
 
 def _occupied_rows(result: FuseResult, lo: int, hi: int) -> npt.NDArray[np.bool_]:

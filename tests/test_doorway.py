@@ -154,7 +154,8 @@ def test_recognitions_of_one_doorway_cluster_into_one() -> None:
     x = np.array([2.0, 2.2, 2.45, 8.0])
     y = np.array([6.0, 6.0, 6.01, 3.0])
     readings = DoorwayReadings(np.arange(4.0), np.zeros(4, dtype=np.int64), x, y, np.full(4, 90.0),
-                               np.full(4, 90.0), np.zeros(4), np.array([0.0, 0.0, 0.0, 1.5708]))
+                               np.full(4, 90.0), np.zeros(4), np.array([0.0, 0.0, 0.0, 1.5708]),
+                               np.full(4, 2.0))
     index, doorways = cluster_doorways(readings, radius_m=0.3)
     assert index.tolist() == [0, 0, 0, 1]
     assert [d.count for d in doorways] == [3, 1]
@@ -302,10 +303,10 @@ def test_bench_reports_trained_and_configured_thresholds_per_world(tmp_path) -> 
                      configured), result.output
 
 
-def test_the_exemption_empties_the_laboratorys_north_doorway_and_beyond() -> None:
-    """Labels in the north doorway's opening (0.15 m off each jamb): the row of cells just
-    inside the wall line y = 6 and the corridor 0.25 m beyond it.  (The row on the line itself
-    stays occupied: the arcs of the neighbours' echoes from beside the door cross it.)"""
+def test_the_exemption_and_the_cleared_opening_open_the_laboratorys_doorways() -> None:
+    """Labels across both doorways' openings (0.15 m off each jamb, 7 cells): the two rows of
+    cells on the wall line (truth marks both rows of a wall on a grid line; in a doorway both
+    are free) and the room beyond, 0.25 m past the line."""
     from pathlib import Path
 
     from sonarmap.config import load_config
@@ -314,20 +315,28 @@ def test_the_exemption_empties_the_laboratorys_north_doorway_and_beyond() -> Non
 
     sample = Path(__file__).resolve().parents[1] / "samples" / "laboratory.csv"
 
-    def empty_in_opening(overrides: list[str], y: float) -> int:
+    def empty_in_openings(overrides: list[str]) -> dict[str, int]:
         result = fuse([sample], load_config(None, overrides))
-        cells = {result.grid.cell_of(float(x), y) for x in np.linspace(1.75, 2.35, 40)}
-        labels = result.labels()
-        return sum(int(labels[j, i] == Label.EMPTY) for j, i in cells)
+        labels, grid, across = result.labels(), result.grid, np.linspace(0.15, 0.75, 40)
+        rows = {"north 5.95": [(1.6 + a, 5.95) for a in across],  # the wall y = 6, x 1.6..2.5
+                "north 6.05": [(1.6 + a, 6.05) for a in across],
+                "north beyond": [(1.6 + a, 6.25) for a in across],
+                "east 7.95": [(7.95, 2.6 + a) for a in across],  # the wall x = 8, y 2.6..3.5
+                "east 8.05": [(8.05, 2.6 + a) for a in across],
+                "east beyond": [(8.25, 2.6 + a) for a in across]}
+        return {name: sum(int(labels[j, i] == Label.EMPTY)
+                          for j, i in {grid.cell_of(float(x), float(y)) for x, y in points})
+                for name, points in rows.items()}
 
-    # against the paper's plain circle (§4: M the half-scan's nearest echo), which the issue's
-    # "plain safety circle leaves them unknown" means
-    plain = ["doorway.exemption=false", "safety_circle.bound=circle"]
-    for y in (5.95, 6.25):
-        opened, closed = empty_in_opening([], y), empty_in_opening(plain, y)
-        assert opened >= 5 and closed <= 1, (y, opened, closed)  # of the 7 cells
-        assert empty_in_opening(["safety_circle.bound=circle"], y) >= 5  # the exemption does it
-    # the default's surface bound (beyond the paper) empties the opening without the exemption
-    # too, but not the corridor beyond: that is the exemption's
-    assert empty_in_opening(["doorway.exemption=false"], 5.95) >= 5
-    assert empty_in_opening(["doorway.exemption=false"], 6.25) <= 1
+    opened = empty_in_openings([])
+    # the paper's plain circle (§4, M the half-scan's nearest echo) and nothing beyond the paper
+    plain = empty_in_openings(["doorway.exemption=false", "doorway.clear_opening=false",
+                               "safety_circle.bound=circle", "safety_circle.known_surfaces=false"])
+    assert all(count >= 6 for count in opened.values()), opened
+    assert all(count <= 1 for count in plain.values()), plain
+    # which part does what: without the cleared opening the arcs of the echoes from beside the
+    # doors keep the wall line occupied; without the exemption the rooms beyond stay unknown
+    kept = empty_in_openings(["doorway.clear_opening=false"])
+    assert kept["north 6.05"] <= 1 and kept["east 8.05"] <= 1 and kept["north beyond"] >= 6, kept
+    closed = empty_in_openings(["doorway.exemption=false"])
+    assert closed["north beyond"] <= 1 and closed["east beyond"] <= 1, closed

@@ -121,7 +121,7 @@ def sparse_result(height: int, width: int, seed: int) -> FuseResult:
     path = np.array([[1.0, 1.0], [width * 0.05 - 1, height * 0.05 - 1]])
     empty = np.empty(0)
     return FuseResult(config, grid, state, ("log_odds",), (path,), {},
-                      DoorwayReadings(empty, np.empty(0, dtype=np.int64), *[empty] * 6), (0.0, 0.0))
+                      DoorwayReadings(empty, np.empty(0, dtype=np.int64), *[empty] * 7), (0.0, 0.0))
 
 
 def test_preview_png_is_the_labels_by_blocks_at_most_2048_px(tmp_path: Path) -> None:

@@ -35,7 +35,7 @@ def readings(rng: np.random.Generator, count: int, spots: list[tuple[float, floa
 def chunk_of(batch: BeamBatch, widths: np.ndarray) -> BeamChunk:
     empty = np.empty(0)
     return BeamChunk(batch, np.arange(len(batch), dtype=np.float64), np.zeros(len(batch), dtype=np.int64),
-                     widths, DoorwayReadings(empty, np.empty(0, dtype=np.int64), *[empty] * 6))
+                     widths, DoorwayReadings(empty, np.empty(0, dtype=np.int64), *[empty] * 7))
 
 
 def dense_fusion(config: Config, grid: GridGeometry, chunk: BeamChunk) -> np.ndarray:

@@ -169,7 +169,7 @@ def evaluate_doorways(test_set: Sequence[Examples], thresholds: DoorwayConfig,
         n = int(np.count_nonzero(found))
         readings = DoorwayReadings(np.zeros(n), np.zeros(n, dtype=np.int64), c.point_x_m[found],
                                    c.point_y_m[found], c.alpha_deg[found], c.beta_deg[found],
-                                   c.d_m[found], c.wall_yaw_rad[found])
+                                   c.d_m[found], c.wall_yaw_rad[found], np.full(n, np.nan))
         _, clusters = cluster_doorways(readings, min_sightings=thresholds.min_sightings)
         hit = np.zeros(len(run.doorways_m), dtype=bool)
         false = 0

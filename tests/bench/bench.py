@@ -398,7 +398,7 @@ def measure_jobs(plan: Plan, config: Config, batch: BeamBatch) -> list[JobsRow]:
     empty = np.empty(0)
     chunk = BeamChunk(batch, empty, np.empty(0, dtype=np.int64),
                       np.full(len(batch), config.sensors.beam_width_rad),
-                      DoorwayReadings(empty, np.empty(0, dtype=np.int64), *[empty] * 6))
+                      DoorwayReadings(empty, np.empty(0, dtype=np.int64), *[empty] * 7))
     rows = []
     for resolution_m in (0.1, 0.02):
         grid = room_grid(batch, config, resolution_m)

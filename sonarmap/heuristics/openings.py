@@ -1,0 +1,106 @@
+"""The opening of a recognised doorway, and the echoes whose arcs cross it (beyond the paper).
+
+§5 exempts a doorway reading d3 from the safety circle, so its emptiness reaches
+through the doorway; but the cells on the wall line itself stay occupied.  A
+sonar's echo is placed on an arc across its whole 30° lobe (§3), so every echo
+from the wall beside the door, taken from near enough that its arc sweeps over
+the gap, puts occupancy into the opening too, and those arcs outnumber the few
+recognitions.  Where the opening is known, that occupancy is known to be wrong:
+
+* **The opening.**  Of d3's lobe, the rays within the critical angle γ
+  (``safety_circle.critical_angle_deg``) of the wall line's normal meet the wall
+  line squarely enough that any surface there, smooth or rough, would have
+  echoed (:mod:`sonarmap.heuristics.surfaces`); d3 echoed at least
+  ``doorway.min_depth_m`` beyond the line (or not at all), so nothing is there.
+  The opening is where those rays cross the wall line, ±ε across it: the wall
+  line through B along the wall's direction, at the normal's foot F
+  (distance h from the transducer) plus h·tan(i) along it for incidences i within
+  ±γ and inside the lobe.  Only recognitions of doorways seen at least
+  ``doorway.min_sightings`` times count (:mod:`sonarmap.doorways`).
+* **The echoes.**  An echo whose occupancy band (|δ - R| <= ε, inside its lobe,
+  as the cone walker fills it) holds an opening cell's centre came from
+  somewhere else on its arc: it puts no occupancy (its emptiness stays).
+
+It fails where a recognition is false (a dropout in front of a wall twice in one
+place): the wall's cells there lose the occupancy of the arcs that cross them,
+and with emptiness reaching them they open.  d3's axis comes from the wall's
+direction and α (the line P2-P4 is α counter-clockwise from the axis, §5).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+import numpy.typing as npt
+
+from sonarmap.grid import GridGeometry
+
+if TYPE_CHECKING:
+    from sonarmap.batch import DoorwayReadings
+
+FloatArray = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Openings:
+    """The centres of the cells of every recognised doorway's opening, world frame."""
+
+    x_m: FloatArray
+    y_m: FloatArray
+
+    def __len__(self) -> int:
+        return int(self.x_m.size)
+
+
+def opening_cells(readings: DoorwayReadings, grid: GridGeometry, beam_width_rad: float,
+                  critical_angle_rad: float, max_error_m: float) -> Openings:
+    """The openings of ``readings`` (recognitions of doorways seen often enough), see the module
+    docstring; a recognition whose distance to B is not known adds nothing."""
+    res = grid.resolution_m
+    cells: set[tuple[int, int]] = set()
+    half = min(0.5 * beam_width_rad, critical_angle_rad)
+    for k in np.flatnonzero(np.isfinite(readings.distance_m)):
+        wall = float(readings.wall_yaw_rad[k])
+        axis = wall - math.radians(float(readings.alpha_deg[k]))
+        t_b = float(readings.distance_m[k])
+        sx = float(readings.point_x_m[k]) - t_b * math.cos(axis)
+        sy = float(readings.point_y_m[k]) - t_b * math.sin(axis)
+        normal = wall - 0.5 * math.pi  # the wall's normal facing away from the transducer
+        h = t_b * math.sin(math.radians(float(readings.alpha_deg[k])))
+        off = (axis - normal + math.pi) % (2.0 * math.pi) - math.pi  # the axis off the normal
+        lo, hi = max(-half, off - 0.5 * beam_width_rad), min(half, off + 0.5 * beam_width_rad)
+        if h <= 0.0 or lo > hi:
+            continue
+        first, last = h * math.tan(lo), h * math.tan(hi)
+        along = np.linspace(first, last, int(math.ceil((last - first) / (0.25 * res))) + 1)
+        across = np.linspace(-max_error_m, max_error_m, 5)
+        fx = sx + h * math.cos(normal) + across[:, None] * math.cos(normal)
+        fy = sy + h * math.sin(normal) + across[:, None] * math.sin(normal)
+        x = fx + along[None, :] * math.cos(wall)
+        y = fy + along[None, :] * math.sin(wall)
+        cells.update(zip(np.floor((y.ravel() - grid.origin_y_m) / res).astype(int).tolist(),
+                         np.floor((x.ravel() - grid.origin_x_m) / res).astype(int).tolist(),
+                         strict=True))
+    rows, cols = (np.array(sorted(cells), dtype=np.int64).reshape(-1, 2).T if cells
+                  else (np.empty(0, np.int64), np.empty(0, np.int64)))
+    return Openings(grid.origin_x_m + (cols + 0.5).astype(np.float64) * res,
+                    grid.origin_y_m + (rows + 0.5).astype(np.float64) * res)
+
+
+def crosses_opening(sensor_x_m: FloatArray, sensor_y_m: FloatArray, sensor_yaw_rad: FloatArray,
+                    range_m: FloatArray, beam_width_rad: FloatArray, echo: npt.NDArray[np.bool_],
+                    openings: Openings, max_error_m: float) -> npt.NDArray[np.bool_]:
+    """Which echoes' occupancy bands (|δ - R| <= ε inside the lobe) hold an opening cell's centre."""
+    out = np.zeros(range_m.shape, dtype=bool)
+    if len(openings) == 0:
+        return out
+    for k in np.flatnonzero(echo):
+        dx, dy = openings.x_m - sensor_x_m[k], openings.y_m - sensor_y_m[k]
+        delta = np.hypot(dx, dy)
+        off = np.abs((np.arctan2(dy, dx) - sensor_yaw_rad[k] + np.pi) % (2.0 * np.pi) - np.pi)
+        out[k] = bool(np.any((np.abs(delta - range_m[k]) <= max_error_m)
+                             & (off < 0.5 * beam_width_rad[k])))
+    return out

@@ -1,0 +1,59 @@
+"""The opening of a recognised doorway and the echoes whose arcs cross it (heuristics.openings)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from sonarmap.batch import DoorwayReadings
+from sonarmap.config import GridConfig
+from sonarmap.grid import grid_for
+from sonarmap.heuristics.openings import crosses_opening, opening_cells
+
+GRID = grid_for(GridConfig(margin_m=0.0), (0.0, 10.0, 0.0, 10.0))
+OMEGA, GAMMA, EPS = math.radians(30.0), math.radians(10.0), 0.1
+
+
+def recognition(sensor_yaw_deg: float, distance_m: float = 1.45) -> DoorwayReadings:
+    """d3 at (2.05, 4.5) through a wall y = 4.5 + distance_m (its line P2-P4 pointing west)."""
+    alpha = 180.0 - sensor_yaw_deg  # from the axis counter-clockwise to the line, pointing west
+    axis = math.radians(sensor_yaw_deg)
+    t_b = distance_m / math.sin(axis)
+    one = np.ones(1)
+    return DoorwayReadings(one * 0, np.zeros(1, dtype=np.int64), one * (2.05 + t_b * math.cos(axis)),
+                           one * (4.5 + distance_m), one * alpha, one * alpha, one * 0, one * math.pi,
+                           one * t_b)
+
+
+def cells(readings: DoorwayReadings) -> set[tuple[float, float]]:
+    found = opening_cells(readings, GRID, OMEGA, GAMMA, EPS)
+    return set(zip(np.round(found.x_m, 2).tolist(), np.round(found.y_m, 2).tolist(), strict=True))
+
+
+def test_the_opening_is_where_rays_within_the_critical_angle_cross_the_wall_line() -> None:
+    # square to the wall 1.45 m away: ±1.45 tan 10° = ±0.256 m along it, ±ε across it
+    expected = {(round(x, 2), y) for x in np.arange(1.75, 2.36, 0.1) for y in (5.85, 5.95, 6.05)}
+    assert cells(recognition(90.0)) == expected
+    # the axis turned 12° (counter-clockwise): its lobe reaches 3° the other side of the normal
+    turned = cells(recognition(102.0))
+    xs = sorted({x for x, _ in turned})
+    assert xs[0] == 1.75 and xs[-1] == 2.15  # 1.45 tan 10° west, 1.45 tan 3° = 0.076 m east
+
+
+def test_an_unknown_distance_adds_nothing() -> None:
+    unknown = recognition(90.0)
+    unknown = DoorwayReadings(*[getattr(unknown, f) for f in DoorwayReadings.__dataclass_fields__][:-1],
+                              np.full(1, np.nan))
+    assert len(opening_cells(unknown, GRID, OMEGA, GAMMA, EPS)) == 0
+
+
+def test_echoes_whose_occupancy_band_holds_an_opening_cell_cross_it() -> None:
+    opening = opening_cells(recognition(90.0), GRID, OMEGA, GAMMA, EPS)
+    x, y = np.full(4, 2.05), np.full(4, 4.5)
+    yaw = np.radians([90.0, 90.0, 0.0, 90.0])
+    ranges = np.array([1.5, 3.0, 1.45, 1.45])
+    echo = np.array([True, True, True, False])
+    found = crosses_opening(x, y, yaw, ranges, np.full(4, OMEGA), echo, opening, EPS)
+    # its arc on the line; beyond it; looking away; no echo
+    assert found.tolist() == [True, False, False, False]
