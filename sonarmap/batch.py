@@ -297,15 +297,18 @@ def _raised_to_known_surfaces(first_pass: FirstPass, poses: tuple[FloatArray, Fl
                                grid.resolution_m, max_error_m)
 
 
-def beams_from_logs(logs: Sequence[SonarLog], config: Config) -> tuple[list[LogFacts], BeamChunk]:
-    """The facts and the whole kernel input of logs already read (each log one chunk)."""
+def beams_from_logs(logs: Sequence[SonarLog], config: Config, first_pass: FirstPass | None = None
+                    ) -> tuple[list[LogFacts], BeamChunk]:
+    """The facts and the whole kernel input of logs already read (each log one chunk); the
+    input of a second fusion given the first's findings (:func:`sonarmap.fuse.first_fusion`)."""
     facts, chunks = [], []
     for log in logs:
         survey = LogSurvey(config)
         survey.add(log)
         facts.append(survey.finish())
         if len(log):
-            chunks.append(beams_in_context(InContext(log, 0, len(log)), facts[-1].ring, config))
+            chunks.append(beams_in_context(InContext(log, 0, len(log)), facts[-1].ring, config,
+                                           first_pass))
     return facts, join_chunks(chunks)
 
 

@@ -173,8 +173,7 @@ def fuse_sources(sources: Sequence[LogSource], config: Config, *,
     integrator = INTEGRATORS[config.integrator.method]
     # readings the readers gave (rows dropped as malformed never reach the kernel)
     total = sum(f.read - f.skipped["malformed_row"] - f.skipped["malformed_message"] for f in facts)
-    passes = 2 if ((config.safety_circle.enabled and config.safety_circle.known_surfaces)
-                   or config.doorway.clear_opening) else 1
+    passes = fusions(config)
     factory = integration or functools.partial(_in_process, jobs=jobs)
     first_pass = None
     totals = {"cells": 0.0, "kernel_s": 0.0, "compile_s": 0.0}  # over the passes
@@ -187,8 +186,7 @@ def fuse_sources(sources: Sequence[LogSource], config: Config, *,
             totals[key] += value
         result = FuseResult(config, grid, state, integrator.layers, tuple(f.path_m for f in facts),
                             {}, doors, time_span_s)
-        first_pass = FirstPass(grid, functools.partial(_occupied_rows, result),
-                               _openings(result) if config.doorway.clear_opening else None)
+        first_pass = _findings(result)
     return dataclasses.replace(result, summary=_summary(facts, used, len(doors), result, totals,
                                                         passes))
 
@@ -224,6 +222,33 @@ def _offset(progress: Progress | None, number: int, total: int, passes: int
     if progress is None:
         return None
     return lambda done: progress(number * total + min(done, total), passes * total)
+
+
+def fusions(config: Config) -> int:
+    """How many times :func:`fuse` fuses the logs: twice with ``safety_circle.known_surfaces``
+    (and the circle on) or ``doorway.clear_opening``, the second given the first's findings."""
+    twice = ((config.safety_circle.enabled and config.safety_circle.known_surfaces)
+             or config.doorway.clear_opening)
+    return 2 if twice else 1
+
+
+def first_fusion(sonar_logs: Sequence[SonarLog], config: Config) -> FirstPass | None:
+    """What the first fusion of :func:`fuse_logs` finds, the input of its second (None: one).
+
+    With it, :func:`sonarmap.batch.beams_from_logs` gives the beams the last fusion takes.
+    """
+    if fusions(config) == 1:
+        return None
+    once = dataclasses.replace(
+        config, safety_circle=dataclasses.replace(config.safety_circle, known_surfaces=False),
+        doorway=dataclasses.replace(config.doorway, clear_opening=False))
+    return _findings(dataclasses.replace(fuse_logs(sonar_logs, once), config=config))
+
+
+def _findings(result: FuseResult) -> FirstPass:
+    """What a fusion found, for the next: its occupied cells and doorways' openings."""
+    openings = _openings(result) if result.config.doorway.clear_opening else None
+    return FirstPass(result.grid, functools.partial(_occupied_rows, result), openings)
 
 
 def _openings(result: FuseResult) -> Openings:

@@ -49,7 +49,7 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
-from sonarmap.batch import beams_from_logs, transducer_poses
+from sonarmap.batch import BeamChunk, join_chunks, transducer_poses
 from sonarmap.config import Config, load_config
 from sonarmap.decision import Label
 from sonarmap.fuse import fuse_logs
@@ -76,8 +76,21 @@ def _lobe(cx: npt.NDArray[np.float64], cy: npt.NDArray[np.float64], x: float, y:
     return delta, off <= half
 
 
-def coverage(log_path: Path, config: Config, shape: tuple[int, int], origin: tuple[float, float]
-             ) -> dict[str, npt.NDArray[np.int64]]:
+class Beams:
+    """A :class:`sonarmap.fuse.BeamSink` keeping the beams the (last) fusion took."""
+
+    def __init__(self) -> None:
+        self.chunks: list[BeamChunk] = []
+
+    def begin(self, time_span_s: tuple[float, float]) -> None:
+        pass
+
+    def add(self, chunk: BeamChunk) -> None:
+        self.chunks.append(chunk)
+
+
+def coverage(log_path: Path, config: Config, beams: Beams, shape: tuple[int, int],
+             origin: tuple[float, float]) -> dict[str, npt.NDArray[np.int64]]:
     """Per cell, how many readings put it in their R - ε region, their confined region, an arc,
     or (without an echo) their lobe."""
     log = read_log(log_path, log_options(config))
@@ -87,11 +100,10 @@ def coverage(log_path: Path, config: Config, shape: tuple[int, int], origin: tup
     cy = origin[1] + (np.arange(shape[0]) + 0.5)[:, None] * res
     half, eps = sensors.beam_width_rad / 2, sensors.max_error_m
     counts = {name: np.zeros(shape, dtype=np.int64) for name in ("reach", "confined", "arc", "no_echo")}
-    _, chunk = beams_from_logs([log], config)
-    batch = chunk.batch
+    batch = join_chunks(beams.chunks).batch
     confine = config.safety_circle.enabled and config.safety_circle.confine
     for k in range(len(batch)):
-        if batch.occ_weight[k] == 0.0:
+        if batch.empty_weight[k] != 1.0:  # a no-echo reading that clears (counted below)
             continue
         delta, inside = _lobe(cx, cy, batch.sensor_x_m[k], batch.sensor_y_m[k],
                               batch.sensor_yaw_rad[k], half)
@@ -99,7 +111,8 @@ def coverage(log_path: Path, config: Config, shape: tuple[int, int], origin: tup
         counts["reach"] += inside & (delta <= r - eps)
         end = (min(r, m) if confine else r) - eps
         counts["confined"] += inside & (delta <= end)
-        counts["arc"] += inside & (np.abs(delta - r) <= eps)
+        if batch.occ_weight[k] > 0.0:  # not an echo across a doorway's opening
+            counts["arc"] += inside & (np.abs(delta - r) <= eps)
     kinds = classify_ranges(log.range_m, sensors.min_range_m, sensors.max_range_m)
     sx, sy, syaw, _, _ = transducer_poses(log, sensors)
     for k in np.flatnonzero(kinds == RangeKind.NO_ECHO):
@@ -198,7 +211,8 @@ def diagnose(world_name: str, config: Config) -> dict[str, object]:
     """Scores and the breakdown of missed cells for one world."""
     world = load_world(ROOT / "samples" / "worlds" / f"{world_name}.yaml")
     log_path = ROOT / "samples" / f"{world_name}.csv"
-    result = fuse_logs([read_log(log_path, log_options(config))], config)
+    beams = Beams()
+    result = fuse_logs([read_log(log_path, log_options(config))], config, beam_sink=beams)
     grid = result.grid
     res = grid.resolution_m
     sim = simulate(world, config.sensors)
@@ -213,7 +227,7 @@ def diagnose(world_name: str, config: Config) -> dict[str, object]:
     t = truth_on_map_grid(truth, labels)
     observed = truth_on_map_grid(visible, labels, outside=0).astype(bool)
     occupied, empty = labels.cells == Label.OCCUPIED, labels.cells == Label.EMPTY
-    counts = coverage(log_path, config, grid.shape, (grid.origin_x_m, grid.origin_y_m))
+    counts = coverage(log_path, config, beams, grid.shape, (grid.origin_x_m, grid.origin_y_m))
     seen_walls = (t == TruthLabel.OCCUPIED) & within_one_cell(observed)
     missed_walls = seen_walls & ~within_one_cell(occupied)
     arc_near = within_one_cell(counts["arc"] > 0)

@@ -10,7 +10,7 @@ import pytest
 
 from sonarmap.batch import beams_from_logs
 from sonarmap.config import load_config
-from sonarmap.fuse import fuse_logs
+from sonarmap.fuse import first_fusion, fuse_logs
 from sonarmap.integrate import Integration, row_bands
 from sonarmap.integrators import INTEGRATORS
 from sonarmap.io import LogOptions, read_log
@@ -25,7 +25,7 @@ def test_bands_fused_alone_put_together_are_the_whole_grid(settings: list[str]) 
     config = load_config(None, settings)
     log = read_log(LAB, LogOptions(sensor_count=20))
     whole = fuse_logs([log], config)
-    chunk = beams_from_logs([log], config)[1]
+    chunk = beams_from_logs([log], config, first_fusion([log], config))[1]
     bands = [(0, 17), (17, 18), (18, whole.grid.height)]
     initial = TiledState(INTEGRATORS[config.integrator.method].initial, *whole.grid.shape)
     joined = initial.copy()

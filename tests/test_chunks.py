@@ -13,7 +13,7 @@ from sonarmap.batch import BeamChunk, beams_from_logs, join_chunks
 from sonarmap.chunks import in_context
 from sonarmap.config import load_config
 from sonarmap.errors import InputError
-from sonarmap.fuse import fuse, fuse_logs, fuse_sources
+from sonarmap.fuse import first_fusion, fuse, fuse_logs, fuse_sources
 from sonarmap.integrate import row_bands
 from sonarmap.io import LogOptions, iter_log, read_log
 from sonarmap.readings import SonarLog
@@ -96,7 +96,8 @@ def test_the_beam_sink_gets_the_time_span_then_every_chunk_in_order(
     span, *chunks = calls
     assert span == result.time_span_s == (log.time_s[0], log.time_s[-1])
     assert len(chunks) == -(-len(log) // 64) and all(isinstance(c, BeamChunk) for c in chunks)
-    joined, whole = join_chunks(chunks), beams_from_logs([log], config)[1]
+    joined = join_chunks(chunks)
+    whole = beams_from_logs([log], config, first_fusion([log], config))[1]
     for name in ("time_s", "sensor", "beam_width_rad"):
         np.testing.assert_array_equal(getattr(joined, name), getattr(whole, name))
     for name in whole.batch.__dataclass_fields__:

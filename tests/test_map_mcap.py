@@ -18,7 +18,7 @@ from mcap_ros2.decoder import DecoderFactory
 
 from sonarmap.batch import BeamChunk, beams_from_logs
 from sonarmap.config import load_config
-from sonarmap.fuse import FuseResult, fuse
+from sonarmap.fuse import FuseResult, first_fusion, fuse
 from sonarmap.io import iter_log, log_options, read_log
 from sonarmap.io.export import StagedOutput
 from sonarmap.io.map_mcap import ARC_POINTS, MapMcapWriter, write_map_mcap
@@ -52,7 +52,8 @@ def out_dir(run: tuple[FuseResult, Path]) -> Path:
 def beams() -> BeamChunk:
     """Every beam fused from the sample, read whole (the chunked reading is tested below)."""
     config = load_config()
-    return beams_from_logs([read_log(SAMPLE, log_options(config))], config)[1]
+    log = read_log(SAMPLE, log_options(config))
+    return beams_from_logs([log], config, first_fusion([log], config))[1]
 
 
 def messages(path: Path, topic: str) -> list[tuple[int, Any]]:
