@@ -186,7 +186,8 @@ def fuse_sources(sources: Sequence[LogSource], config: Config, *,
             totals[key] += value
         result = FuseResult(config, grid, state, integrator.layers, tuple(f.path_m for f in facts),
                             {}, doors, time_span_s)
-        first_pass = _findings(result)
+        if number < passes - 1:
+            first_pass = _findings(result)
     return dataclasses.replace(result, summary=_summary(facts, used, len(doors), result, totals,
                                                         passes))
 

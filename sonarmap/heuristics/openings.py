@@ -33,6 +33,7 @@ import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+import numba
 import numpy as np
 import numpy.typing as npt
 
@@ -95,12 +96,21 @@ def crosses_opening(sensor_x_m: FloatArray, sensor_y_m: FloatArray, sensor_yaw_r
                     openings: Openings, max_error_m: float) -> npt.NDArray[np.bool_]:
     """Which echoes' occupancy bands (|δ - R| <= ε inside the lobe) hold an opening cell's centre."""
     out = np.zeros(range_m.shape, dtype=bool)
-    if len(openings) == 0:
-        return out
-    for k in np.flatnonzero(echo):
-        dx, dy = openings.x_m - sensor_x_m[k], openings.y_m - sensor_y_m[k]
-        delta = np.hypot(dx, dy)
-        off = np.abs((np.arctan2(dy, dx) - sensor_yaw_rad[k] + np.pi) % (2.0 * np.pi) - np.pi)
-        out[k] = bool(np.any((np.abs(delta - range_m[k]) <= max_error_m)
-                             & (off < 0.5 * beam_width_rad[k])))
+    if len(openings):
+        _crossing(sensor_x_m, sensor_y_m, sensor_yaw_rad, np.where(echo, range_m, np.nan),
+                  0.5 * beam_width_rad, openings.x_m, openings.y_m, max_error_m, out)
     return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _crossing(sensor_x, sensor_y, yaw, range_m, half_width, cell_x, cell_y, max_error, out):  # type: ignore[no-untyped-def]
+    """out[k]: some cell centre lies within ε of R_k and inside k's lobe (NaN R_k: none)."""
+    for k in range(range_m.size):
+        ux, uy = math.cos(yaw[k]), math.sin(yaw[k])
+        for c in range(cell_x.size):
+            dx, dy = cell_x[c] - sensor_x[k], cell_y[c] - sensor_y[k]
+            delta = math.sqrt(dx * dx + dy * dy)
+            if abs(delta - range_m[k]) <= max_error and ux * dx + uy * dy > delta * math.cos(
+                    half_width[k]):
+                out[k] = True
+                break
