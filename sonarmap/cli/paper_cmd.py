@@ -23,7 +23,7 @@ from sonarmap.world import load_world
 RUNS = (
     ("quadratic", "Bayes, quadratic (Fig. 7)"),
     ("exponential", "Bayes, exponential"),
-    ("default", "Bayes, exponential + safety circle (Fig. 8), surface bound"),
+    ("default", "Bayes, exponential + safety circle (Fig. 8), surface bound, corroborated echoes"),
     ("addition", "probability addition, exponential"),
 )
 TABLE_METRICS = ("leaks", "emptiness_behind_walls", "false_free_rate", "occupied_recall",
