@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections import Counter
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -22,10 +22,8 @@ import numpy.typing as npt
 from sonarmap.chunks import InContext
 from sonarmap.config import Config, NoEcho, SafetyBound, SensorConfig
 from sonarmap.errors import InputError
-from sonarmap.grid import GridGeometry
+from sonarmap.first_pass import FirstPass
 from sonarmap.heuristics.doorway import doorway_candidates
-from sonarmap.heuristics.known_surfaces import known_surface_radii
-from sonarmap.heuristics.openings import Openings, crosses_opening
 from sonarmap.heuristics.safety_circle import safe_radii
 from sonarmap.heuristics.surfaces import surface_safe_radii
 from sonarmap.readings import RangeKind, SonarLog, classify_ranges, concat_logs
@@ -90,17 +88,6 @@ class BeamChunk:
     sensor: npt.NDArray[np.int64]  # its transducer
     beam_width_rad: FloatArray  # its ω (the kernel takes ω per call: one call per run of equal ω)
     doorways: DoorwayReadings
-
-
-@dataclass(frozen=True)
-class FirstPass:
-    """What a first fusion of the logs found, for ``safety_circle.known_surfaces``."""
-
-    grid: GridGeometry
-    occupied_rows: Callable[[int, int], npt.NDArray[np.bool_]]
-    """``occupied_rows(lo, hi)``: the cells of rows lo <= j < hi labelled occupied."""
-    openings: Openings | None
-    """The openings of the doorways it recognised, for ``doorway.clear_opening``."""
 
 
 @dataclass(frozen=True)
@@ -255,46 +242,24 @@ def beams_in_context(part: InContext, ring: Ring, config: Config,
     if first_pass is not None:
         echo = kinds == RangeKind.ECHO
         echo[:part.start] = echo[part.stop:] = False
+        poses = (sensor_x, sensor_y, sensor_yaw)
         if safety_circle.enabled and safety_circle.known_surfaces:
-            safe = _raised_to_known_surfaces(first_pass, (sensor_x, sensor_y, sensor_yaw),
-                                             log.range_m, beam_width, safe, echo,
-                                             sensors.max_error_m)
-        if first_pass.openings is not None:
-            width = np.broadcast_to(np.asarray(beam_width, dtype=np.float64), echo.shape)
-            crossing = crosses_opening(sensor_x, sensor_y, sensor_yaw, log.range_m, width, echo,
-                                       first_pass.openings, sensors.max_error_m)
-            occ_weight = np.where(crossing[use], 0.0, occ_weight)
+            safe = first_pass.raised_radii(poses, log.range_m, beam_width, safe, echo,
+                                           sensors.max_error_m)
+        crossing = first_pass.crossing_openings(poses, log.range_m, beam_width, echo,
+                                                sensors.max_error_m)
+        occ_weight = np.where(crossing[use], 0.0, occ_weight)
+    to_b = ((candidates.point_x_m[door] - sensor_x[door]) * np.cos(sensor_yaw[door])
+            + (candidates.point_y_m[door] - sensor_y[door]) * np.sin(sensor_yaw[door]))  # on d3's axis
     doorways = DoorwayReadings(log.time_s[door], log.sensor[door], candidates.point_x_m[door],
                                candidates.point_y_m[door], candidates.alpha_deg[door],
                                candidates.beta_deg[door], candidates.d_m[door],
-                               candidates.wall_yaw_rad[door],
-                               (candidates.point_x_m[door] - sensor_x[door]) * np.cos(sensor_yaw[door])
-                               + (candidates.point_y_m[door] - sensor_y[door]) * np.sin(sensor_yaw[door]))
+                               candidates.wall_yaw_rad[door], to_b)
     used = np.flatnonzero(use)
     inside = slice(int(np.searchsorted(used, part.start)), int(np.searchsorted(used, part.stop)))
     batch = dataclasses.replace(kernel.batch, safe_radius_m=safe[use], occ_weight=occ_weight)[inside]
     return BeamChunk(batch, kernel.time_s[inside], kernel.sensor[inside],
                      kernel.beam_width_rad[inside], doorways)
-
-
-def _raised_to_known_surfaces(first_pass: FirstPass, poses: tuple[FloatArray, FloatArray, FloatArray],
-                              range_m: FloatArray, beam_width: float | FloatArray, safe: FloatArray,
-                              echo: npt.NDArray[np.bool_], max_error_m: float) -> FloatArray:
-    """The safety radii with the echoes' raised to the first pass's surfaces, from the band of
-    its rows that the echoes' circles reach."""
-    if not echo.any():
-        return safe
-    grid = first_pass.grid
-    reach = np.where(echo, range_m, 0.0)
-    y0 = float(np.min((poses[1] - reach - max_error_m)[echo]))
-    y1 = float(np.max((poses[1] + reach + max_error_m)[echo]))
-    lo = int(np.clip(np.floor((y0 - grid.origin_y_m) / grid.resolution_m), 0, grid.height))
-    hi = int(np.clip(np.floor((y1 - grid.origin_y_m) / grid.resolution_m) + 1, lo, grid.height))
-    width = np.ascontiguousarray(np.broadcast_to(np.asarray(beam_width, dtype=np.float64),
-                                                 range_m.shape))
-    return known_surface_radii(*poses, reach, width, safe, echo, first_pass.occupied_rows(lo, hi),
-                               grid.origin_x_m, grid.origin_y_m + lo * grid.resolution_m,
-                               grid.resolution_m, max_error_m)
 
 
 def beams_from_logs(logs: Sequence[SonarLog], config: Config, first_pass: FirstPass | None = None

@@ -23,7 +23,6 @@ from sonarmap import __version__
 from sonarmap.batch import (
     BeamChunk,
     DoorwayReadings,
-    FirstPass,
     LogFacts,
     LogSurvey,
     beams_in_context,
@@ -34,6 +33,7 @@ from sonarmap.config import Config, config_to_dict
 from sonarmap.decision import Label, label_cells
 from sonarmap.doorways import cluster_doorways
 from sonarmap.errors import InputError
+from sonarmap.first_pass import FirstPass
 from sonarmap.grid import GridGeometry, grid_for
 from sonarmap.heuristics.openings import Openings, opening_cells
 from sonarmap.integrate import Fusing, Integration
