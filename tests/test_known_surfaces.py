@@ -39,21 +39,27 @@ def test_an_echo_where_no_surface_was_found_keeps_m() -> None:
     assert raised(WALL, 5.0) == 1.0
 
 
+HALF_DIAGONAL = RES / math.sqrt(2.0)
+
+
 def test_a_surface_found_in_the_lobe_ends_the_emptiness_there() -> None:
-    # an occupied cell on the axis, x in [2.5, 2.6): 1.5 m from the transducer
-    assert 1.5 <= raised([*WALL, (30, 25)], 3.0) <= 1.55 + 1e-9
-    # the same cell off the lobe (y = 2.05 at 1.5 m is 32° off the axis): no effect
+    # an occupied cell on the axis, x in [2.5, 2.6): its nearest possible point, its centre
+    # (2.55, 3.05) less half its diagonal
+    assert raised([*WALL, (30, 25)], 3.0) == pytest.approx(math.hypot(1.55, 0.05) - HALF_DIAGONAL)
+    # the same cell off the lobe (its centre 31.5° off the axis, its corner 29°): no effect
     assert raised([*WALL, (20, 25)], 3.0) == 3.0
+    # a cell whose centre is outside the lobe (16.2° off) but whose corner is inside ends it
+    assert raised([*WALL, (25, 25)], 3.0) == pytest.approx(math.hypot(1.55, 0.45) - HALF_DIAGONAL)
     # a corroborated echo 5 m away, with the wall found 3 m ahead across its whole lobe:
     # the wall bounds it, whatever lies on its arc
     bounded = raised([*WALL, *[(j, 60 - 1) for j in range(60)]], 5.0 - 0.05)
-    assert 3.0 <= bounded <= 3.05 + 1e-9
+    assert bounded == pytest.approx(math.hypot(3.05, 0.05) - HALF_DIAGONAL)
 
 
 def test_cells_of_the_echos_own_band_do_not_end_it() -> None:
     # centres 2.85 m and 2.75 m away on the axis; the band starts R - ε - Δ/√2 = 2.829 m out
     assert raised([*WALL, (30, 38)], 3.0) == 3.0
-    assert raised([*WALL, (30, 37)], 3.0) == pytest.approx(2.7, abs=0.051)
+    assert raised([*WALL, (30, 37)], 3.0) == pytest.approx(math.hypot(2.75, 0.05) - HALF_DIAGONAL)
 
 
 def test_m_is_never_lowered_and_readings_without_an_echo_are_left_alone() -> None:

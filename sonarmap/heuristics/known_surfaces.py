@@ -17,7 +17,8 @@ wall), the map itself says where surfaces are, and a second pass can use it:
 * **Bounded by the known surfaces.**  Its emptiness then ends ε short of the
   nearest cell labelled occupied anywhere in its lobe, cells of its own echo
   band aside (centre nearer than R - ε - Δ/√2, Δ the cell side), and never
-  beyond R: M' = max(M, min(R, F)), F the distance along the lobe to that cell.
+  beyond R: M' = max(M, min(R, F)), F the distance to that cell's nearest
+  possible point (its centre's distance less half its diagonal).
   Sound mirrored by a surface the map knows, in any part of the lobe, is so
   stopped at that surface, exactly where the circle's worst case would stop it
   at the latest.
@@ -48,17 +49,27 @@ from numba.extending import register_jitable
 FloatArray = npt.NDArray[np.float64]
 BoolGrid = npt.NDArray[np.bool_]
 
-STEP_CELLS = 0.5
-"""Rays across the lobe and samples along them are half a cell apart at the arc: every cell
-a lobe covers is sampled."""
-
-
 @register_jitable
-def _occupied_at(occupied: BoolGrid, x: float, y: float, origin_x: float, origin_y: float,
-                 resolution: float) -> bool:
-    i = int(math.floor((x - origin_x) / resolution))
-    j = int(math.floor((y - origin_y) / resolution))
-    return 0 <= j < occupied.shape[0] and 0 <= i < occupied.shape[1] and bool(occupied[j, i])
+def _row_span(dy: float, sx: float, yaw: float, half_width: float, radius: float, pad: float
+              ) -> tuple[float, float]:
+    """[x0, x1] of the line y = sy + dy within ``radius`` + pad of s and within pad of the
+    wedge yaw ± half_width (ω < 180°: the two half-planes of its edges); x0 > x1: none."""
+    if abs(dy) > radius + pad:
+        return 1.0, 0.0
+    w = math.sqrt((radius + pad) ** 2 - dy * dy)
+    x0, x1 = sx - w, sx + w
+    for side in (-1.0, 1.0):  # each edge's outward normal, a right angle beyond it
+        normal = yaw + side * (half_width + 0.5 * math.pi)
+        nx, ny = math.cos(normal), math.sin(normal)
+        limit = pad - ny * dy  # nx (x - sx) <= limit
+        if abs(nx) < 1e-12:
+            if limit < 0.0:
+                return 1.0, 0.0
+        elif nx > 0.0:
+            x1 = min(x1, sx + limit / nx)
+        else:
+            x0 = max(x0, sx + limit / nx)
+    return x0, x1
 
 
 @register_jitable
@@ -67,30 +78,37 @@ def known_surface_reach(sx: float, sy: float, yaw: float, range_m: float, half_w
                         resolution: float) -> float:
     """F of one reading if its echo is corroborated, else 0 (see the module docstring).
 
-    ``occupied``: cells labelled occupied by the first pass, row 0 at ``origin_y``.
+    ``occupied``: cells labelled occupied by the first pass, row 0 at ``origin_y``.  A cell
+    is taken as its centre ± half its diagonal r: in the lobe if its centre is within
+    ω/2 + asin(r/δ) of the axis, on the echo arc if [δ - r, δ + r] meets [R - ε/2, R + ε/2],
+    and it ends the emptiness at δ - r, its nearest possible point (δ its centre's distance).
     """
-    step = STEP_CELLS * resolution
-    rays = max(3, int(math.ceil(2.0 * half_width * range_m / step)) + 1)
-    own_band = range_m - max_error - resolution / math.sqrt(2.0)
+    r = resolution / math.sqrt(2.0)
+    own_band = range_m - max_error - r
+    ux, uy = math.cos(yaw), math.sin(yaw)
+    radius = range_m + 0.5 * max_error
+    j0 = max(int(math.floor((sy - radius - r - origin_y) / resolution)), 0)
+    j1 = min(int(math.floor((sy + radius + r - origin_y) / resolution)), occupied.shape[0] - 1)
     corroborated = False
     reach = range_m
-    for n in range(rays):
-        bearing = yaw - half_width + 2.0 * half_width * n / (rays - 1)
-        ux, uy = math.cos(bearing), math.sin(bearing)
-        for offset in (-0.5 * max_error, 0.0, 0.5 * max_error):
-            corroborated |= _occupied_at(occupied, sx + (range_m + offset) * ux,
-                                         sy + (range_m + offset) * uy, origin_x, origin_y,
-                                         resolution)
-        d = step
-        while d < reach:
-            x, y = sx + d * ux, sy + d * uy
-            if _occupied_at(occupied, x, y, origin_x, origin_y, resolution):
-                cx = origin_x + (math.floor((x - origin_x) / resolution) + 0.5) * resolution
-                cy = origin_y + (math.floor((y - origin_y) / resolution) + 0.5) * resolution
-                if math.hypot(cx - sx, cy - sy) < own_band:
-                    reach = d
-                    break
-            d += step
+    for j in range(j0, j1 + 1):
+        dy = origin_y + (j + 0.5) * resolution - sy
+        # cells whose centres lie within a half diagonal of the sector
+        x0, x1 = _row_span(dy, sx, yaw, half_width, radius, r)
+        i0 = max(int(math.ceil((x0 - origin_x) / resolution - 0.5)), 0)
+        i1 = min(int(math.floor((x1 - origin_x) / resolution - 0.5)), occupied.shape[1] - 1)
+        for i in range(i0, i1 + 1):
+            if not occupied[j, i]:
+                continue
+            dx = origin_x + (i + 0.5) * resolution - sx
+            delta = math.sqrt(dx * dx + dy * dy)
+            if delta > r and ux * dx + uy * dy < delta * math.cos(
+                    min(half_width + math.asin(r / delta), math.pi)):
+                continue  # wholly outside the lobe
+            near = max(delta - r, 0.0)
+            corroborated |= near <= range_m + 0.5 * max_error and delta + r >= range_m - 0.5 * max_error
+            if delta < own_band:
+                reach = min(reach, near)
     return reach if corroborated else 0.0
 
 
