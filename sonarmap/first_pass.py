@@ -48,9 +48,8 @@ class FirstPass:
         lo = int(np.clip(np.floor((y0 - grid.origin_y_m) / grid.resolution_m), 0, grid.height))
         hi = int(np.clip(np.floor((y1 - grid.origin_y_m) / grid.resolution_m) + 1, lo, grid.height))
         return known_surface_radii(*poses, reach, _per_reading(beam_width_rad, range_m.shape),
-                                   safe_radius_m, echo, self.occupied_rows(lo, hi), grid.origin_x_m,
-                                   grid.origin_y_m + lo * grid.resolution_m, grid.resolution_m,
-                                   max_error_m)
+                                   safe_radius_m, echo, self.occupied_rows(lo, hi), lo,
+                                   grid.origin_x_m, grid.origin_y_m, grid.resolution_m, max_error_m)
 
     def crossing_openings(self, poses: Poses, range_m: FloatArray,
                           beam_width_rad: float | FloatArray, echo: npt.NDArray[np.bool_],

@@ -21,7 +21,7 @@ def raised(occupied_cells: list[tuple[int, int]], range_m: float, safe_m: float 
         occupied[j, i] = True
     out = known_surface_radii(np.array([SENSOR[0]]), np.array([SENSOR[1]]), np.zeros(1),
                               np.array([range_m]), np.array([OMEGA]), np.array([safe_m]),
-                              np.array([echo]), occupied, 0.0, 0.0, RES, EPS)
+                              np.array([echo]), occupied, 0, 0.0, 0.0, RES, EPS)
     return float(out[0])
 
 
@@ -66,3 +66,15 @@ def test_m_is_never_lowered_and_readings_without_an_echo_are_left_alone() -> Non
     assert raised([*WALL, (30, 12)], 3.0, safe_m=2.0) == 2.0  # the cell at 0.2 m: F < M
     assert raised(WALL, 3.0, safe_m=3.0) == 3.0
     assert raised(WALL, 7.0, safe_m=math.inf, echo=False) == math.inf
+
+
+def test_a_band_of_rows_gives_the_whole_grids_radii_bit_for_bit() -> None:
+    rng = np.random.default_rng(4)
+    occupied = rng.random((60, 60)) < 0.05
+    n = 200
+    x, y = rng.uniform(0.5, 5.5, n), rng.uniform(2.0, 4.0, n)
+    yaw, ranges = rng.uniform(-math.pi, math.pi, n), rng.uniform(0.3, 1.5, n)
+    args = (x, y, yaw, ranges, np.full(n, OMEGA), np.full(n, 0.25), np.ones(n, dtype=bool))
+    whole = known_surface_radii(*args, occupied, 0, 0.0, 0.0, RES, EPS)
+    band = known_surface_radii(*args, occupied[3:57], 3, 0.0, 0.0, RES, EPS)  # rows 0.3..5.7 m
+    assert np.array_equal(whole, band) and np.count_nonzero(whole > 0.25) > 20

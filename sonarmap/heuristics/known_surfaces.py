@@ -74,11 +74,13 @@ def _row_span(dy: float, sx: float, yaw: float, half_width: float, radius: float
 
 @register_jitable
 def known_surface_reach(sx: float, sy: float, yaw: float, range_m: float, half_width: float,
-                        max_error: float, occupied: BoolGrid, origin_x: float, origin_y: float,
-                        resolution: float) -> float:
+                        max_error: float, occupied: BoolGrid, row_offset: int, origin_x: float,
+                        origin_y: float, resolution: float) -> float:
     """F of one reading if its echo is corroborated, else 0 (see the module docstring).
 
-    ``occupied``: cells labelled occupied by the first pass, row 0 at ``origin_y``.  A cell
+    ``occupied``: cells labelled occupied by the first pass, its row 0 the grid's row
+    ``row_offset`` (the grid's corner at ``origin_x``, ``origin_y``: a cell's centre is
+    computed from the grid's indices, the same whatever band of rows is given).  A cell
     is taken as its centre ± half its diagonal r: in the lobe if its centre is within
     ω/2 + asin(r/δ) of the axis, on the echo arc if [δ - r, δ + r] meets [R - ε/2, R + ε/2],
     and it ends the emptiness at δ - r, its nearest possible point (δ its centre's distance).
@@ -87,8 +89,9 @@ def known_surface_reach(sx: float, sy: float, yaw: float, range_m: float, half_w
     own_band = range_m - max_error - r
     ux, uy = math.cos(yaw), math.sin(yaw)
     radius = range_m + 0.5 * max_error
-    j0 = max(int(math.floor((sy - radius - r - origin_y) / resolution)), 0)
-    j1 = min(int(math.floor((sy + radius + r - origin_y) / resolution)), occupied.shape[0] - 1)
+    j0 = max(int(math.floor((sy - radius - r - origin_y) / resolution)), row_offset)
+    j1 = min(int(math.floor((sy + radius + r - origin_y) / resolution)),
+             row_offset + occupied.shape[0] - 1)
     corroborated = False
     reach = range_m
     for j in range(j0, j1 + 1):
@@ -98,7 +101,7 @@ def known_surface_reach(sx: float, sy: float, yaw: float, range_m: float, half_w
         i0 = max(int(math.ceil((x0 - origin_x) / resolution - 0.5)), 0)
         i1 = min(int(math.floor((x1 - origin_x) / resolution - 0.5)), occupied.shape[1] - 1)
         for i in range(i0, i1 + 1):
-            if not occupied[j, i]:
+            if not occupied[j - row_offset, i]:
                 continue
             dx = origin_x + (i + 0.5) * resolution - sx
             delta = math.sqrt(dx * dx + dy * dy)
@@ -113,31 +116,33 @@ def known_surface_reach(sx: float, sy: float, yaw: float, range_m: float, half_w
 
 
 @numba.njit(cache=True, nogil=True)
-def _known_radii(sensor_x, sensor_y, yaw, range_m, half_width, safe, occupied, origin_x,  # type: ignore[no-untyped-def]
-                 origin_y, resolution, max_error):
+def _known_radii(sensor_x, sensor_y, yaw, range_m, half_width, safe, occupied, row_offset,  # type: ignore[no-untyped-def]
+                 origin_x, origin_y, resolution, max_error):
     """max(M, F) for every reading whose M is below R; the others' M as it is."""
     out = safe.copy()
     for k in range(range_m.size):
         if safe[k] < range_m[k]:
             out[k] = max(safe[k], known_surface_reach(
                 sensor_x[k], sensor_y[k], yaw[k], range_m[k], half_width[k], max_error, occupied,
-                origin_x, origin_y, resolution))
+                row_offset, origin_x, origin_y, resolution))
     return out
 
 
 def known_surface_radii(sensor_x_m: FloatArray, sensor_y_m: FloatArray, sensor_yaw_rad: FloatArray,
                         range_m: FloatArray, beam_width_rad: FloatArray, safe_radius_m: FloatArray,
-                        echo: npt.NDArray[np.bool_], occupied: BoolGrid, origin_x_m: float,
-                        origin_y_m: float, resolution_m: float, max_error_m: float) -> FloatArray:
+                        echo: npt.NDArray[np.bool_], occupied: BoolGrid, row_offset: int,
+                        origin_x_m: float, origin_y_m: float, resolution_m: float,
+                        max_error_m: float) -> FloatArray:
     """Each reading's safety radius M raised to max(M, F) where its echo is corroborated.
 
     One entry per reading (world frame); ``echo`` marks the readings with an echo (the
     others keep M: a reading without an echo has no arc to corroborate); ``occupied`` is
-    the first pass's occupied cells, its row 0 and column 0 the cell at
-    (``origin_x_m``, ``origin_y_m``).
+    the first pass's occupied cells of the grid's rows from ``row_offset`` on, the grid's
+    lower-left corner at (``origin_x_m``, ``origin_y_m``).
     """
     safe = np.where(echo, safe_radius_m, np.inf)
     raised: FloatArray = _known_radii(
         sensor_x_m, sensor_y_m, sensor_yaw_rad, range_m, 0.5 * beam_width_rad, safe,
-        np.ascontiguousarray(occupied), origin_x_m, origin_y_m, resolution_m, max_error_m)
+        np.ascontiguousarray(occupied), row_offset, origin_x_m, origin_y_m, resolution_m,
+        max_error_m)
     return np.where(echo, raised, safe_radius_m)
