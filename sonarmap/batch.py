@@ -22,6 +22,7 @@ import numpy.typing as npt
 from sonarmap.chunks import InContext
 from sonarmap.config import Config, NoEcho, SafetyBound, SensorConfig
 from sonarmap.errors import InputError
+from sonarmap.first_pass import FirstPass
 from sonarmap.heuristics.doorway import doorway_windows
 from sonarmap.heuristics.safety_circle import safe_radii
 from sonarmap.heuristics.surfaces import surface_safe_radii
@@ -72,6 +73,7 @@ class DoorwayReadings:
     beta_deg: FloatArray
     d_m: FloatArray
     wall_yaw_rad: FloatArray
+    distance_m: FloatArray  # from d3's transducer to B along its axis (NaN: not known)
 
     def __len__(self) -> int:
         return int(self.time_s.size)
@@ -206,8 +208,15 @@ class LogSurvey:
                         bounds, self.time_span, path, concat_logs(self.parts))
 
 
-def beams_in_context(part: InContext, ring: Ring, config: Config) -> BeamChunk:
-    """The kernel input of the chunk ``part`` (its context feeds the §4 and §5 heuristics)."""
+def beams_in_context(part: InContext, ring: Ring, config: Config,
+                     first_pass: FirstPass | None = None) -> BeamChunk:
+    """The kernel input of the chunk ``part`` (its context feeds the §4 and §5 heuristics).
+
+    With ``first_pass``, the safety radii of the chunk's corroborated echoes are raised to
+    the surfaces it found (:mod:`sonarmap.heuristics.known_surfaces`) when
+    ``safety_circle.known_surfaces`` is on, and echoes whose arcs cross the openings of
+    the doorways it recognised put no occupancy (:mod:`sonarmap.heuristics.openings`).
+    """
     log, sensors, safety_circle = part.log, config.sensors, config.safety_circle
     kernel, (sensor_x, sensor_y, sensor_yaw), kinds, use = _kernel_readings(log, config)
     min_range, max_range, beam_width = reading_limits(log, sensors)
@@ -229,26 +238,42 @@ def beams_in_context(part: InContext, ring: Ring, config: Config) -> BeamChunk:
     door[:part.start] = door[part.stop:] = False  # the context's own doorways are its chunks'
     if config.doorway.exemption:  # §5: no safety circle where the scan is a doorway
         safe = np.where(door & (kinds == RangeKind.ECHO), np.maximum(safe, log.range_m), safe)
+    occ_weight = kernel.batch.occ_weight
+    if first_pass is not None:
+        echo = kinds == RangeKind.ECHO
+        echo[:part.start] = echo[part.stop:] = False
+        poses = (sensor_x, sensor_y, sensor_yaw)
+        if safety_circle.enabled and safety_circle.known_surfaces:
+            safe = first_pass.raised_radii(poses, log.range_m, beam_width, safe, echo,
+                                           sensors.max_error_m)
+        crossing = first_pass.crossing_openings(poses, log.range_m, beam_width, echo,
+                                                sensors.max_error_m)
+        occ_weight = np.where(crossing[use], 0.0, occ_weight)
+    to_b = ((candidates.point_x_m[door] - sensor_x[door]) * np.cos(sensor_yaw[door])
+            + (candidates.point_y_m[door] - sensor_y[door]) * np.sin(sensor_yaw[door]))  # on d3's axis
     doorways = DoorwayReadings(log.time_s[door], log.sensor[door], candidates.point_x_m[door],
                                candidates.point_y_m[door], candidates.alpha_deg[door],
                                candidates.beta_deg[door], candidates.d_m[door],
-                               candidates.wall_yaw_rad[door])
+                               candidates.wall_yaw_rad[door], to_b)
     used = np.flatnonzero(use)
     inside = slice(int(np.searchsorted(used, part.start)), int(np.searchsorted(used, part.stop)))
-    batch = dataclasses.replace(kernel.batch, safe_radius_m=safe[use])[inside]
+    batch = dataclasses.replace(kernel.batch, safe_radius_m=safe[use], occ_weight=occ_weight)[inside]
     return BeamChunk(batch, kernel.time_s[inside], kernel.sensor[inside],
                      kernel.beam_width_rad[inside], doorways)
 
 
-def beams_from_logs(logs: Sequence[SonarLog], config: Config) -> tuple[list[LogFacts], BeamChunk]:
-    """The facts and the whole kernel input of logs already read (each log one chunk)."""
+def beams_from_logs(logs: Sequence[SonarLog], config: Config, first_pass: FirstPass | None = None
+                    ) -> tuple[list[LogFacts], BeamChunk]:
+    """The facts and the whole kernel input of logs already read (each log one chunk); the
+    input of a second fusion given the first's findings (:func:`sonarmap.fuse.first_fusion`)."""
     facts, chunks = [], []
     for log in logs:
         survey = LogSurvey(config)
         survey.add(log)
         facts.append(survey.finish())
         if len(log):
-            chunks.append(beams_in_context(InContext(log, 0, len(log)), facts[-1].ring, config))
+            chunks.append(beams_in_context(InContext(log, 0, len(log)), facts[-1].ring, config,
+                                           first_pass))
     return facts, join_chunks(chunks)
 
 
@@ -269,7 +294,7 @@ def join_doorways(parts: Sequence[DoorwayReadings]) -> DoorwayReadings:
     """The doorway readings of several chunks, in order."""
     if not parts:
         empty = np.empty(0)
-        return DoorwayReadings(empty, np.empty(0, dtype=np.int64), *[empty] * 6)
+        return DoorwayReadings(empty, np.empty(0, dtype=np.int64), *[empty] * 7)
     joined: DoorwayReadings = _joined(DoorwayReadings, parts)
     return joined
 

@@ -172,6 +172,9 @@ class SafetyCircleConfig:
     critical_angle_deg: float = _key(
         10.0, "surfaces: γ, no larger than the smallest critical angle of smooth surfaces",
         gt=0, lt=90)
+    known_surfaces: bool = _key(
+        True, "fuse twice: an echo whose arc lies on a cell the first pass labels occupied keeps its "
+        "emptiness up to the nearest occupied cell of its lobe, beyond M, never past R (beyond the paper)")
 
     @property
     def critical_angle_rad(self) -> float:
@@ -183,6 +186,9 @@ class DoorwayConfig:
     """Doorway detection (§5): thresholds, and the doorway exemption from the safety circle."""
 
     exemption: bool = _key(True, "no safety circle for readings recognised as doorways (§5)")
+    clear_opening: bool = _key(
+        True, "fuse twice: echoes whose arcs cross a recognised doorway's opening put no occupancy "
+        "(beyond the paper)")
     # Learned by `sonarmap detect-doors train` on seeds 0-3 of the laboratory and corridor worlds
     # (`make bench-doors`; README, Doorway benchmark), as §5 says the constants are obtained.
     max_angle_deg: float = _key(29.0, "max_angle: |α - 90°| and |β - α| below it (§5; learned, see README)",
