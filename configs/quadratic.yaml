@@ -26,10 +26,12 @@ safety_circle:
   confine: true  # end emptiness at the circle, δ <= min(R, M) - ε (beyond the paper)
   bound: surfaces  # circle: M the half-scan's nearest echo (§4); surfaces: the nearest smooth plane of the scan that could mirror the beam (beyond the paper)
   critical_angle_deg: 10.0  # surfaces: γ, no larger than the smallest critical angle of smooth surfaces
+  known_surfaces: false  # fuse twice: an echo whose arc lies on a cell the first pass labels occupied keeps its emptiness up to the nearest occupied cell of its lobe, beyond M, never past R (beyond the paper)
 doorway:
   exemption: false  # no safety circle for readings recognised as doorways (§5)
-  max_angle_deg: 10.0  # max_angle: |α - 90°| and |β - α| below it (§5)
-  max_dist_m: 0.15  # max_dist: |d| below it (§5)
+  clear_opening: false  # fuse twice: echoes whose arcs cross a recognised doorway's opening put no occupancy (beyond the paper)
+  max_angle_deg: 29.0  # max_angle: |α - 90°| and |β - α| below it (§5; learned, see README)
+  max_dist_m: 0.16  # max_dist: |d| below it (§5; learned, see README)
   min_depth_m: 0.5  # d3 must reach this far beyond the wall (not in the paper)
   min_sightings: 2  # a doorway needs this many recognitions (not in the paper)
 integrator:

@@ -172,6 +172,9 @@ class SafetyCircleConfig:
     critical_angle_deg: float = _key(
         10.0, "surfaces: γ, no larger than the smallest critical angle of smooth surfaces",
         gt=0, lt=90)
+    known_surfaces: bool = _key(
+        True, "fuse twice: an echo whose arc lies on a cell the first pass labels occupied keeps its "
+        "emptiness up to the nearest occupied cell of its lobe, beyond M, never past R (beyond the paper)")
 
     @property
     def critical_angle_rad(self) -> float:
@@ -183,8 +186,14 @@ class DoorwayConfig:
     """Doorway detection (§5): thresholds, and the doorway exemption from the safety circle."""
 
     exemption: bool = _key(True, "no safety circle for readings recognised as doorways (§5)")
-    max_angle_deg: float = _key(10.0, "max_angle: |α - 90°| and |β - α| below it (§5)", gt=0, le=90)
-    max_dist_m: float = _key(0.15, "max_dist: |d| below it (§5)", gt=0, le=100)
+    clear_opening: bool = _key(
+        True, "fuse twice: echoes whose arcs cross a recognised doorway's opening put no occupancy "
+        "(beyond the paper)")
+    # Learned by `sonarmap detect-doors train` on seeds 0-3 of the laboratory and corridor worlds
+    # (`make bench-doors`; README, Doorway benchmark), as §5 says the constants are obtained.
+    max_angle_deg: float = _key(29.0, "max_angle: |α - 90°| and |β - α| below it (§5; learned, see README)",
+                                gt=0, le=90)
+    max_dist_m: float = _key(0.16, "max_dist: |d| below it (§5; learned, see README)", gt=0, le=100)
     min_depth_m: float = _key(0.5, "d3 must reach this far beyond the wall (not in the paper)",
                               ge=0, le=100)
     min_sightings: int = _key(2, "a doorway needs this many recognitions (not in the paper)",

@@ -96,12 +96,16 @@ def addition_update(state: Any, j: int, i: int, r_empty: float, r_occ: float) ->
     """p = p + r - p·r for p_E and p_O (§2.1).
 
     Evaluated as p + r·(1 - p), the same value, which in floating point never
-    decreases p and never exceeds 1.
+    decreases p and never exceeds 1 (for 0 <= r < 1).  In the state's float32, not
+    float64: the walker then updates twice the cells per vector instruction, with no
+    conversions (1.0 as a float64 literal made the whole update float64), for a
+    rounding or two more per update (1 - p is exact for p >= 1/2).
     """
+    one = np.float32(1.0)
     p_empty = state[0, j, i]
     p_occ = state[1, j, i]
-    state[0, j, i] = p_empty + r_empty * (1.0 - p_empty)
-    state[1, j, i] = p_occ + r_occ * (1.0 - p_occ)
+    state[0, j, i] = p_empty + r_empty * (one - p_empty)
+    state[1, j, i] = p_occ + r_occ * (one - p_occ)
 
 
 @register_jitable
@@ -129,6 +133,12 @@ class Integrator:
     update: Callable[..., None]
     decay: Callable[..., None]
     occupancy: Callable[[State], npt.NDArray[np.float64]]
+    long_evidence: bool
+    """Whether ``evidence32`` is long (a division and a polynomial, as Bayes' 2·atanh): the
+    walker then computes it in a loop of its own, else in the beam model's loop.  (Measured
+    at 0.02 m: Bayes' in the beam model's loop made the walker 0.86-0.96x as fast, the
+    addition's there 1.01-1.13x, with the one-division quotients of
+    :func:`sonarmap.vecmath.two_quotients32`, neutral for Bayes.)"""
 
     def create(self, height: int, width: int) -> State:
         """A fresh state: every cell unknown."""
@@ -141,10 +151,10 @@ class Integrator:
 INTEGRATORS: dict[IntegratorName, Integrator] = {
     IntegratorName.BAYES: Integrator(
         ("log_odds",), (0.0,), bayes_log_evidence, bayes_log_evidence32, bayes_update,
-        bayes_decay, bayes_occupancy,
+        bayes_decay, bayes_occupancy, long_evidence=True,
     ),
     IntegratorName.ADDITION: Integrator(
         ("p_empty", "p_occupied"), (0.0, 0.0), addition_evidence, addition_evidence32,
-        addition_update, addition_decay, addition_occupancy,
+        addition_update, addition_decay, addition_occupancy, long_evidence=False,
     ),
 }

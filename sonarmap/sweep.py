@@ -21,7 +21,9 @@ import functools
 import hashlib
 import math
 import os
+import shutil
 import tempfile
+import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -37,7 +39,7 @@ from sonarmap.decay import decay_multiplier
 from sonarmap.gap import LANES, gap_cuts, gap_pays, padded_count, place_row_evidence
 from sonarmap.integrators import INTEGRATORS
 from sonarmap.tiles import TILE_SHIFT
-from sonarmap.vecmath import bearing32
+from sonarmap.vecmath import bearing_of_half_tangent32, prefer_widest_vectors, two_quotients32
 
 if TYPE_CHECKING:
     from sonarmap.batch import BeamBatch
@@ -244,6 +246,26 @@ def _sources_digest(package: Path) -> str:
     return digest.hexdigest()[:16]
 
 
+WALKER_CACHE_PREFIX = "sonarmap-walker-"
+STALE_AFTER_S = 3600.0
+
+
+def _remove_stale_walkers(pycache: Path) -> None:
+    """Remove the walkers compiled for earlier sources of this package (an upgrade, or every edit
+    of a working copy, leaves one more directory of them in its ``__pycache__``), best effort.
+
+    Only the package's own ``__pycache__``: a directory given as ``$NUMBA_CACHE_DIR``, or the
+    temporary one, may be shared with other installations, whose walkers are theirs to keep.
+    A directory changed in the last :data:`STALE_AFTER_S` is left: a process started before
+    the sources changed may still be writing its walker there.
+    """
+    now = time.time()
+    for stale in pycache.glob(f"{WALKER_CACHE_PREFIX}*"):
+        with contextlib.suppress(OSError):
+            if now - stale.stat().st_mtime > STALE_AFTER_S:
+                shutil.rmtree(stale, ignore_errors=True)
+
+
 @contextlib.contextmanager
 def _kernel_cache_dir() -> Iterator[None]:
     """Make numba cache the walker in a directory named after the package's sources.
@@ -262,7 +284,9 @@ def _kernel_cache_dir() -> Iterator[None]:
         base = os.path.join(tempfile.gettempdir(), "sonarmap-numba-cache")
     settings: Any = numba.config
     previous = settings.CACHE_DIR
-    settings.CACHE_DIR = os.path.join(base, f"sonarmap-walker-{digest}")
+    settings.CACHE_DIR = os.path.join(base, f"{WALKER_CACHE_PREFIX}{digest}")
+    if base == str(package / "__pycache__") and not os.path.isdir(settings.CACHE_DIR):
+        _remove_stale_walkers(Path(base))
     try:
         yield
     finally:
@@ -293,10 +317,10 @@ def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: boo
     disjoint bands or windows of one grid, in any order or at once, update every
     cell exactly as one kernel given all of it does.  Per reading it finds the beam's cells
     (:func:`sector_spans`), evaluates the beam model's f_E, f_O of all of them
-    in one flat loop the compiler vectorises and the integrator's evidence in a second,
-    then updates the cells row by row (vectorised too); decay (see
-    :mod:`sonarmap.decay`) is applied to each cell just before its update when
-    ``decay_amplitude > 0``.  With ``safety_circle`` every reading's emptiness is
+    in one flat loop the compiler vectorises, with the integrator's evidence (in a second
+    loop if the integrator's ``long_evidence``), then updates the cells row by row
+    (vectorised too); decay (see :mod:`sonarmap.decay`) is applied to each cell just
+    before its update when ``decay_amplitude > 0``.  With ``safety_circle`` every reading's emptiness is
     the safety circle's (§4), e^{-δ/M} with its ``safe_radius_m`` M, instead of the
     model's; the choice is made when compiling, not per cell.
     """
@@ -305,12 +329,14 @@ def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: boo
     evidence = INTEGRATORS[method].evidence32
     update = INTEGRATORS[method].update
     forget = INTEGRATORS[method].decay
+    separate = INTEGRATORS[method].long_evidence
 
     def sweep(state, origin_x_m, origin_y_m, resolution_m, sensor_x_m, sensor_y_m,  # type: ignore[no-untyped-def]
               sensor_yaw_rad, range_m, empty_weight, occ_weight, robot_x_m, robot_y_m,
               safe_radius_m, beam_width_rad, max_error_m, max_confidence, decay_amplitude,
               decay_inv_two_sigma_sq, confine_to_safety_circle, row_lo, row_hi, row_offset,
               col_offset, height, width, touched, tile_shift):
+        prefer_widest_vectors()  # type: ignore[call-arg]  # 512-bit vectors where the CPU has them
         # the edges' directions from the axis' by the angle-sum identities: one sincos per
         # reading instead of three
         cos_half, sin_half = math.cos(0.5 * beam_width_rad), math.sin(0.5 * beam_width_rad)
@@ -351,13 +377,21 @@ def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: boo
             r32, m32, wo32 = F32(r), F32(safe_radius_m[k]), F32(occ_weight[k])
             for q in range(padded_count(kept)):  # the vectorised loops: float32, no state, no branches
                 delta = math.sqrt(work[0, q])
-                an = angular32(bearing32(work[1, q], work[2, q], delta), width32)
-                work[ev0, q] = work[4, q] * an * emptiness(delta, r32, error32, m32)
-                work[ev1, q] = wo32 * an * occupancy(work[3, q] / (delta + r32), r32, error32)
-            # a loop of its own: one chain of dependent divisions and polynomials per cell is
-            # too long for the processor to overlap enough cells
-            for q in range(padded_count(kept)):
-                work[ev0, q], work[ev1, q] = evidence(work[ev0, q], work[ev1, q], confidence32)
+                # tan(θ/2) = cross/(δ + dot) and δ - R = (δ² - R²)/(δ + R), for one division
+                half_tan, offset = two_quotients32(work[1, q], delta + work[2, q], work[3, q],
+                                                   delta + r32)
+                an = angular32(bearing_of_half_tangent32(half_tan), width32)
+                f_empty = work[4, q] * an * emptiness(delta, r32, error32, m32)
+                f_occ = wo32 * an * occupancy(offset, r32, error32)
+                if separate:
+                    work[ev0, q], work[ev1, q] = f_empty, f_occ
+                else:
+                    work[ev0, q], work[ev1, q] = evidence(f_empty, f_occ, confidence32)
+            # a loop of its own for a long evidence: one chain of dependent divisions and
+            # polynomials per cell is too long for the processor to overlap enough cells
+            if separate:
+                for q in range(padded_count(kept)):
+                    work[ev0, q], work[ev1, q] = evidence(work[ev0, q], work[ev1, q], confidence32)
             if kept < count:
                 p, q = 0, 0
                 for j in range(j0, j1 + 1):

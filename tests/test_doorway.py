@@ -87,11 +87,13 @@ def test_a_doorway_and_the_depth_condition() -> None:
     wall = doorway_candidates(np.zeros(n), np.arange(n), n, np.zeros(n), np.zeros(n), YAWS,
                               square_wall(2.0), 7.0, 0.0, 1.0, 0.5)
     assert not wall.detected(DoorwayConfig()).any()  # a plain wall is no doorway
-    no_echo = ranges.copy()
-    no_echo[2] = math.inf
-    open_door = doorway_candidates(np.zeros(n), np.arange(n), n, np.zeros(n), np.zeros(n), YAWS,
-                                   no_echo, 7.0, 0.0, 1.0, 0.5)
-    assert open_door.detected(DoorwayConfig())[2]
+    for lost in (math.inf, 7.0):  # no echo, or at max range: a dropout is no doorway
+        no_echo = ranges.copy()
+        no_echo[2] = lost
+        dropout = doorway_candidates(np.zeros(n), np.arange(n), n, np.zeros(n), np.zeros(n),
+                                     YAWS, no_echo, 7.0, 0.0, 1.0, 0.5)
+        assert dropout.valid[2] and not dropout.deeper[2]
+        assert not dropout.detected(DoorwayConfig()).any()
 
 
 def test_a_corner() -> None:
@@ -117,6 +119,46 @@ def test_the_scan_takes_each_neighbours_reading_nearest_in_time() -> None:
     stale = doorway_candidates(time * 10, order, 5, np.zeros(5), np.zeros(5), YAWS[order], ranges,
                                7.0, 0.0, 1.0, 0.5)
     assert not stale.valid[1]  # d2 and d4 are 2 s away: not in d3's scan
+
+
+def test_a_neighbour_without_an_echo_gives_way_to_its_next_reading() -> None:
+    """d2's reading in d3's round is lost; its reading of the next round, 0.4 s on, stands in,
+    and one 2 s on is out of the scan."""
+    ranges = square_wall(2.0)
+    ranges[2] = 4.0
+    order = np.array([0, 1, 2, 3, 4, 1])
+    for later, found in ((0.4, True), (2.0, False)):
+        time = np.array([0.0, 0.0, 0.0, 0.0, 0.0, later])
+        scan = np.append(ranges, ranges[1])
+        scan[1] = math.inf
+        got = doorway_candidates(time, order, 5, np.zeros(6), np.zeros(6), YAWS[order], scan, 7.0,
+                                 0.0, 1.0, 0.5)
+        assert got.valid[2] == found and got.detected(DoorwayConfig())[2] == found
+        if found:
+            assert (got.alpha_deg[2], got.d_m[2]) == pytest.approx((90.0, 0.0), abs=1e-9)
+
+
+def test_each_reading_is_d3_of_the_scans_before_and_after_it() -> None:
+    """Interlaced: d1, d3, d5 at 0.4 s; d2, d4 at 0.0 s and 0.8 s (a table in front of d2)."""
+    from sonarmap.heuristics.doorway import doorway_windows
+
+    order = np.array([1, 3, 0, 2, 4, 1, 3])
+    time = np.array([0.0, 0.0, 0.4, 0.4, 0.4, 0.8, 0.8])
+    ranges = square_wall(2.0)[order]
+    ranges[3] = 4.0  # d3 through a door
+    ranges[5] = 1.2  # d2 at 0.8 s hears a table: the wall line is off
+    windows = doorway_windows(time, order, 5, np.zeros(7), np.zeros(7), YAWS[order], ranges, 7.0,
+                              0.0, 1.0, 0.5)
+    thresholds = DoorwayConfig(max_angle_deg=10.0, max_dist_m=0.15)
+    assert not windows.nearest.detected(thresholds)[3]  # equally near: the round after
+    assert windows.other_side.detected(thresholds)[3]
+    found, features = windows.recognised(thresholds)
+    assert found.tolist() == [False, False, False, True, False, False, False]
+    assert (features.alpha_deg[3], features.d_m[3]) == pytest.approx((90.0, 0.0), abs=1e-9)
+    # every reading of one round stamped alike: the two windows are the same
+    same = doorway_windows(np.zeros(5), np.arange(5), 5, np.zeros(5), np.zeros(5), YAWS,
+                           square_wall(2.0), 7.0, 0.0, 1.0, 0.5)
+    np.testing.assert_array_equal(same.nearest.alpha_deg, same.other_side.alpha_deg)
 
 
 def test_the_exemption_opens_a_recognised_doorway(tmp_path) -> None:
@@ -154,7 +196,8 @@ def test_recognitions_of_one_doorway_cluster_into_one() -> None:
     x = np.array([2.0, 2.2, 2.45, 8.0])
     y = np.array([6.0, 6.0, 6.01, 3.0])
     readings = DoorwayReadings(np.arange(4.0), np.zeros(4, dtype=np.int64), x, y, np.full(4, 90.0),
-                               np.full(4, 90.0), np.zeros(4), np.array([0.0, 0.0, 0.0, 1.5708]))
+                               np.full(4, 90.0), np.zeros(4), np.array([0.0, 0.0, 0.0, 1.5708]),
+                               np.full(4, 2.0))
     index, doorways = cluster_doorways(readings, radius_m=0.3)
     assert index.tolist() == [0, 0, 0, 1]
     assert [d.count for d in doorways] == [3, 1]
@@ -302,10 +345,10 @@ def test_bench_reports_trained_and_configured_thresholds_per_world(tmp_path) -> 
                      configured), result.output
 
 
-def test_the_exemption_empties_the_laboratorys_north_doorway_and_beyond() -> None:
-    """Labels in the north doorway's opening (0.15 m off each jamb): the row of cells just
-    inside the wall line y = 6 and the corridor 0.25 m beyond it.  (The row on the line itself
-    stays occupied: the arcs of the neighbours' echoes from beside the door cross it.)"""
+def test_the_exemption_and_the_cleared_opening_open_the_laboratorys_doorways() -> None:
+    """Labels across both doorways' openings (0.15 m off each jamb, 7 cells): the two rows of
+    cells on the wall line (truth marks both rows of a wall on a grid line; in a doorway both
+    are free) and the room beyond, 0.25 m past the line."""
     from pathlib import Path
 
     from sonarmap.config import load_config
@@ -314,20 +357,49 @@ def test_the_exemption_empties_the_laboratorys_north_doorway_and_beyond() -> Non
 
     sample = Path(__file__).resolve().parents[1] / "samples" / "laboratory.csv"
 
-    def empty_in_opening(overrides: list[str], y: float) -> int:
+    def empty_in_openings(overrides: list[str]) -> dict[str, int]:
         result = fuse([sample], load_config(None, overrides))
-        cells = {result.grid.cell_of(float(x), y) for x in np.linspace(1.75, 2.35, 40)}
-        labels = result.labels()
-        return sum(int(labels[j, i] == Label.EMPTY) for j, i in cells)
+        labels, grid, across = result.labels(), result.grid, np.linspace(0.15, 0.75, 40)
+        rows = {"north 5.95": [(1.6 + a, 5.95) for a in across],  # the wall y = 6, x 1.6..2.5
+                "north 6.05": [(1.6 + a, 6.05) for a in across],
+                "north beyond": [(1.6 + a, 6.25) for a in across],
+                "east 7.95": [(7.95, 2.6 + a) for a in across],  # the wall x = 8, y 2.6..3.5
+                "east 8.05": [(8.05, 2.6 + a) for a in across],
+                "east beyond": [(8.25, 2.6 + a) for a in across]}
+        return {name: sum(int(labels[j, i] == Label.EMPTY)
+                          for j, i in {grid.cell_of(float(x), float(y)) for x, y in points})
+                for name, points in rows.items()}
 
-    # against the paper's plain circle (§4: M the half-scan's nearest echo), which the issue's
-    # "plain safety circle leaves them unknown" means
-    plain = ["doorway.exemption=false", "safety_circle.bound=circle"]
-    for y in (5.95, 6.25):
-        opened, closed = empty_in_opening([], y), empty_in_opening(plain, y)
-        assert opened >= 5 and closed <= 1, (y, opened, closed)  # of the 7 cells
-        assert empty_in_opening(["safety_circle.bound=circle"], y) >= 5  # the exemption does it
-    # the default's surface bound (beyond the paper) empties the opening without the exemption
-    # too, but not the corridor beyond: that is the exemption's
-    assert empty_in_opening(["doorway.exemption=false"], 5.95) >= 5
-    assert empty_in_opening(["doorway.exemption=false"], 6.25) <= 1
+    opened = empty_in_openings([])
+    # the paper's plain circle (§4, M the half-scan's nearest echo) and nothing beyond the paper
+    plain = empty_in_openings(["doorway.exemption=false", "doorway.clear_opening=false",
+                               "safety_circle.bound=circle", "safety_circle.known_surfaces=false"])
+    assert all(count >= 6 for count in opened.values()), opened
+    assert all(count <= 1 for count in plain.values()), plain
+    # which part does what: without the cleared opening the arcs of the echoes from beside the
+    # doors keep the wall line occupied; without the exemption the rooms beyond stay unknown
+    kept = empty_in_openings(["doorway.clear_opening=false"])
+    assert kept["north 6.05"] <= 1 and kept["east 8.05"] <= 1 and kept["north beyond"] >= 6, kept
+    closed = empty_in_openings(["doorway.exemption=false"])
+    assert closed["north beyond"] <= 1 and closed["east beyond"] <= 1, closed
+
+
+def test_a_cluster_finds_a_doorway_only_if_it_points_through_it() -> None:
+    """Two scans recognise an opening at (2, 0); a doorway segment through it is found, one
+    0.35 m beside it (within the 0.5 m match, but no recognition points through it) is not."""
+    from sonarmap.heuristics.doorway import doorway_windows
+    from sonarmap.heuristics.doorway_training import Examples, evaluate_doorways
+
+    ranges = np.tile(square_wall(2.0), 2)
+    ranges[[2, 7]] = 4.0
+    time = np.repeat([0.0, 5.0], 5)
+    windows = doorway_windows(time, np.tile(np.arange(5), 2), 5, np.zeros(10), np.zeros(10),
+                              np.tile(YAWS, 2), ranges, 7.0, 0.0, 1.0, 0.5)
+    through = np.isin(np.arange(10), [2, 7])
+    for segment, found in ((((2.0, -0.45), (2.0, 0.45)), True),
+                           (((2.0, 0.35), (2.0, 1.25)), False)):
+        pointed = np.where(through & found, 0, -1)
+        run = Examples(windows, pointed >= 0, pointed, through & found, (segment,),
+                       np.array([True]))
+        counts = evaluate_doorways([run], DoorwayConfig())
+        assert (counts.true_positives, counts.false_positives) == ((1, 0) if found else (0, 1))

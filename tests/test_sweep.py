@@ -96,7 +96,8 @@ def test_kernel_matches_the_reference_on_random_readings(model, method, decay, s
     most a few dozen updates, so 1e-5 bounds the accumulated rounding.  (Measured over
     these cases with 25 and 60 readings: at most 1.2e-6 for Bayes, 2.7e-7 for addition, with
     the minimax polynomials and one-division 2·atanh of vecmath; 1.5e-6 and 3e-7 with the
-    former Taylor series, 6e-7 and 1.1e-7 with the former float64 evidence.)"""
+    former Taylor series, 6e-7 and 1.1e-7 with the former float64 evidence; with 25 readings,
+    9.0e-7 and 3.0e-7 with tan(θ/2) and δ - R from one division, vecmath.two_quotients32.)"""
     rng = np.random.default_rng(zlib.crc32(f"{model}-{method}-{decay}-{safety}".encode()))
     res, shape = 0.1, (30, 30)
     readings = random_readings(rng, 25, extent_m=3.0, safety=safety != "model")
@@ -162,3 +163,21 @@ def test_sector_bounds_contain_every_cell_a_reading_touches() -> None:
         for j, i in np.argwhere(state[0] + state[1] > 0):
             x, y = (i + 0.5) * 0.1, (j + 0.5) * 0.1
             assert x0 - 1e-9 <= x <= x1 + 1e-9 and y0 - 1e-9 <= y <= y1 + 1e-9
+
+
+def test_walkers_of_earlier_sources_are_removed_unless_recent(tmp_path) -> None:
+    import os
+    import time
+
+    from sonarmap.sweep import STALE_AFTER_S, WALKER_CACHE_PREFIX, _remove_stale_walkers
+    old, recent = tmp_path / f"{WALKER_CACHE_PREFIX}0001", tmp_path / f"{WALKER_CACHE_PREFIX}0002"
+    other = tmp_path / "score._flood-103.py311.nbi"
+    for directory in (old, recent):
+        directory.mkdir()
+        (directory / "sweep.nbi").write_bytes(b"index")
+    other.write_bytes(b"index")
+    long_ago = time.time() - 2 * STALE_AFTER_S
+    os.utime(old, (long_ago, long_ago))
+    _remove_stale_walkers(tmp_path)
+    assert not old.exists()
+    assert (recent / "sweep.nbi").exists() and other.exists()

@@ -80,7 +80,9 @@ def find_command(logs: Sequence[Path], out_dir: str, config_path: Path | None,
              the main axis
     A doorway is recognised iff |alpha - 90| < doorway.max_angle_deg,
     |beta - alpha| < doorway.max_angle_deg, |d| < doorway.max_dist_m, and d3
-    reaches doorway.min_depth_m beyond the wall (or returns no echo).
+    has an echo doorway.min_depth_m or more beyond the wall (a d3 without an
+    echo is taken for a dropout; a neighbour without one gives way to that
+    transducer's next nearest reading).
 
     \b
     Outputs:
@@ -167,8 +169,8 @@ def train_command(worlds: Sequence[Path], out_path: str, seeds: int, held_out: i
     a doorway, false when it does not point through one; a reading that looks
     through one and is not recognised is missed.  Per doorway,
     clusters of at least doorway.min_sightings recognitions within 0.5 m of a
-    doorway find it, others are false; a doorway some reading looks through
-    and no cluster found is missed.  The thresholds with the best F1 per
+    doorway, one of them pointing through it, find it, others are false; a
+    doorway some reading looks through and no cluster found is missed.  The thresholds with the best F1 per
     doorway on the training runs (then per reading) are written to --out;
     precision and recall on the held-out runs are printed per world and
     overall.  Give the file to `fuse` or `detect-doors` with --thresholds.
@@ -200,7 +202,8 @@ def bench_command(worlds: Sequence[Path], unseen: Sequence[Path], seeds: int, he
     \b
     Trains as `train` does on the first seeds of WORLDS, then prints, for the
     held-out seeds of every world (and of every --unseen world, all its
-    seeds held out) and overall, precision and recall per doorway and per
+    seeds held out), overall (the held-out seeds of WORLDS) and overall with
+    the unseen worlds, precision and recall per doorway and per
     reading, with the trained thresholds and with those of the configuration
     (the shipped defaults unless --config, --thresholds or --set say
     otherwise).  What counts as a true or false detection: see `sonarmap
@@ -231,9 +234,13 @@ def _train_and_report(worlds: Sequence[Path], unseen: Sequence[Path], seeds: int
     lines = [f"trained on {', '.join(str(p) for p in worlds)}: {split} of {seeds} seeds each",
              f"max_angle_deg {trained.max_angle_deg:g}, max_dist_m {trained.max_dist_m:g}"]
     held = {str(path): run[split:] for path, run in runs.items()}
+    trained_on = [e for run in held.values() for e in run]
     held.update({f"{path} (unseen)": [examples(load_world(path), config, load_world(path).seed + s)
                                       for s in range(seeds)] for path in unseen})
-    held["overall"] = [e for run in held.values() for e in run]
+    everything = [e for run in held.values() for e in run]
+    held["overall"] = trained_on  # the worlds trained on, as issue 4's target counts
+    if unseen:
+        held["overall with unseen"] = everything
     lines += _report("held out", held, trained)
     if configured is not None:
         lines.append(f"configured: max_angle_deg {configured.max_angle_deg:g}, "

@@ -1,0 +1,148 @@
+"""Corroborated echoes: surfaces a first pass found bound emptiness instead of M (beyond the paper).
+
+The safety circle (§4) and the surface bound (:mod:`sonarmap.heuristics.surfaces`)
+end a reading's emptiness at M because the scan alone cannot tell a straight
+echo from a multiple reflection: a smooth surface met beyond its critical
+angle somewhere in the lobe, nearer than R, mirrors the sound on and returns
+it late, and emptiness past that surface lies behind a wall.  M is the worst
+case over the surfaces the scan allows.  Once the whole log has been fused
+(with that bound, so that the first pass's emptiness never reaches behind a
+wall), the map itself says where surfaces are, and a second pass can use it:
+
+* **Corroborated.**  Reading k's echo arc (distance R ± ε/2 across its lobe)
+  meets a cell the first pass labels occupied: a surface found there, from
+  other positions and angles too, explains the echo as a straight one.  A
+  multiple reflection's arc lies where its virtual image is, behind the mirror,
+  where the direct readings find no surface.
+* **Bounded by the known surfaces.**  Its emptiness then ends ε short of the
+  nearest cell labelled occupied anywhere in its lobe, cells of its own echo
+  band aside (centre nearer than R - ε - Δ/√2, Δ the cell side), and never
+  beyond R: M' = max(M, min(R, F)), F the distance to that cell's nearest
+  possible point (its centre's distance less half its diagonal).
+  Sound mirrored by a surface the map knows, in any part of the lobe, is so
+  stopped at that surface, exactly where the circle's worst case would stop it
+  at the latest.
+
+Why it is sound: a reading's emptiness is wrong only past a surface in its
+lobe, nearer than R, that the sound did not go straight through.  Where the
+first pass found such a surface, F stops there.  Where it found none, the
+reading's echo must still coincide with a surface found elsewhere.  It fails
+where both happen: a smooth surface that no reading ever found (beyond the
+critical angle from every position, so also missing from the map) mirrors the
+beam and the mirrored path's length happens to land the arc on a surface found
+behind it (another room's wall, or a ghost: occupancy that mirrored readings
+themselves leave at their virtual images; confinement removes the emptiness,
+not the occupancy, of the first pass).  Cells the first pass labels occupied
+in free space (the arc of a 30° lobe smears an echo across it) only make F
+shorter: the safe direction, and what limits the gain.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+import numpy.typing as npt
+from numba.extending import register_jitable
+
+FloatArray = npt.NDArray[np.float64]
+BoolGrid = npt.NDArray[np.bool_]
+
+@register_jitable
+def _row_span(dy: float, sx: float, yaw: float, half_width: float, radius: float, pad: float
+              ) -> tuple[float, float]:
+    """[x0, x1] of the line y = sy + dy within ``radius`` + pad of s and within pad of the
+    wedge yaw ± half_width (ω < 180°: the two half-planes of its edges); x0 > x1: none."""
+    if abs(dy) > radius + pad:
+        return 1.0, 0.0
+    w = math.sqrt((radius + pad) ** 2 - dy * dy)
+    x0, x1 = sx - w, sx + w
+    for side in (-1.0, 1.0):  # each edge's outward normal, a right angle beyond it
+        normal = yaw + side * (half_width + 0.5 * math.pi)
+        nx, ny = math.cos(normal), math.sin(normal)
+        limit = pad - ny * dy  # nx (x - sx) <= limit
+        if abs(nx) < 1e-12:
+            if limit < 0.0:
+                return 1.0, 0.0
+        elif nx > 0.0:
+            x1 = min(x1, sx + limit / nx)
+        else:
+            x0 = max(x0, sx + limit / nx)
+    return x0, x1
+
+
+@register_jitable
+def known_surface_reach(sx: float, sy: float, yaw: float, range_m: float, half_width: float,
+                        max_error: float, occupied: BoolGrid, row_offset: int, origin_x: float,
+                        origin_y: float, resolution: float) -> float:
+    """F of one reading if its echo is corroborated, else 0 (see the module docstring).
+
+    ``occupied``: cells labelled occupied by the first pass, its row 0 the grid's row
+    ``row_offset`` (the grid's corner at ``origin_x``, ``origin_y``: a cell's centre is
+    computed from the grid's indices, the same whatever band of rows is given).  A cell
+    is taken as its centre ± half its diagonal r: in the lobe if its centre is within
+    ω/2 + asin(r/δ) of the axis, on the echo arc if [δ - r, δ + r] meets [R - ε/2, R + ε/2],
+    and it ends the emptiness at δ - r, its nearest possible point (δ its centre's distance).
+    """
+    r = resolution / math.sqrt(2.0)
+    own_band = range_m - max_error - r
+    ux, uy = math.cos(yaw), math.sin(yaw)
+    radius = range_m + 0.5 * max_error
+    j0 = max(int(math.floor((sy - radius - r - origin_y) / resolution)), row_offset)
+    j1 = min(int(math.floor((sy + radius + r - origin_y) / resolution)),
+             row_offset + occupied.shape[0] - 1)
+    corroborated = False
+    reach = range_m
+    for j in range(j0, j1 + 1):
+        dy = origin_y + (j + 0.5) * resolution - sy
+        # cells whose centres lie within a half diagonal of the sector
+        x0, x1 = _row_span(dy, sx, yaw, half_width, radius, r)
+        i0 = max(int(math.ceil((x0 - origin_x) / resolution - 0.5)), 0)
+        i1 = min(int(math.floor((x1 - origin_x) / resolution - 0.5)), occupied.shape[1] - 1)
+        for i in range(i0, i1 + 1):
+            if not occupied[j - row_offset, i]:
+                continue
+            dx = origin_x + (i + 0.5) * resolution - sx
+            delta = math.sqrt(dx * dx + dy * dy)
+            if delta > r and ux * dx + uy * dy < delta * math.cos(
+                    min(half_width + math.asin(r / delta), math.pi)):
+                continue  # wholly outside the lobe
+            near = max(delta - r, 0.0)
+            corroborated |= near <= range_m + 0.5 * max_error and delta + r >= range_m - 0.5 * max_error
+            if delta < own_band:
+                reach = min(reach, near)
+    return reach if corroborated else 0.0
+
+
+@numba.njit(cache=True, nogil=True)
+def _known_radii(sensor_x, sensor_y, yaw, range_m, half_width, safe, occupied, row_offset,  # type: ignore[no-untyped-def]
+                 origin_x, origin_y, resolution, max_error):
+    """max(M, F) for every reading whose M is below R; the others' M as it is."""
+    out = safe.copy()
+    for k in range(range_m.size):
+        if safe[k] < range_m[k]:
+            out[k] = max(safe[k], known_surface_reach(
+                sensor_x[k], sensor_y[k], yaw[k], range_m[k], half_width[k], max_error, occupied,
+                row_offset, origin_x, origin_y, resolution))
+    return out
+
+
+def known_surface_radii(sensor_x_m: FloatArray, sensor_y_m: FloatArray, sensor_yaw_rad: FloatArray,
+                        range_m: FloatArray, beam_width_rad: FloatArray, safe_radius_m: FloatArray,
+                        echo: npt.NDArray[np.bool_], occupied: BoolGrid, row_offset: int,
+                        origin_x_m: float, origin_y_m: float, resolution_m: float,
+                        max_error_m: float) -> FloatArray:
+    """Each reading's safety radius M raised to max(M, F) where its echo is corroborated.
+
+    One entry per reading (world frame); ``echo`` marks the readings with an echo (the
+    others keep M: a reading without an echo has no arc to corroborate); ``occupied`` is
+    the first pass's occupied cells of the grid's rows from ``row_offset`` on, the grid's
+    lower-left corner at (``origin_x_m``, ``origin_y_m``).
+    """
+    safe = np.where(echo, safe_radius_m, np.inf)
+    raised: FloatArray = _known_radii(
+        sensor_x_m, sensor_y_m, sensor_yaw_rad, range_m, 0.5 * beam_width_rad, safe,
+        np.ascontiguousarray(occupied), row_offset, origin_x_m, origin_y_m, resolution_m,
+        max_error_m)
+    return np.where(echo, raised, safe_radius_m)

@@ -1,0 +1,80 @@
+"""Corroborated echoes (sonarmap.heuristics.known_surfaces), on hand-built first-pass maps."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from sonarmap.heuristics.known_surfaces import known_surface_radii
+
+RES, EPS, OMEGA = 0.1, 0.1, math.radians(30.0)
+SENSOR = (1.0, 3.0)  # looking along +x, the lobe ±15°
+
+
+def raised(occupied_cells: list[tuple[int, int]], range_m: float, safe_m: float = 1.0,
+           echo: bool = True) -> float:
+    """M after the known surfaces of a 6 m x 6 m map with the given (row, column) cells occupied."""
+    occupied = np.zeros((60, 60), dtype=bool)
+    for j, i in occupied_cells:
+        occupied[j, i] = True
+    out = known_surface_radii(np.array([SENSOR[0]]), np.array([SENSOR[1]]), np.zeros(1),
+                              np.array([range_m]), np.array([OMEGA]), np.array([safe_m]),
+                              np.array([echo]), occupied, 0, 0.0, 0.0, RES, EPS)
+    return float(out[0])
+
+
+WALL = [(j, 40) for j in range(60)]  # cells of x in [4.0, 4.1): a wall 3 m ahead
+
+
+def test_an_echo_on_a_found_surface_keeps_its_emptiness_up_to_r() -> None:
+    assert raised(WALL, 3.0) == 3.0  # M = 1 m raised to R: the kernel's emptiness ends at R - ε
+
+
+def test_an_echo_where_no_surface_was_found_keeps_m() -> None:
+    assert raised([], 3.0) == 1.0
+    # a multiple reflection: 5 m, though the wall found 3 m ahead is in the lobe; its arc
+    # (x = 6 m) lies on nothing found
+    assert raised(WALL, 5.0) == 1.0
+
+
+HALF_DIAGONAL = RES / math.sqrt(2.0)
+
+
+def test_a_surface_found_in_the_lobe_ends_the_emptiness_there() -> None:
+    # an occupied cell on the axis, x in [2.5, 2.6): its nearest possible point, its centre
+    # (2.55, 3.05) less half its diagonal
+    assert raised([*WALL, (30, 25)], 3.0) == pytest.approx(math.hypot(1.55, 0.05) - HALF_DIAGONAL)
+    # the same cell off the lobe (its centre 31.5° off the axis, its corner 29°): no effect
+    assert raised([*WALL, (20, 25)], 3.0) == 3.0
+    # a cell whose centre is outside the lobe (16.2° off) but whose corner is inside ends it
+    assert raised([*WALL, (25, 25)], 3.0) == pytest.approx(math.hypot(1.55, 0.45) - HALF_DIAGONAL)
+    # a corroborated echo 5 m away, with the wall found 3 m ahead across its whole lobe:
+    # the wall bounds it, whatever lies on its arc
+    bounded = raised([*WALL, *[(j, 60 - 1) for j in range(60)]], 5.0 - 0.05)
+    assert bounded == pytest.approx(math.hypot(3.05, 0.05) - HALF_DIAGONAL)
+
+
+def test_cells_of_the_echos_own_band_do_not_end_it() -> None:
+    # centres 2.85 m and 2.75 m away on the axis; the band starts R - ε - Δ/√2 = 2.829 m out
+    assert raised([*WALL, (30, 38)], 3.0) == 3.0
+    assert raised([*WALL, (30, 37)], 3.0) == pytest.approx(math.hypot(2.75, 0.05) - HALF_DIAGONAL)
+
+
+def test_m_is_never_lowered_and_readings_without_an_echo_are_left_alone() -> None:
+    assert raised([*WALL, (30, 12)], 3.0, safe_m=2.0) == 2.0  # the cell at 0.2 m: F < M
+    assert raised(WALL, 3.0, safe_m=3.0) == 3.0
+    assert raised(WALL, 7.0, safe_m=math.inf, echo=False) == math.inf
+
+
+def test_a_band_of_rows_gives_the_whole_grids_radii_bit_for_bit() -> None:
+    rng = np.random.default_rng(4)
+    occupied = rng.random((60, 60)) < 0.05
+    n = 200
+    x, y = rng.uniform(0.5, 5.5, n), rng.uniform(2.0, 4.0, n)
+    yaw, ranges = rng.uniform(-math.pi, math.pi, n), rng.uniform(0.3, 1.5, n)
+    args = (x, y, yaw, ranges, np.full(n, OMEGA), np.full(n, 0.25), np.ones(n, dtype=bool))
+    whole = known_surface_radii(*args, occupied, 0, 0.0, 0.0, RES, EPS)
+    band = known_surface_radii(*args, occupied[3:57], 3, 0.0, 0.0, RES, EPS)  # rows 0.3..5.7 m
+    assert np.array_equal(whole, band) and np.count_nonzero(whole > 0.25) > 20
