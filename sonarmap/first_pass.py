@@ -43,8 +43,11 @@ class FirstPass:
             return safe_radius_m
         grid = self.grid
         reach = np.where(echo, range_m, 0.0)
-        y0 = float(np.min((poses[1] - reach - max_error_m)[echo]))
-        y1 = float(np.max((poses[1] + reach + max_error_m)[echo]))
+        # the rows known_surface_reach scans: the arc's outer edge R + ε/2, and the cells
+        # whose centres lie within half a diagonal (< Δ) of it
+        pad = 0.5 * max_error_m + grid.resolution_m
+        y0 = float(np.min((poses[1] - reach - pad)[echo]))
+        y1 = float(np.max((poses[1] + reach + pad)[echo]))
         lo = int(np.clip(np.floor((y0 - grid.origin_y_m) / grid.resolution_m), 0, grid.height))
         hi = int(np.clip(np.floor((y1 - grid.origin_y_m) / grid.resolution_m) + 1, lo, grid.height))
         return known_surface_radii(*poses, reach, _per_reading(beam_width_rad, range_m.shape),

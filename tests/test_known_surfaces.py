@@ -7,6 +7,8 @@ import math
 import numpy as np
 import pytest
 
+from sonarmap.first_pass import FirstPass
+from sonarmap.grid import GridGeometry
 from sonarmap.heuristics.known_surfaces import known_surface_radii
 
 RES, EPS, OMEGA = 0.1, 0.1, math.radians(30.0)
@@ -78,3 +80,22 @@ def test_a_band_of_rows_gives_the_whole_grids_radii_bit_for_bit() -> None:
     whole = known_surface_radii(*args, occupied, 0, 0.0, 0.0, RES, EPS)
     band = known_surface_radii(*args, occupied[3:57], 3, 0.0, 0.0, RES, EPS)  # rows 0.3..5.7 m
     assert np.array_equal(whole, band) and np.count_nonzero(whole > 0.25) > 20
+
+
+def test_the_first_pass_reads_every_row_a_reading_needs_whatever_its_chunk() -> None:
+    # FirstPass.raised_radii reads only the band of rows its echoes' circles reach; a reading
+    # alone in its chunk must get the radius it gets from the whole grid.  With ε well under a
+    # cell (0.02 m, Δ 0.25 m) a cell half a diagonal beyond R + ε/2 lies outside R + ε.
+    rng = np.random.default_rng(1)
+    res, eps = 0.25, 0.02
+    occupied = rng.random((40, 40)) < 0.3
+    first = FirstPass(GridGeometry(0.0, 0.0, res, 40, 40), lambda lo, hi: occupied[lo:hi], None)
+    n = 3000
+    x, y = rng.uniform(3.0, 7.0, n), rng.uniform(3.0, 7.0, n)
+    yaw, ranges = -0.5 * math.pi + rng.uniform(-0.2, 0.2, n), rng.uniform(0.3, 2.5, n)
+    one = np.ones(1, dtype=bool)
+    alone = np.array([first.raised_radii((x[k:k + 1], y[k:k + 1], yaw[k:k + 1]), ranges[k:k + 1],
+                                         OMEGA, np.full(1, 0.1), one, eps)[0] for k in range(n)])
+    whole = known_surface_radii(x, y, yaw, ranges, np.full(n, OMEGA), np.full(n, 0.1),
+                                np.ones(n, dtype=bool), occupied, 0, 0.0, 0.0, res, eps)
+    assert np.array_equal(alone, whole) and np.count_nonzero(whole > 0.1) > 100
