@@ -57,3 +57,11 @@ def test_echoes_whose_occupancy_band_holds_an_opening_cell_cross_it() -> None:
     found = crosses_opening(x, y, yaw, ranges, np.full(4, OMEGA), echo, opening, EPS)
     # its arc on the line; beyond it; looking away; no echo
     assert found.tolist() == [True, False, False, False]
+
+
+def test_the_opening_has_no_gaps_across_the_wall_line_on_a_fine_grid() -> None:
+    # Δ 0.02 m: ±ε across the line is 10 rows of cells; every one of them is in the opening
+    fine = grid_for(GridConfig(resolution_m=0.02, margin_m=0.0), (0.0, 10.0, 0.0, 10.0))
+    found = opening_cells(recognition(90.0), fine, OMEGA, GAMMA, EPS)
+    rows = set(np.floor(found.y_m / 0.02).astype(int).tolist())
+    assert rows == set(range(int(math.floor(5.85 / 0.02 + 1e-9)), int(math.floor(6.05 / 0.02)) + 1))

@@ -77,7 +77,8 @@ def opening_cells(readings: DoorwayReadings, grid: GridGeometry, beam_width_rad:
             continue
         first, last = h * math.tan(lo), h * math.tan(hi)
         along = np.linspace(first, last, int(math.ceil((last - first) / (0.25 * res))) + 1)
-        across = np.linspace(-max_error_m, max_error_m, 5)
+        across = np.linspace(-max_error_m, max_error_m,
+                             int(math.ceil(2.0 * max_error_m / (0.25 * res))) + 1)
         fx = sx + h * math.cos(normal) + across[:, None] * math.cos(normal)
         fy = sy + h * math.sin(normal) + across[:, None] * math.sin(normal)
         x = fx + along[None, :] * math.cos(wall)
