@@ -43,7 +43,7 @@ FLOORS = {  # issue #4's floors for the default config on every world, held abso
     "leaks": 0, "emptiness_behind_walls": 0.01,  # at most
 }
 """Only the floors that hold: occupied recall and free coverage of at least 0.95 do not
-(0.60-0.86 and 0.60-0.84 on the shipped worlds, line of sight; 0.84-0.95 and 0.63-0.86 over
+(0.60-0.86 and 0.62-0.84 on the shipped worlds, line of sight; 0.84-0.95 and 0.65-0.86 over
 sonar-observable cells; ``make diagnose-floors`` says why), so they are not here: the baseline
 holds them where they are."""
 
