@@ -189,8 +189,9 @@ class DoorwayConfig:
     clear_opening: bool = _key(
         True, "fuse twice: echoes whose arcs cross a recognised doorway's opening put no occupancy "
         "(beyond the paper)")
-    # Learned by `sonarmap detect-doors train` on seeds 0-3 of the laboratory and corridor worlds
-    # (`make bench-doors`; README, Doorway benchmark), as §5 says the constants are obtained.
+    # Learned by `sonarmap detect-doors train` on seeds 0-3 of the laboratory and corridor worlds,
+    # as §5 says the constants are obtained, with one window per reading; with the two windows
+    # `make bench-doors` learns 42°, 0.16 m (README, Doorway benchmark: why 29° is kept).
     max_angle_deg: float = _key(29.0, "max_angle: |α - 90°| and |β - α| below it (§5; learned, see README)",
                                 gt=0, le=90)
     max_dist_m: float = _key(0.16, "max_dist: |d| below it (§5; learned, see README)", gt=0, le=100)
