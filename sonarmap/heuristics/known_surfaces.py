@@ -6,8 +6,9 @@ echo from a multiple reflection: a smooth surface met beyond its critical
 angle somewhere in the lobe, nearer than R, mirrors the sound on and returns
 it late, and emptiness past that surface lies behind a wall.  M is the worst
 case over the surfaces the scan allows.  Once the whole log has been fused
-(with that bound, so that the first pass's emptiness never reaches behind a
-wall), the map itself says where surfaces are, and a second pass can use it:
+(with that bound, so that the first pass's emptiness reaches behind a wall only
+where §5's exemption lifts it: a reading recognised as a doorway has M = R),
+the map itself says where surfaces are, and a second pass can use it:
 
 * **Corroborated.**  Reading k's echo arc (distance R ± ε/2 across its lobe)
   meets a cell the first pass labels occupied: a surface found there, from
@@ -32,7 +33,8 @@ critical angle from every position, so also missing from the map) mirrors the
 beam and the mirrored path's length happens to land the arc on a surface found
 behind it (another room's wall, or a ghost: occupancy that mirrored readings
 themselves leave at their virtual images; confinement removes the emptiness,
-not the occupancy, of the first pass).  Cells the first pass labels occupied
+not the occupancy, of the first pass); or where a false doorway recognition's
+exempted emptiness erased from the first pass a wall that should end F.  Cells the first pass labels occupied
 in free space (the arc of a 30° lobe smears an echo across it) only make F
 shorter: the safe direction, and what limits the gain.
 """
