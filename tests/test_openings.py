@@ -65,3 +65,11 @@ def test_the_opening_has_no_gaps_across_the_wall_line_on_a_fine_grid() -> None:
     found = opening_cells(recognition(90.0), fine, OMEGA, GAMMA, EPS)
     rows = set(np.floor(found.y_m / 0.02).astype(int).tolist())
     assert rows == set(range(int(math.floor(5.85 / 0.02 + 1e-9)), int(math.floor(6.05 / 0.02)) + 1))
+
+
+def test_a_critical_angle_wider_than_the_half_lobe_still_bounds_the_opening() -> None:
+    # γ 20° > ω/2: the axis turned 12° west, its lobe reaches 27° west of the normal, so the
+    # rays within γ reach 1.45 tan 20° = 0.528 m west (x 1.522 m, the cell of centre 1.55)
+    found = opening_cells(recognition(102.0), GRID, OMEGA, math.radians(20.0), EPS)
+    xs = sorted(set(np.round(found.x_m, 2).tolist()))
+    assert xs[0] == 1.55 and xs[-1] == 2.15

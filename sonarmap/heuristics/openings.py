@@ -62,7 +62,6 @@ def opening_cells(readings: DoorwayReadings, grid: GridGeometry, beam_width_rad:
     docstring; a recognition whose distance to B is not known adds nothing."""
     res = grid.resolution_m
     cells: set[tuple[int, int]] = set()
-    half = min(0.5 * beam_width_rad, critical_angle_rad)
     for k in np.flatnonzero(np.isfinite(readings.distance_m)):
         wall = float(readings.wall_yaw_rad[k])
         axis = wall - math.radians(float(readings.alpha_deg[k]))
@@ -72,7 +71,8 @@ def opening_cells(readings: DoorwayReadings, grid: GridGeometry, beam_width_rad:
         normal = wall - 0.5 * math.pi  # the wall's normal facing away from the transducer
         h = t_b * math.sin(math.radians(float(readings.alpha_deg[k])))
         off = (axis - normal + math.pi) % (2.0 * math.pi) - math.pi  # the axis off the normal
-        lo, hi = max(-half, off - 0.5 * beam_width_rad), min(half, off + 0.5 * beam_width_rad)
+        lo = max(-critical_angle_rad, off - 0.5 * beam_width_rad)  # within γ and inside the lobe
+        hi = min(critical_angle_rad, off + 0.5 * beam_width_rad)
         if h <= 0.0 or lo > hi:
             continue
         first, last = h * math.tan(lo), h * math.tan(hi)
