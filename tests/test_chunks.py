@@ -106,6 +106,20 @@ def test_the_beam_sink_gets_the_time_span_then_every_chunk_in_order(
     assert result.summary["readings"]["used"] == len(whole.batch)
 
 
+def test_the_first_fusions_findings_cross_logs_and_chunks_alike() -> None:
+    """Two logs, the second fusion given what the first found in both: in chunks as whole."""
+    config = load_config()
+    lab = read_log(LAB, LogOptions(sensor_count=20))
+    square = read_log(ROOT / "samples" / "square_room.csv", LogOptions(sensor_count=20))
+    whole = fuse_logs([lab, square], config)
+    chunked = fuse_sources([functools.partial(pieces, lab, 53), functools.partial(pieces, square, 17)],
+                           config)
+    np.testing.assert_array_equal(chunked.state.dense(), whole.state.dense())
+    once = load_config(None, ["safety_circle.known_surfaces=false", "doorway.clear_opening=false"])
+    assert whole.summary["passes"] == 2 and len(whole.doorways) > 0
+    assert not np.array_equal(fuse_logs([lab, square], once).state.dense(), whole.state.dense())
+
+
 @pytest.mark.parametrize("settings", [
     [], ["decay.kind=distance"],
     ["beam.model=quadratic", "integrator.method=addition", "decay.kind=constant"],
