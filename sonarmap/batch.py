@@ -249,12 +249,10 @@ def beams_in_context(part: InContext, ring: Ring, config: Config,
         crossing = first_pass.crossing_openings(poses, log.range_m, beam_width, echo,
                                                 sensors.max_error_m)
         occ_weight = np.where(crossing[use], 0.0, occ_weight)
-    to_b = ((candidates.point_x_m[door] - sensor_x[door]) * np.cos(sensor_yaw[door])
-            + (candidates.point_y_m[door] - sensor_y[door]) * np.sin(sensor_yaw[door]))  # on d3's axis
     doorways = DoorwayReadings(log.time_s[door], log.sensor[door], candidates.point_x_m[door],
                                candidates.point_y_m[door], candidates.alpha_deg[door],
                                candidates.beta_deg[door], candidates.d_m[door],
-                               candidates.wall_yaw_rad[door], to_b)
+                               candidates.wall_yaw_rad[door], candidates.distance_m[door])
     used = np.flatnonzero(use)
     inside = slice(int(np.searchsorted(used, part.start)), int(np.searchsorted(used, part.stop)))
     batch = dataclasses.replace(kernel.batch, safe_radius_m=safe[use], occ_weight=occ_weight)[inside]

@@ -193,6 +193,7 @@ class DoorwayCandidates:
     point_x_m: FloatArray  # B, in the world
     point_y_m: FloatArray
     wall_yaw_rad: FloatArray  # direction of the line P2-P4, in the world
+    distance_m: FloatArray  # t_B: from d3's transducer to B along its axis
     deeper: npt.NDArray[np.bool_]  # d3 has an echo beyond the wall by min_depth_m
     valid: npt.NDArray[np.bool_]  # all five readings present, the four neighbours with echoes
 
@@ -278,6 +279,6 @@ def doorway_candidates(time_s: FloatArray, ring_position: IntArray, count: int,
         point_x, point_y = sensor_x_m + t_b * ux, sensor_y_m + t_b * uy
     return DoorwayCandidates(
         alpha_deg=alpha, beta_deg=beta, d_m=d, point_x_m=point_x, point_y_m=point_y,
-        wall_yaw_rad=wall_yaw,
+        wall_yaw_rad=wall_yaw, distance_m=t_b,
         deeper=deeper, valid=valid,
     )
