@@ -5,7 +5,8 @@ chunk's readings adjusted by what the first fusion found: corroborated echoes'
 safety radii raised to the surfaces it labels occupied
 (:mod:`sonarmap.heuristics.known_surfaces`), and the echoes whose arcs cross the
 openings of the doorways it recognised stripped of their occupancy
-(:mod:`sonarmap.heuristics.openings`).
+(:mod:`sonarmap.heuristics.openings`).  Both are beyond the paper: §4's circle
+and §5's exemption see one scan; the second fusion sees the map of them all.
 """
 
 from __future__ import annotations
