@@ -177,7 +177,8 @@ class ClusterIntegration:
             self._settle(self.in_flight.popleft())
 
     def _start(self, chunk: BeamChunk) -> None:
-        rows = row_bands(chunk.batch, self.grid, self.config.sensors.max_error_m, len(self.slots))
+        rows = row_bands(chunk.batch, self.grid, self.config.sensors.max_error_m,
+                         chunk.beam_width_rad, len(self.slots))
         self.workers = self.slots[:len(rows)]
         self.bands = [self.client.submit(_new_band, self.grid, self.config, band, workers=[worker],
                                          allow_other_workers=True, pure=False)

@@ -27,7 +27,6 @@ window would exceed ``max_window_cells`` is split into consecutive runs of beams
 from __future__ import annotations
 
 import functools
-import itertools
 import os
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -62,30 +61,62 @@ def kernel_constants(config: Config, beam_width_rad: float | None = None,
             float(config.safety_circle.confine), *rows)
 
 
-def row_bands(batch: BeamBatch, grid: GridGeometry, max_error_m: float, jobs: int,
+def row_bands(batch: BeamBatch, grid: GridGeometry, max_error_m: float,
+              beam_width_rad: float | npt.NDArray[np.float64], jobs: int,
               rows: tuple[int, int] | None = None) -> list[tuple[int, int]]:
     """At most ``jobs`` bands of rows [lo, hi) covering ``rows`` (the grid), with about equal work.
 
-    A beam's cells are estimated as its sector's area spread evenly over the rows
-    its circle of radius R + ε spans; only the balance depends on this estimate.
+    The work is :func:`row_work`'s estimate; only the balance depends on it, never a cell.
+    ``beam_width_rad`` is ω, one for all readings or one per reading.
     """
-    height, res = grid.height, grid.resolution_m
-    lo, hi = (0, height) if rows is None else rows
+    lo, hi = (0, grid.height) if rows is None else rows
     if jobs <= 1 or hi - lo < 2 or len(batch) == 0:
         return [(lo, hi)]
-    reach = batch.range_m + max_error_m
-    first = np.clip(np.floor((batch.sensor_y_m - reach - grid.origin_y_m) / res), 0, height - 1)
-    last = np.clip(np.floor((batch.sensor_y_m + reach - grid.origin_y_m) / res), 0, height - 1)
-    first, last = first.astype(np.int64), last.astype(np.int64)
-    per_row = reach * reach / (last - first + 1)  # ∝ area / rows
-    density = np.zeros(height + 1)
-    np.add.at(density, first, per_row)
-    np.add.at(density, last + 1, -per_row)
-    row_work = np.cumsum(density[:height])[lo:hi]
-    done = np.cumsum(row_work)  # work in rows lo..j
+    done = np.cumsum(row_work(batch, grid, max_error_m, beam_width_rad, (lo, hi)))  # rows lo..j
     cuts = lo + np.searchsorted(done, done[-1] * np.arange(1, jobs) / jobs, side="right")
     edges = np.unique(np.concatenate([[lo], cuts, [hi]]))
     return [(int(lo), int(hi)) for lo, hi in zip(edges[:-1], edges[1:], strict=True) if hi > lo]
+
+
+def row_work(batch: BeamBatch, grid: GridGeometry, max_error_m: float,
+             beam_width_rad: float | npt.NDArray[np.float64], rows: tuple[int, int]
+             ) -> npt.NDArray[np.float64]:
+    """An estimate of the cells the beams have in each grid row lo <= j < hi (``rows``).
+
+    A beam's cells, its sector's area ω r_max²/2 over Δ², are spread evenly over the
+    rows whose centres lie between the sector's lowest and highest y (its apex, edge
+    ends and arc poles, as :func:`sonarmap.sweep.sector_y_range`): a beam along x
+    covers only the few rows of its width.  The directions are float32 (numpy
+    vectorises float32 sines): an error of 1e-7 r_max moves a sector's rows by less
+    than one row in millions, and only the balance depends on it.
+    """
+    lo, hi = rows
+    r_max = reach(batch, max_error_m)
+    half = 0.5 * np.asarray(beam_width_rad, dtype=np.float32)
+    cos_half = np.cos(half)
+    yaw = batch.sensor_yaw_rad.astype(np.float32)
+    left, right = np.sin(yaw + half), np.sin(yaw - half)  # the edges' y components
+    axis = np.sin(yaw)
+    sy = batch.sensor_y_m
+    low = np.where(-axis >= cos_half, -r_max, r_max * np.minimum(0.0, np.minimum(left, right)))
+    high = np.where(axis >= cos_half, r_max, r_max * np.maximum(0.0, np.maximum(left, right)))
+    res = grid.resolution_m
+    first = np.ceil((sy + low - grid.origin_y_m) / res - 0.5)  # as sweep.centre_span
+    last = np.floor((sy + high - grid.origin_y_m) / res - 0.5)
+    per_row = half * np.square(r_max / res) / np.maximum(last - first + 1.0, 1.0)
+    per_row = np.where(last >= first, per_row, 0.0)
+    start = np.clip(first, lo, hi).astype(np.int64) - lo
+    stop = np.clip(last + 1.0, lo, hi).astype(np.int64) - lo
+    change = (np.bincount(start, per_row, hi - lo + 1) - np.bincount(stop, per_row, hi - lo + 1))
+    work: npt.NDArray[np.float64] = np.cumsum(change[:hi - lo])
+    return work
+
+
+def reach(batch: BeamBatch, max_error_m: float) -> npt.NDArray[np.float64]:
+    """Per beam, r_max (:func:`sonarmap.sweep.reach_m`), or 0 for a beam with no cells."""
+    r_max: npt.NDArray[np.float64] = np.maximum(0.0, np.where(
+        batch.occ_weight > 0.0, batch.range_m + max_error_m, batch.range_m - max_error_m))
+    return r_max
 
 
 MAX_WINDOW_CELLS = 1 << 22
@@ -128,7 +159,7 @@ class Integration:
         self.place = (grid.origin_x_m, grid.origin_y_m, grid.resolution_m)
         self.sweep = build_sweep(config.beam.model, config.integrator.method,
                                  config.safety_circle.enabled)
-        self.pool = ThreadPoolExecutor(self.jobs) if self.jobs > 1 else None
+        self.pool = ThreadPoolExecutor(self.jobs - 1) if self.jobs > 1 else None
         self.cells = 0
         self.kernel_s = 0.0
         started = time.perf_counter()
@@ -164,6 +195,9 @@ class Integration:
     def _windows(self, part: BeamBatch) -> list[tuple[int, int, TileBox]]:
         """Consecutive runs [first, last) of the beams with the tiles their sectors can reach."""
         boxes = beam_tiles(part, self.grid, self.config.sensors.max_error_m, self.state.tile_shift)
+        whole = (int(boxes[0].min()), int(boxes[1].max()), int(boxes[2].min()), int(boxes[3].max()))
+        if (whole[1] - whole[0]) * (whole[3] - whole[2]) <= self.max_window_tiles:
+            return [(0, len(part), whole)]  # the common case, without the search below
         runs, first, ahead = [], 0, 256
         while first < len(part):
             # the boxes of the runs first..k, looking ``ahead`` beams at most (doubled while they
@@ -185,16 +219,17 @@ class Integration:
         return runs
 
     def _call(self, part: BeamBatch, beam_width_rad: float, box: TileBox) -> int:
-        bands = row_bands(part, self.grid, self.config.sensors.max_error_m, self.jobs, self.rows)
+        bands = row_bands(part, self.grid, self.config.sensors.max_error_m, beam_width_rad, self.jobs,
+                          self.rows)
         while True:
             window = self.state.window(box)
             flags = [self._flags() for _ in bands]
             band = functools.partial(self._run, part, beam_width_rad)
-            if self.pool is None or len(bands) == 1:
-                cells = band(bands[0], box, window, flags[0])
-            else:
-                cells = sum(self.pool.map(band, bands, itertools.repeat(box), itertools.repeat(window),
-                                          flags))
+            # this thread takes the first band, the pool the others
+            others = [] if self.pool is None else [
+                self.pool.submit(band, rows, box, window, flagged)
+                for rows, flagged in zip(bands[1:], flags[1:], strict=True)]
+            cells = band(bands[0], box, window, flags[0]) + sum(other.result() for other in others)
             touched = np.bitwise_or.reduce(flags)
             reached = tile_extent(touched)
             if reached is None or within(reached, box):
@@ -218,8 +253,7 @@ def beam_tiles(part: BeamBatch, grid: GridGeometry, max_error_m: float, tile_shi
     of its circle of radius r_max (:func:`sonarmap.sweep.reach_m`) grown by a cell, clipped to
     the grid: a window the beam cannot leave.  The circle's box rather than the sector's: no
     trigonometry per beam, and a call's beams, a ring's, fill about the same union."""
-    r_max = np.maximum(0.0, np.where(part.occ_weight > 0.0, part.range_m + max_error_m,
-                                     part.range_m - max_error_m))
+    r_max = reach(part, max_error_m)
     x_min, x_max = part.sensor_x_m - r_max, part.sensor_x_m + r_max
     y_min, y_max = part.sensor_y_m - r_max, part.sensor_y_m + r_max
     res = grid.resolution_m

@@ -46,7 +46,8 @@ def test_row_bands_within_rows_cover_those_rows_once() -> None:
     log = read_log(LAB, LogOptions(sensor_count=20))
     grid = fuse_logs([log], config).grid
     batch = beams_from_logs([log], config)[1].batch
-    bands = row_bands(batch, grid, config.sensors.max_error_m, 3, rows=(10, 40))
+    eps, width = config.sensors.max_error_m, config.sensors.beam_width_rad
+    bands = row_bands(batch, grid, eps, width, 3, rows=(10, 40))
     assert bands[0][0] == 10 and bands[-1][1] == 40 and len(bands) == 3
     assert all(a[1] == b[0] for a, b in zip(bands, bands[1:], strict=False))
-    assert row_bands(batch, grid, config.sensors.max_error_m, 1, rows=(10, 40)) == [(10, 40)]
+    assert row_bands(batch, grid, eps, width, 1, rows=(10, 40)) == [(10, 40)]

@@ -123,8 +123,8 @@ def test_row_bands_cover_the_grid_once_and_balance_the_work() -> None:
     config = load_config()
     log = read_log(LAB, LogOptions(sensor_count=20))
     result = fuse_logs([log], config)
-    bands = row_bands(beams_from_logs([log], config)[1].batch, result.grid,
-                      config.sensors.max_error_m, 4)
+    chunk = beams_from_logs([log], config)[1]
+    bands = row_bands(chunk.batch, result.grid, config.sensors.max_error_m, chunk.beam_width_rad, 4)
     assert bands[0][0] == 0 and bands[-1][1] == result.grid.height
     assert all(a[1] == b[0] for a, b in zip(bands, bands[1:], strict=False))
     assert len(bands) == 4

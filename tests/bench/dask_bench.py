@@ -123,9 +123,9 @@ def _cpu_s() -> float:
 def _runs(log: Path, config: Config, client: Client, workers: int
           ) -> dict[str, Callable[[], State | None]]:
     """What to time: each gives the map's state (None: no map)."""
-    batch = beams_from_logs([read_log(log, log_options(config))], config)[1].batch
+    chunk = beams_from_logs([read_log(log, log_options(config))], config)[1]
     grid = fuse([log], config, integration=_NoKernel).grid
-    bands = row_bands(batch, grid, config.sensors.max_error_m, workers)
+    bands = row_bands(chunk.batch, grid, config.sensors.max_error_m, chunk.beam_width_rad, workers)
 
     def workers_read() -> State:
         return _placed(grid, config, client.gather(
