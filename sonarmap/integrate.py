@@ -27,13 +27,16 @@ window would exceed ``max_window_cells`` is split into consecutive runs of beams
 from __future__ import annotations
 
 import functools
+import math
 import os
 import time
 from concurrent.futures import ThreadPoolExecutor
-from typing import Protocol
+from typing import Any, Protocol
 
+import numba
 import numpy as np
 import numpy.typing as npt
+from numba.extending import register_jitable
 
 from sonarmap.batch import BeamBatch, BeamChunk
 from sonarmap.config import Config
@@ -90,26 +93,38 @@ def row_work(batch: BeamBatch, grid: GridGeometry, max_error_m: float,
     vectorises float32 sines): an error of 1e-7 r_max moves a sector's rows by less
     than one row in millions, and only the balance depends on it.
     """
-    lo, hi = rows
-    r_max = reach(batch, max_error_m)
-    half = 0.5 * np.asarray(beam_width_rad, dtype=np.float32)
-    cos_half = np.cos(half)
+    half = np.broadcast_to(0.5 * np.asarray(beam_width_rad, dtype=np.float32), batch.range_m.shape)
     yaw = batch.sensor_yaw_rad.astype(np.float32)
-    left, right = np.sin(yaw + half), np.sin(yaw - half)  # the edges' y components
-    axis = np.sin(yaw)
-    sy = batch.sensor_y_m
-    low = np.where(-axis >= cos_half, -r_max, r_max * np.minimum(0.0, np.minimum(left, right)))
-    high = np.where(axis >= cos_half, r_max, r_max * np.maximum(0.0, np.maximum(left, right)))
-    res = grid.resolution_m
-    first = np.ceil((sy + low - grid.origin_y_m) / res - 0.5)  # as sweep.centre_span
-    last = np.floor((sy + high - grid.origin_y_m) / res - 0.5)
-    per_row = half * np.square(r_max / res) / np.maximum(last - first + 1.0, 1.0)
-    per_row = np.where(last >= first, per_row, 0.0)
-    start = np.clip(first, lo, hi).astype(np.int64) - lo
-    stop = np.clip(last + 1.0, lo, hi).astype(np.int64) - lo
-    change = (np.bincount(start, per_row, hi - lo + 1) - np.bincount(stop, per_row, hi - lo + 1))
-    work: npt.NDArray[np.float64] = np.cumsum(change[:hi - lo])
+    work: npt.NDArray[np.float64] = _spread_over_rows(
+        batch.sensor_y_m, batch.range_m, batch.occ_weight, max_error_m, np.sin(yaw), np.cos(yaw), half,
+        np.cos(half), np.sin(half), grid.origin_y_m, grid.resolution_m, *rows)
     return work
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _spread_over_rows(sensor_y_m: Any, range_m: Any, occ_weight: Any, max_error_m: float, up: Any,
+                      across: Any, half: Any, cos_half: Any, sin_half: Any, origin_y_m: float,
+                      resolution_m: float, lo: int, hi: int) -> Any:
+    """:func:`row_work`'s sum, from each beam's axis (``across``, ``up``) and half width.
+
+    One loop and no array per beam: numpy's temporaries of a call's size cost more
+    in page faults than the arithmetic (they are mapped and unmapped every call).
+    """
+    change = np.zeros(hi - lo + 1)
+    for k in range(range_m.size):
+        r = _reach(range_m[k], occ_weight[k], max_error_m)
+        left = up[k] * cos_half[k] + across[k] * sin_half[k]  # the edges' y components
+        right = up[k] * cos_half[k] - across[k] * sin_half[k]
+        low = -r if -up[k] >= cos_half[k] else r * min(0.0, left, right)
+        high = r if up[k] >= cos_half[k] else r * max(0.0, left, right)
+        # the rows of centres in [low, high], as sweep.centre_span
+        first = math.ceil((sensor_y_m[k] + low - origin_y_m) / resolution_m - 0.5)
+        last = math.floor((sensor_y_m[k] + high - origin_y_m) / resolution_m - 0.5)
+        if first <= last:
+            per_row = half[k] * (r / resolution_m) ** 2 / (last - first + 1)
+            change[min(max(first, lo), hi) - lo] += per_row
+            change[min(max(last + 1, lo), hi) - lo] -= per_row
+    return np.cumsum(change[:hi - lo])
 
 
 def reach(batch: BeamBatch, max_error_m: float) -> npt.NDArray[np.float64]:
@@ -194,10 +209,11 @@ class Integration:
 
     def _windows(self, part: BeamBatch) -> list[tuple[int, int, TileBox]]:
         """Consecutive runs [first, last) of the beams with the tiles their sectors can reach."""
-        boxes = beam_tiles(part, self.grid, self.config.sensors.max_error_m, self.state.tile_shift)
-        whole = (int(boxes[0].min()), int(boxes[1].max()), int(boxes[2].min()), int(boxes[3].max()))
+        max_error_m, tile_shift = self.config.sensors.max_error_m, self.state.tile_shift
+        whole = call_tiles(part, self.grid, max_error_m, tile_shift)
         if (whole[1] - whole[0]) * (whole[3] - whole[2]) <= self.max_window_tiles:
             return [(0, len(part), whole)]  # the common case, without the search below
+        boxes = beam_tiles(part, self.grid, max_error_m, tile_shift)
         runs, first, ahead = [], 0, 256
         while first < len(part):
             # the boxes of the runs first..k, looking ``ahead`` beams at most (doubled while they
@@ -254,8 +270,24 @@ def beam_tiles(part: BeamBatch, grid: GridGeometry, max_error_m: float, tile_shi
     the grid: a window the beam cannot leave.  The circle's box rather than the sector's: no
     trigonometry per beam, and a call's beams, a ring's, fill about the same union."""
     r_max = reach(part, max_error_m)
-    x_min, x_max = part.sensor_x_m - r_max, part.sensor_x_m + r_max
-    y_min, y_max = part.sensor_y_m - r_max, part.sensor_y_m + r_max
+    return _box_tiles(part.sensor_x_m - r_max, part.sensor_x_m + r_max, part.sensor_y_m - r_max,
+                      part.sensor_y_m + r_max, grid, tile_shift)
+
+
+def call_tiles(part: BeamBatch, grid: GridGeometry, max_error_m: float, tile_shift: int) -> TileBox:
+    """The union of the boxes of :func:`beam_tiles`, from the circles' extremes (the mapping
+    to tiles is monotonic), without arrays per beam."""
+    extremes = _circles_extremes(part.sensor_x_m, part.sensor_y_m, part.range_m, part.occ_weight,
+                                 max_error_m)
+    x_min, x_max, y_min, y_max = (np.array([value]) for value in extremes)
+    tiles = _box_tiles(x_min, x_max, y_min, y_max, grid, tile_shift)
+    return int(tiles[0, 0]), int(tiles[1, 0]), int(tiles[2, 0]), int(tiles[3, 0])
+
+
+def _box_tiles(x_min: npt.NDArray[np.float64], x_max: npt.NDArray[np.float64],
+               y_min: npt.NDArray[np.float64], y_max: npt.NDArray[np.float64], grid: GridGeometry,
+               tile_shift: int) -> npt.NDArray[np.int64]:
+    """The tiles of boxes (metres) grown by a cell and clipped to the grid, as :func:`beam_tiles`."""
     res = grid.resolution_m
 
     def cells(coord: npt.NDArray[np.float64], origin: float, count: int, grow: int
@@ -269,6 +301,27 @@ def beam_tiles(part: BeamBatch, grid: GridGeometry, max_error_m: float, tile_shi
     boxes: npt.NDArray[np.int64] = np.stack([rows[0] >> tile_shift, (rows[1] >> tile_shift) + 1,
                                              cols[0] >> tile_shift, (cols[1] >> tile_shift) + 1])
     return boxes
+
+
+@numba.njit(cache=True, nogil=True)
+def _circles_extremes(x: Any, y: Any, range_m: Any, occ_weight: Any, max_error_m: float
+                      ) -> tuple[float, float, float, float]:
+    """min(x - r), max(x + r), min(y - r), max(y + r) over the beams' r_max, in the float64
+    operations of :func:`beam_tiles` (so the same numbers)."""
+    x_min, x_max, y_min, y_max = math.inf, -math.inf, math.inf, -math.inf
+    for k in range(range_m.size):
+        r = _reach(range_m[k], occ_weight[k], max_error_m)
+        x_min, x_max = min(x_min, x[k] - r), max(x_max, x[k] + r)
+        y_min, y_max = min(y_min, y[k] - r), max(y_max, y[k] + r)
+    return x_min, x_max, y_min, y_max
+
+
+@register_jitable(inline="always")
+def _reach(range_m: float, occ_weight: float, max_error_m: float) -> float:
+    """:func:`reach` of one beam, for the compiled loops here (numba's cache of this file
+    would not see a change of :func:`sonarmap.sweep.reach_m` in another; the tests hold them
+    equal)."""
+    return max(0.0, range_m + max_error_m if occ_weight > 0.0 else range_m - max_error_m)
 
 
 def tile_extent(touched: npt.NDArray[np.uint8]) -> TileBox | None:
@@ -295,5 +348,5 @@ def default_jobs() -> int:
     return os.cpu_count() or 1
 
 
-__all__ = ["KERNEL_CALL", "MAX_WINDOW_CELLS", "Fusing", "Integration", "beam_tiles", "default_jobs",
-           "kernel_constants", "row_bands"]
+__all__ = ["KERNEL_CALL", "MAX_WINDOW_CELLS", "Fusing", "Integration", "beam_tiles", "call_tiles",
+           "default_jobs", "kernel_constants", "row_bands", "row_work"]

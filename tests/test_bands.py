@@ -1,20 +1,23 @@
 """A band of grid rows fused alone is those rows of the whole grid's fusion (the seam that
-sonarmap.cluster runs on)."""
+sonarmap.cluster runs on); the bands balance the kernel's work; a call's window holds its beams."""
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from sonarmap.batch import beams_from_logs
+from sonarmap.batch import BeamBatch, beams_from_logs
 from sonarmap.config import load_config
 from sonarmap.fuse import fuse_logs
-from sonarmap.integrate import Integration, row_bands
+from sonarmap.grid import GridGeometry
+from sonarmap.integrate import Integration, beam_tiles, call_tiles, row_bands, row_work
 from sonarmap.integrators import INTEGRATORS
 from sonarmap.io import LogOptions, read_log
-from sonarmap.tiles import TiledState
+from sonarmap.sweep import reach_m, sector_spans
+from sonarmap.tiles import TiledState, unknown_state
 
 LAB = Path(__file__).resolve().parents[1] / "samples" / "laboratory.csv"
 
@@ -51,3 +54,60 @@ def test_row_bands_within_rows_cover_those_rows_once() -> None:
     assert bands[0][0] == 10 and bands[-1][1] == 40 and len(bands) == 3
     assert all(a[1] == b[0] for a, b in zip(bands, bands[1:], strict=False))
     assert row_bands(batch, grid, eps, width, 1, rows=(10, 40)) == [(10, 40)]
+
+
+@pytest.mark.parametrize("world", ["laboratory", "office"])
+@pytest.mark.parametrize("jobs", [2, 4])
+def test_row_bands_balance_the_cells_the_kernel_updates(world: str, jobs: int) -> None:
+    """Each band's cell updates, counted by the kernel, within 10% of the mean (the estimate
+    from the sectors' circles was 11-52% off on these logs)."""
+    config = load_config()
+    log = read_log(LAB.with_name(f"{world}.csv"), LogOptions(sensor_count=20))
+    grid = fuse_logs([log], config).grid
+    chunk = beams_from_logs([log], config)[1]
+    bands = row_bands(chunk.batch, grid, config.sensors.max_error_m, chunk.beam_width_rad, jobs)
+    assert len(bands) == jobs
+    cells = []
+    for rows in bands:
+        integration = Integration(unknown_state(config.integrator.method, *grid.shape), grid, config,
+                                  rows=rows)
+        integration.integrate(chunk)
+        cells.append(integration.cells)
+    assert max(cells) <= 1.1 * sum(cells) / jobs
+
+
+def test_row_work_spreads_each_sector_over_the_rows_the_kernel_walks() -> None:
+    """Per beam: its estimate is its sector's area ω r_max²/2 in cells, spread over exactly the
+    rows sweep.sector_spans walks (beams of every direction, echoes and no-echo readings)."""
+    rng = np.random.default_rng(4)
+    grid = GridGeometry(-0.3, 0.2, 0.05, 400, 400)
+    count, eps, width = 300, 0.1, 0.5
+    echo = rng.random(count) < 0.7
+    sx, sy = rng.uniform(7.0, 8.0, count), rng.uniform(7.0, 13.0, count)
+    batch = BeamBatch(sx, sy, rng.uniform(-math.pi, math.pi, count), rng.uniform(0.05, 6.0, count),
+                      np.ones(count), np.where(echo, 1.0, 0.0), sx, sy, np.full(count, np.inf))
+    spans = np.zeros((grid.height, 2), dtype=np.int64)
+    for k in range(count):
+        beam = batch[k:k + 1]
+        work = row_work(beam, grid, eps, width, (0, grid.height))
+        yaw, r_max = beam.sensor_yaw_rad[0], max(0.0, reach_m(beam.range_m[0], eps, beam.occ_weight[0]))
+        ux, uy = math.cos(yaw), math.sin(yaw)
+        c, s = math.cos(width / 2), math.sin(width / 2)
+        j0, j1, _ = sector_spans(spans, sx[k], sy[k], r_max, uy, ux * c - uy * s, uy * c + ux * s,
+                                 ux * c + uy * s, uy * c - ux * s, c, grid.origin_x_m, grid.origin_y_m,
+                                 grid.resolution_m, grid.width, grid.height, 0, grid.height)
+        assert list(np.flatnonzero(work > 1e-9)) == list(range(j0, j1 + 1))
+        assert work.sum() == pytest.approx(width / 2 * (r_max / grid.resolution_m) ** 2 if j1 >= j0 else 0)
+
+
+def test_a_calls_tiles_are_the_union_of_its_beams_tiles() -> None:
+    rng = np.random.default_rng(6)
+    grid = GridGeometry(-1.3, 0.7, 0.05, 900, 700)
+    for count in (1, 2, 50):
+        sx, sy = rng.uniform(-5.0, 50.0, count), rng.uniform(-5.0, 40.0, count)
+        batch = BeamBatch(sx, sy, rng.uniform(-math.pi, math.pi, count), rng.uniform(0.05, 7.0, count),
+                          np.ones(count), (rng.random(count) < 0.5).astype(float), sx, sy,
+                          np.full(count, np.inf))
+        boxes = beam_tiles(batch, grid, 0.1, 6)
+        assert call_tiles(batch, grid, 0.1, 6) == (boxes[0].min(), boxes[1].max(), boxes[2].min(),
+                                                   boxes[3].max())

@@ -163,6 +163,7 @@ def test_a_window_too_small_is_grown_and_the_call_run_again(monkeypatch: pytest.
     dense = dense_fusion(config, grid, chunk)
     monkeypatch.setattr(integrate, "beam_tiles", lambda part, *_: np.zeros((4, len(part)), dtype=np.int64)
                         + np.array([[0], [1], [0], [1]]))
+    monkeypatch.setattr(integrate, "call_tiles", lambda *_: (0, 1, 0, 1))
     state, _ = tiled_fusion(config, grid, chunk, tile_shift=4)
     assert same_bits(state.dense(), dense)
 
