@@ -69,14 +69,19 @@ def row_bands(batch: BeamBatch, grid: GridGeometry, max_error_m: float,
               rows: tuple[int, int] | None = None) -> list[tuple[int, int]]:
     """At most ``jobs`` bands of rows [lo, hi) covering ``rows`` (the grid), with about equal work.
 
-    The work is :func:`row_work`'s estimate; only the balance depends on it, never a cell.
-    ``beam_width_rad`` is ω, one for all readings or one per reading.
+    The work is :func:`row_work`'s estimate, each cut at the row boundary nearest an equal
+    share; only the balance depends on it, never a cell.  ``beam_width_rad`` is ω, one for
+    all readings or one per reading.
     """
     lo, hi = (0, grid.height) if rows is None else rows
     if jobs <= 1 or hi - lo < 2 or len(batch) == 0:
         return [(lo, hi)]
     done = np.cumsum(row_work(batch, grid, max_error_m, beam_width_rad, (lo, hi)))  # rows lo..j
-    cuts = lo + np.searchsorted(done, done[-1] * np.arange(1, jobs) / jobs, side="right")
+    shares = done[-1] * np.arange(1, jobs) / jobs
+    after = np.searchsorted(done, shares, side="right")  # done[after - 1] <= share < done[after]
+    below = np.where(after > 0, done[np.maximum(after - 1, 0)], 0.0)
+    above = done[np.minimum(after, done.size - 1)]
+    cuts = lo + after + (above - shares < shares - below)
     edges = np.unique(np.concatenate([[lo], cuts, [hi]]))
     return [(int(lo), int(hi)) for lo, hi in zip(edges[:-1], edges[1:], strict=True) if hi > lo]
 
@@ -86,12 +91,14 @@ def row_work(batch: BeamBatch, grid: GridGeometry, max_error_m: float,
              ) -> npt.NDArray[np.float64]:
     """An estimate of the cells the beams have in each grid row lo <= j < hi (``rows``).
 
-    A beam's cells, its sector's area ω r_max²/2 over Δ², are spread evenly over the
-    rows whose centres lie between the sector's lowest and highest y (its apex, edge
-    ends and arc poles, as :func:`sonarmap.sweep.sector_y_range`): a beam along x
-    covers only the few rows of its width.  The directions are float32 (numpy
-    vectorises float32 sines): an error of 1e-7 r_max moves a sector's rows by less
-    than one row in millions, and only the balance depends on it.
+    A beam's cells, its sector's area ω r_max²/2 over Δ², go to the rows whose centres lie
+    between the sector's lowest and highest y (its apex, edge ends and arc poles, as
+    :func:`sonarmap.sweep.sector_y_range`), in proportion to a tent: 0 at those extremes,
+    highest at the middle one of the heights of the apex and the two edge ends.  That is
+    the width profile of the triangle of those three points, which the sector is but for
+    its thin arc cap: a beam along x puts its cells in the few rows of its width, at the
+    apex's height; one along y puts them near its far end.  The directions are float32
+    (numpy vectorises float32 sines); only the balance depends on any of this.
     """
     half = np.broadcast_to(0.5 * np.asarray(beam_width_rad, dtype=np.float32), batch.range_m.shape)
     yaw = batch.sensor_yaw_rad.astype(np.float32)
@@ -101,30 +108,47 @@ def row_work(batch: BeamBatch, grid: GridGeometry, max_error_m: float,
     return work
 
 
-@numba.njit(cache=True, nogil=True, error_model="numpy")
+# fastmath: an estimate, which no cell depends on
+@numba.njit(cache=True, nogil=True, error_model="numpy", fastmath=True)
 def _spread_over_rows(sensor_y_m: Any, range_m: Any, occ_weight: Any, max_error_m: float, up: Any,
                       across: Any, half: Any, cos_half: Any, sin_half: Any, origin_y_m: float,
                       resolution_m: float, lo: int, hi: int) -> Any:
     """:func:`row_work`'s sum, from each beam's axis (``across``, ``up``) and half width.
 
-    One loop and no array per beam: numpy's temporaries of a call's size cost more
-    in page faults than the arithmetic (they are mapped and unmapped every call).
+    Each beam adds two linear pieces (rise, fall) to differences of a level and a slope
+    per row: one loop, no array per beam (numpy's temporaries of a call's size cost more
+    in page faults than the arithmetic: they are mapped afresh every call).
     """
-    change = np.zeros(hi - lo + 1)
+    level, slope = np.zeros(hi - lo + 1), np.zeros(hi - lo + 1)
+    per_m = 1.0 / resolution_m
     for k in range(range_m.size):
         r = _reach(range_m[k], occ_weight[k], max_error_m)
         left = up[k] * cos_half[k] + across[k] * sin_half[k]  # the edges' y components
         right = up[k] * cos_half[k] - across[k] * sin_half[k]
         low = -r if -up[k] >= cos_half[k] else r * min(0.0, left, right)
         high = r if up[k] >= cos_half[k] else r * max(0.0, left, right)
-        # the rows of centres in [low, high], as sweep.centre_span
-        first = math.ceil((sensor_y_m[k] + low - origin_y_m) / resolution_m - 0.5)
-        last = math.floor((sensor_y_m[k] + high - origin_y_m) / resolution_m - 0.5)
-        if first <= last:
-            per_row = half[k] * (r / resolution_m) ** 2 / (last - first + 1)
-            change[min(max(first, lo), hi) - lo] += per_row
-            change[min(max(last + 1, lo), hi) - lo] -= per_row
-    return np.cumsum(change[:hi - lo])
+        peak = min(max(r * max(min(left, right), min(max(left, right), 0.0)), low), high)
+        # heights in rows from row 0's centre; the rows of centres in [low, high] as sweep.centre_span
+        base = (sensor_y_m[k] - origin_y_m) * per_m - 0.5
+        low, high, peak = base + low * per_m, base + high * per_m, base + peak * per_m
+        first, last = math.ceil(low), math.floor(high)
+        if first > last:
+            continue
+        top = min(max(math.floor(peak), first - 1), last)  # rows first..top rise, top+1..last fall
+        rise, fall = 1.0 / max(peak - low, 1e-9), 1.0 / max(high - peak, 1e-9)
+        tent = ((top - first + 1) * (0.5 * (first + top) - low) * rise
+                + (last - top) * (high - 0.5 * (top + 1 + last)) * fall)  # its sum over the rows
+        if tent <= 0.0:
+            continue
+        scale = half[k] * (r * per_m) ** 2 / tent
+        start, apex, stop = (min(max(first, lo), hi) - lo, min(max(top + 1, lo), hi) - lo,
+                             min(max(last + 1, lo), hi) - lo)
+        for j0, j1, at, gain in ((start, apex, -low * rise, rise), (apex, stop, high * fall, -fall)):
+            level[j0] += at * scale  # row j's share: (at + gain j) scale
+            level[j1] -= at * scale
+            slope[j0] += gain * scale
+            slope[j1] -= gain * scale
+    return np.maximum(0.0, np.cumsum(level[:hi - lo]) + np.arange(lo, hi) * np.cumsum(slope[:hi - lo]))
 
 
 def reach(batch: BeamBatch, max_error_m: float) -> npt.NDArray[np.float64]:

@@ -59,8 +59,8 @@ def test_row_bands_within_rows_cover_those_rows_once() -> None:
 @pytest.mark.parametrize("world", ["laboratory", "office"])
 @pytest.mark.parametrize("jobs", [2, 4])
 def test_row_bands_balance_the_cells_the_kernel_updates(world: str, jobs: int) -> None:
-    """Each band's cell updates, counted by the kernel, within 10% of the mean (the estimate
-    from the sectors' circles was 11-52% off on these logs)."""
+    """Each band's cell updates, counted by the kernel, within 5% of the mean (1-4% here; the
+    estimate from the sectors' circles was 11-52% off on these logs)."""
     config = load_config()
     log = read_log(LAB.with_name(f"{world}.csv"), LogOptions(sensor_count=20))
     grid = fuse_logs([log], config).grid
@@ -73,12 +73,13 @@ def test_row_bands_balance_the_cells_the_kernel_updates(world: str, jobs: int) -
                                   rows=rows)
         integration.integrate(chunk)
         cells.append(integration.cells)
-    assert max(cells) <= 1.1 * sum(cells) / jobs
+    assert max(cells) <= 1.05 * sum(cells) / jobs
 
 
 def test_row_work_spreads_each_sector_over_the_rows_the_kernel_walks() -> None:
-    """Per beam: its estimate is its sector's area ω r_max²/2 in cells, spread over exactly the
-    rows sweep.sector_spans walks (beams of every direction, echoes and no-echo readings)."""
+    """Per beam: its estimate is its sector's area ω r_max²/2 in cells, spread over the rows
+    sweep.sector_spans walks (each but the two end rows, where the tent may reach 0, gets a
+    share); beams of every direction, echoes and no-echo readings."""
     rng = np.random.default_rng(4)
     grid = GridGeometry(-0.3, 0.2, 0.05, 400, 400)
     count, eps, width = 300, 0.1, 0.5
@@ -96,7 +97,9 @@ def test_row_work_spreads_each_sector_over_the_rows_the_kernel_walks() -> None:
         j0, j1, _ = sector_spans(spans, sx[k], sy[k], r_max, uy, ux * c - uy * s, uy * c + ux * s,
                                  ux * c + uy * s, uy * c - ux * s, c, grid.origin_x_m, grid.origin_y_m,
                                  grid.resolution_m, grid.width, grid.height, 0, grid.height)
-        assert list(np.flatnonzero(work > 1e-9)) == list(range(j0, j1 + 1))
+        shared = set(np.flatnonzero(work > 1e-9).tolist())
+        assert set(range(j0 + 1, j1)) <= shared <= set(range(j0, j1 + 1))
+        assert np.all(work >= -1e-9)
         assert work.sum() == pytest.approx(width / 2 * (r_max / grid.resolution_m) ** 2 if j1 >= j0 else 0)
 
 

@@ -45,6 +45,7 @@ import argparse
 import dataclasses
 import json
 import math
+import os
 import subprocess
 import sys
 import tempfile
@@ -383,8 +384,13 @@ def report_memory(rows: list[MemoryRow]) -> None:
 class JobsRow:
     resolution_m: float
     jobs: int
-    seconds: float
-    speedup: float
+    seconds: float  # the best round
+    speedup: float  # the median over rounds of one job's time over this row's, in the same round
+
+
+JOBS_ROUNDS = 7
+"""Rounds of the --jobs table: each times every job count once, one after the other, so that a
+burst of other work on the machine lands on a round's pair rather than on one side of the ratio."""
 
 
 def measure_jobs(plan: Plan, config: Config, batch: BeamBatch) -> list[JobsRow]:
@@ -400,31 +406,42 @@ def measure_jobs(plan: Plan, config: Config, batch: BeamBatch) -> list[JobsRow]:
     chunk = BeamChunk(batch, empty, np.empty(0, dtype=np.int64),
                       np.full(len(batch), config.sensors.beam_width_rad),
                       DoorwayReadings(empty, np.empty(0, dtype=np.int64), *[empty] * 6))
+    counts = sorted({1, *range(2, default_jobs() + 1)})
     rows = []
-    for resolution_m in (0.1, 0.02):
+    for resolution_m in (0.1, 0.05, 0.02):
         grid = room_grid(batch, config, resolution_m)
-        states, times = {}, {}
-        for jobs in sorted({1, *range(2, default_jobs() + 1)}):
-            best = math.inf
-            for _ in range(REPEATS):
+        times: dict[int, list[float]] = {jobs: [] for jobs in counts}
+        for _ in range(JOBS_ROUNDS if plan is FULL else 1):
+            states = {}
+            for jobs in counts:
                 tiled = TiledState(INTEGRATORS[config.integrator.method].initial, *grid.shape)
                 integration = Integration(tiled, grid, config, jobs)
                 began = time.perf_counter()
                 integration.integrate(chunk)
-                best = min(best, time.perf_counter() - began)
+                times[jobs].append(time.perf_counter() - began)
                 integration.close()
-            states[jobs], times[jobs] = tiled.dense(), best
-            assert np.array_equal(states[jobs], states[1]), "jobs changed the map"
-            rows.append(JobsRow(resolution_m, jobs, best, times[1] / best))
+                states[jobs] = tiled.dense()
+                assert np.array_equal(states[jobs], states[1]), "jobs changed the map"
+        for jobs in counts:
+            ratios = [one / mine for one, mine in zip(times[1], times[jobs], strict=True)]
+            rows.append(JobsRow(resolution_m, jobs, min(times[jobs]), float(np.median(ratios))))
     return rows
 
 
-def report_jobs(rows: list[JobsRow], readings: int) -> None:
-    print(f"\nfuse --jobs (default config, {readings:,} readings; map identical to one job's)")
-    print(f"{'res m':>5} {'jobs':>4} {'seconds':>8} {'speedup':>7}")
+def report_jobs(rows: list[JobsRow], readings: int, load: tuple[float, float]) -> None:
+    print(f"\nfuse --jobs (default config, {readings:,} readings; map identical to one job's; "
+          f"load average {load[0]:.1f} before, {load[1]:.1f} after)")
+    print(f"{'res m':>5} {'jobs':>4} {'best s':>8} {'speedup':>7}  (median of the rounds' ratios)")
     for row in rows:
         print(f"{row.resolution_m:5.2f} {row.jobs:4d} {row.seconds:8.3f} {row.speedup:6.2f}x")
-    print("target: >= 1.8x on 2 cores")
+    print("target: >= 1.8x on 2 cores (meaningless while other processes keep the cores busy)")
+
+
+def jobs_table(plan: Plan, config: Config, circled: BeamBatch) -> None:
+    jobs_batch = circled[:min(len(circled), 40_000 if plan is FULL else 2_000)]
+    before = os.getloadavg()[0]
+    rows = measure_jobs(plan, config, jobs_batch)
+    report_jobs(rows, len(jobs_batch), (before, os.getloadavg()[0]))
 
 
 def main() -> None:
@@ -432,6 +449,7 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="a smoke run with tiny counts")
     parser.add_argument("--scale-max", type=int, default=None, metavar="N",
                         help="fuse site logs of at most N readings in the growth table (default: all)")
+    parser.add_argument("--jobs-only", action="store_true", help="print the --jobs table only")
     args = parser.parse_args()
     plan = QUICK if args.quick else FULL
     # one core: the kernel is serial today; this keeps it so should it ever use prange
@@ -439,6 +457,9 @@ def main() -> None:
     config = load_config()
     plain = room_workload(plan.readings, config.sensors)
     circled = with_safety_circle(plain, config.sensors, config.safety_circle.window_s)
+    if args.jobs_only:
+        jobs_table(plan, config, circled)
+        return
     progress("kernel vs numpy, every model x integrator ...")
     rows = [measure(model, method, safety, resolution_m, circled if safety else plain, config, plan)
             for resolution_m in plan.numpy_readings
@@ -447,8 +468,7 @@ def main() -> None:
     report(rows, (config.beam.model, config.integrator.method, config.safety_circle.enabled))
     report_roof(measure_roof(), rows)
     progress("--jobs, I/O, memory ...")
-    jobs_batch = circled[:min(len(circled), 40_000 if plan is FULL else 2_000)]
-    report_jobs(measure_jobs(plan, config, jobs_batch), len(jobs_batch))
+    jobs_table(plan, config, circled)
     report_io(measure_io(plan, config))
     report_memory(measure_memory(plan, config))
     sizes = tuple(n for n in (QUICK_SIZES if args.quick else FULL_SIZES)
