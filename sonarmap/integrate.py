@@ -8,9 +8,11 @@ updates (and its decay, which comes just before each of them) then happen in
 exactly the order one thread would make them, and the kernel computes every
 cell from the whole grid's geometry whatever its band, so the result is
 identical bit for bit to one job's, for every integrator, with or without decay.
-The cost is that each thread walks every beam's rows outside its band too; the
-bands are cut where the beams' cells (estimated from their extent) balance.
-The kernel releases the GIL (``nogil``), so threads run in parallel.
+The cost is that each thread repeats every beam's setup (its direction, its rows'
+extent), though it walks only the rows of its own band; the bands are cut where
+the beams' cells (estimated from each sector's shape, :func:`row_work`) balance.
+The kernel releases the GIL (``nogil``), so threads run in parallel; this thread
+runs the first band and a pool the others.
 
 The state is tiled (:mod:`sonarmap.tiles`).  Each kernel call gets a dense window
 of it: the tiles covering the call's beams (their circles' boxes, a cell wider),
