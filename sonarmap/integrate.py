@@ -8,9 +8,11 @@ updates (and its decay, which comes just before each of them) then happen in
 exactly the order one thread would make them, and the kernel computes every
 cell from the whole grid's geometry whatever its band, so the result is
 identical bit for bit to one job's, for every integrator, with or without decay.
-The cost is that each thread walks every beam's rows outside its band too; the
-bands are cut where the beams' cells (estimated from their extent) balance.
-The kernel releases the GIL (``nogil``), so threads run in parallel.
+The cost is that each thread repeats every beam's setup (its direction, its rows'
+extent), though it walks only the rows of its own band; the bands are cut where
+the beams' cells (estimated from each sector's shape, :func:`row_work`) balance.
+The kernel releases the GIL (``nogil``), so threads run in parallel; this thread
+runs the first band and a pool the others.
 
 The state is tiled (:mod:`sonarmap.tiles`).  Each kernel call gets a dense window
 of it: the tiles covering the call's beams (their circles' boxes, a cell wider),
@@ -27,14 +29,16 @@ window would exceed ``max_window_cells`` is split into consecutive runs of beams
 from __future__ import annotations
 
 import functools
-import itertools
+import math
 import os
 import time
 from concurrent.futures import ThreadPoolExecutor
-from typing import Protocol
+from typing import Any, Protocol
 
+import numba
 import numpy as np
 import numpy.typing as npt
+from numba.extending import register_jitable
 
 from sonarmap.batch import BeamBatch, BeamChunk
 from sonarmap.config import Config
@@ -62,30 +66,98 @@ def kernel_constants(config: Config, beam_width_rad: float | None = None,
             float(config.safety_circle.confine), *rows)
 
 
-def row_bands(batch: BeamBatch, grid: GridGeometry, max_error_m: float, jobs: int,
+def row_bands(batch: BeamBatch, grid: GridGeometry, max_error_m: float,
+              beam_width_rad: float | npt.NDArray[np.float64], jobs: int,
               rows: tuple[int, int] | None = None) -> list[tuple[int, int]]:
     """At most ``jobs`` bands of rows [lo, hi) covering ``rows`` (the grid), with about equal work.
 
-    A beam's cells are estimated as its sector's area spread evenly over the rows
-    its circle of radius R + ε spans; only the balance depends on this estimate.
+    The work is :func:`row_work`'s estimate, each cut at the row boundary nearest an equal
+    share; only the balance depends on it, never a cell.  ``beam_width_rad`` is ω, one for
+    all readings or one per reading.
     """
-    height, res = grid.height, grid.resolution_m
-    lo, hi = (0, height) if rows is None else rows
+    lo, hi = (0, grid.height) if rows is None else rows
     if jobs <= 1 or hi - lo < 2 or len(batch) == 0:
         return [(lo, hi)]
-    reach = batch.range_m + max_error_m
-    first = np.clip(np.floor((batch.sensor_y_m - reach - grid.origin_y_m) / res), 0, height - 1)
-    last = np.clip(np.floor((batch.sensor_y_m + reach - grid.origin_y_m) / res), 0, height - 1)
-    first, last = first.astype(np.int64), last.astype(np.int64)
-    per_row = reach * reach / (last - first + 1)  # ∝ area / rows
-    density = np.zeros(height + 1)
-    np.add.at(density, first, per_row)
-    np.add.at(density, last + 1, -per_row)
-    row_work = np.cumsum(density[:height])[lo:hi]
-    done = np.cumsum(row_work)  # work in rows lo..j
-    cuts = lo + np.searchsorted(done, done[-1] * np.arange(1, jobs) / jobs, side="right")
+    done = np.cumsum(row_work(batch, grid, max_error_m, beam_width_rad, (lo, hi)))  # rows lo..j
+    shares = done[-1] * np.arange(1, jobs) / jobs
+    after = np.searchsorted(done, shares, side="right")  # done[after - 1] <= share < done[after]
+    below = np.where(after > 0, done[np.maximum(after - 1, 0)], 0.0)
+    above = done[np.minimum(after, done.size - 1)]
+    cuts = lo + after + (above - shares < shares - below)
     edges = np.unique(np.concatenate([[lo], cuts, [hi]]))
     return [(int(lo), int(hi)) for lo, hi in zip(edges[:-1], edges[1:], strict=True) if hi > lo]
+
+
+def row_work(batch: BeamBatch, grid: GridGeometry, max_error_m: float,
+             beam_width_rad: float | npt.NDArray[np.float64], rows: tuple[int, int]
+             ) -> npt.NDArray[np.float64]:
+    """An estimate of the cells the beams have in each grid row lo <= j < hi (``rows``).
+
+    A beam's cells, its sector's area ω r_max²/2 over Δ², go to the rows whose centres lie
+    between the sector's lowest and highest y (its apex, edge ends and arc poles, as
+    :func:`sonarmap.sweep.sector_y_range`), in proportion to a tent: 0 at those extremes,
+    highest at the middle one of the heights of the apex and the two edge ends.  That is
+    the width profile of the triangle of those three points, which the sector is but for
+    its thin arc cap: a beam along x puts its cells in the few rows of its width, at the
+    apex's height; one along y puts them near its far end.  The directions are float32
+    (numpy vectorises float32 sines); only the balance depends on any of this.
+    """
+    half = np.broadcast_to(0.5 * np.asarray(beam_width_rad, dtype=np.float32), batch.range_m.shape)
+    yaw = batch.sensor_yaw_rad.astype(np.float32)
+    work: npt.NDArray[np.float64] = _spread_over_rows(
+        batch.sensor_y_m, batch.range_m, batch.occ_weight, max_error_m, np.sin(yaw), np.cos(yaw), half,
+        np.cos(half), np.sin(half), grid.origin_y_m, grid.resolution_m, *rows)
+    return work
+
+
+# fastmath: an estimate, which no cell depends on
+@numba.njit(cache=True, nogil=True, error_model="numpy", fastmath=True)
+def _spread_over_rows(sensor_y_m: Any, range_m: Any, occ_weight: Any, max_error_m: float, up: Any,
+                      across: Any, half: Any, cos_half: Any, sin_half: Any, origin_y_m: float,
+                      resolution_m: float, lo: int, hi: int) -> Any:
+    """:func:`row_work`'s sum, from each beam's axis (``across``, ``up``) and half width.
+
+    Each beam adds two linear pieces (rise, fall) to differences of a level and a slope
+    per row: one loop, no array per beam (numpy's temporaries of a call's size cost more
+    in page faults than the arithmetic: they are mapped afresh every call).
+    """
+    level, slope = np.zeros(hi - lo + 1), np.zeros(hi - lo + 1)
+    per_m = 1.0 / resolution_m
+    for k in range(range_m.size):
+        r = _reach(range_m[k], occ_weight[k], max_error_m)
+        left = up[k] * cos_half[k] + across[k] * sin_half[k]  # the edges' y components
+        right = up[k] * cos_half[k] - across[k] * sin_half[k]
+        low = -r if -up[k] >= cos_half[k] else r * min(0.0, left, right)
+        high = r if up[k] >= cos_half[k] else r * max(0.0, left, right)
+        peak = min(max(r * max(min(left, right), min(max(left, right), 0.0)), low), high)
+        # heights in rows from row 0's centre; the rows of centres in [low, high] as sweep.centre_span
+        base = (sensor_y_m[k] - origin_y_m) * per_m - 0.5
+        low, high, peak = base + low * per_m, base + high * per_m, base + peak * per_m
+        first, last = math.ceil(low), math.floor(high)
+        if first > last:
+            continue
+        top = min(max(math.floor(peak), first - 1), last)  # rows first..top rise, top+1..last fall
+        rise, fall = 1.0 / max(peak - low, 1e-9), 1.0 / max(high - peak, 1e-9)
+        tent = ((top - first + 1) * (0.5 * (first + top) - low) * rise
+                + (last - top) * (high - 0.5 * (top + 1 + last)) * fall)  # its sum over the rows
+        if tent <= 0.0:
+            continue
+        scale = half[k] * (r * per_m) ** 2 / tent
+        start, apex, stop = (min(max(first, lo), hi) - lo, min(max(top + 1, lo), hi) - lo,
+                             min(max(last + 1, lo), hi) - lo)
+        for j0, j1, at, gain in ((start, apex, -low * rise, rise), (apex, stop, high * fall, -fall)):
+            level[j0] += at * scale  # row j's share: (at + gain j) scale
+            level[j1] -= at * scale
+            slope[j0] += gain * scale
+            slope[j1] -= gain * scale
+    return np.maximum(0.0, np.cumsum(level[:hi - lo]) + np.arange(lo, hi) * np.cumsum(slope[:hi - lo]))
+
+
+def reach(batch: BeamBatch, max_error_m: float) -> npt.NDArray[np.float64]:
+    """Per beam, r_max (:func:`sonarmap.sweep.reach_m`), or 0 for a beam with no cells."""
+    r_max: npt.NDArray[np.float64] = np.maximum(0.0, np.where(
+        batch.occ_weight > 0.0, batch.range_m + max_error_m, batch.range_m - max_error_m))
+    return r_max
 
 
 MAX_WINDOW_CELLS = 1 << 22
@@ -128,7 +200,7 @@ class Integration:
         self.place = (grid.origin_x_m, grid.origin_y_m, grid.resolution_m)
         self.sweep = build_sweep(config.beam.model, config.integrator.method,
                                  config.safety_circle.enabled)
-        self.pool = ThreadPoolExecutor(self.jobs) if self.jobs > 1 else None
+        self.pool = ThreadPoolExecutor(self.jobs - 1) if self.jobs > 1 else None
         self.cells = 0
         self.kernel_s = 0.0
         started = time.perf_counter()
@@ -163,7 +235,11 @@ class Integration:
 
     def _windows(self, part: BeamBatch) -> list[tuple[int, int, TileBox]]:
         """Consecutive runs [first, last) of the beams with the tiles their sectors can reach."""
-        boxes = beam_tiles(part, self.grid, self.config.sensors.max_error_m, self.state.tile_shift)
+        max_error_m, tile_shift = self.config.sensors.max_error_m, self.state.tile_shift
+        whole = call_tiles(part, self.grid, max_error_m, tile_shift)
+        if (whole[1] - whole[0]) * (whole[3] - whole[2]) <= self.max_window_tiles:
+            return [(0, len(part), whole)]  # the common case, without the search below
+        boxes = beam_tiles(part, self.grid, max_error_m, tile_shift)
         runs, first, ahead = [], 0, 256
         while first < len(part):
             # the boxes of the runs first..k, looking ``ahead`` beams at most (doubled while they
@@ -185,16 +261,17 @@ class Integration:
         return runs
 
     def _call(self, part: BeamBatch, beam_width_rad: float, box: TileBox) -> int:
-        bands = row_bands(part, self.grid, self.config.sensors.max_error_m, self.jobs, self.rows)
+        bands = row_bands(part, self.grid, self.config.sensors.max_error_m, beam_width_rad, self.jobs,
+                          self.rows)
         while True:
             window = self.state.window(box)
             flags = [self._flags() for _ in bands]
             band = functools.partial(self._run, part, beam_width_rad)
-            if self.pool is None or len(bands) == 1:
-                cells = band(bands[0], box, window, flags[0])
-            else:
-                cells = sum(self.pool.map(band, bands, itertools.repeat(box), itertools.repeat(window),
-                                          flags))
+            # this thread takes the first band, the pool the others
+            others = [] if self.pool is None else [
+                self.pool.submit(band, rows, box, window, flagged)
+                for rows, flagged in zip(bands[1:], flags[1:], strict=True)]
+            cells = band(bands[0], box, window, flags[0]) + sum(other.result() for other in others)
             touched = np.bitwise_or.reduce(flags)
             reached = tile_extent(touched)
             if reached is None or within(reached, box):
@@ -218,10 +295,25 @@ def beam_tiles(part: BeamBatch, grid: GridGeometry, max_error_m: float, tile_shi
     of its circle of radius r_max (:func:`sonarmap.sweep.reach_m`) grown by a cell, clipped to
     the grid: a window the beam cannot leave.  The circle's box rather than the sector's: no
     trigonometry per beam, and a call's beams, a ring's, fill about the same union."""
-    r_max = np.maximum(0.0, np.where(part.occ_weight > 0.0, part.range_m + max_error_m,
-                                     part.range_m - max_error_m))
-    x_min, x_max = part.sensor_x_m - r_max, part.sensor_x_m + r_max
-    y_min, y_max = part.sensor_y_m - r_max, part.sensor_y_m + r_max
+    r_max = reach(part, max_error_m)
+    return _box_tiles(part.sensor_x_m - r_max, part.sensor_x_m + r_max, part.sensor_y_m - r_max,
+                      part.sensor_y_m + r_max, grid, tile_shift)
+
+
+def call_tiles(part: BeamBatch, grid: GridGeometry, max_error_m: float, tile_shift: int) -> TileBox:
+    """The union of the boxes of :func:`beam_tiles`, from the circles' extremes (the mapping
+    to tiles is monotonic), without arrays per beam."""
+    extremes = _circles_extremes(part.sensor_x_m, part.sensor_y_m, part.range_m, part.occ_weight,
+                                 max_error_m)
+    x_min, x_max, y_min, y_max = (np.array([value]) for value in extremes)
+    tiles = _box_tiles(x_min, x_max, y_min, y_max, grid, tile_shift)
+    return int(tiles[0, 0]), int(tiles[1, 0]), int(tiles[2, 0]), int(tiles[3, 0])
+
+
+def _box_tiles(x_min: npt.NDArray[np.float64], x_max: npt.NDArray[np.float64],
+               y_min: npt.NDArray[np.float64], y_max: npt.NDArray[np.float64], grid: GridGeometry,
+               tile_shift: int) -> npt.NDArray[np.int64]:
+    """The tiles of boxes (metres) grown by a cell and clipped to the grid, as :func:`beam_tiles`."""
     res = grid.resolution_m
 
     def cells(coord: npt.NDArray[np.float64], origin: float, count: int, grow: int
@@ -235,6 +327,27 @@ def beam_tiles(part: BeamBatch, grid: GridGeometry, max_error_m: float, tile_shi
     boxes: npt.NDArray[np.int64] = np.stack([rows[0] >> tile_shift, (rows[1] >> tile_shift) + 1,
                                              cols[0] >> tile_shift, (cols[1] >> tile_shift) + 1])
     return boxes
+
+
+@numba.njit(cache=True, nogil=True)
+def _circles_extremes(x: Any, y: Any, range_m: Any, occ_weight: Any, max_error_m: float
+                      ) -> tuple[float, float, float, float]:
+    """min(x - r), max(x + r), min(y - r), max(y + r) over the beams' r_max, in the float64
+    operations of :func:`beam_tiles` (so the same numbers)."""
+    x_min, x_max, y_min, y_max = math.inf, -math.inf, math.inf, -math.inf
+    for k in range(range_m.size):
+        r = _reach(range_m[k], occ_weight[k], max_error_m)
+        x_min, x_max = min(x_min, x[k] - r), max(x_max, x[k] + r)
+        y_min, y_max = min(y_min, y[k] - r), max(y_max, y[k] + r)
+    return x_min, x_max, y_min, y_max
+
+
+@register_jitable(inline="always")
+def _reach(range_m: float, occ_weight: float, max_error_m: float) -> float:
+    """:func:`reach` of one beam, for the compiled loops here (numba's cache of this file
+    would not see a change of :func:`sonarmap.sweep.reach_m` in another; the tests hold them
+    equal)."""
+    return max(0.0, range_m + max_error_m if occ_weight > 0.0 else range_m - max_error_m)
 
 
 def tile_extent(touched: npt.NDArray[np.uint8]) -> TileBox | None:
@@ -261,5 +374,5 @@ def default_jobs() -> int:
     return os.cpu_count() or 1
 
 
-__all__ = ["KERNEL_CALL", "MAX_WINDOW_CELLS", "Fusing", "Integration", "beam_tiles", "default_jobs",
-           "kernel_constants", "row_bands"]
+__all__ = ["KERNEL_CALL", "MAX_WINDOW_CELLS", "Fusing", "Integration", "beam_tiles", "call_tiles",
+           "default_jobs", "kernel_constants", "row_bands", "row_work"]
