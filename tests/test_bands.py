@@ -87,16 +87,18 @@ def test_row_work_spreads_each_sector_over_the_rows_the_kernel_walks() -> None:
     sx, sy = rng.uniform(7.0, 8.0, count), rng.uniform(7.0, 13.0, count)
     batch = BeamBatch(sx, sy, rng.uniform(-math.pi, math.pi, count), rng.uniform(0.05, 6.0, count),
                       np.ones(count), np.where(echo, 1.0, 0.0), sx, sy, np.full(count, np.inf))
-    spans = np.zeros((grid.height, 2), dtype=np.int64)
+    spans = np.zeros((3, grid.height), dtype=np.int64)
+    touched = np.zeros((-(-grid.height // 64), -(-grid.width // 64)), dtype=np.uint8)
     for k in range(count):
         beam = batch[k:k + 1]
         work = row_work(beam, grid, eps, width, (0, grid.height))
         yaw, r_max = beam.sensor_yaw_rad[0], max(0.0, reach_m(beam.range_m[0], eps, beam.occ_weight[0]))
         ux, uy = math.cos(yaw), math.sin(yaw)
         c, s = math.cos(width / 2), math.sin(width / 2)
-        j0, j1, _ = sector_spans(spans, sx[k], sy[k], r_max, uy, ux * c - uy * s, uy * c + ux * s,
-                                 ux * c + uy * s, uy * c - ux * s, c, grid.origin_x_m, grid.origin_y_m,
-                                 grid.resolution_m, grid.width, grid.height, 0, grid.height)
+        j0, j1, _ = sector_spans(spans, touched, sx[k], sy[k], r_max, uy, ux * c - uy * s,
+                                 uy * c + ux * s, ux * c + uy * s, uy * c - ux * s, c, grid.origin_x_m,
+                                 grid.origin_y_m, grid.resolution_m, grid.width, grid.height, 0,
+                                 grid.height, 6, 0, 0, grid.height, grid.width)
         shared = set(np.flatnonzero(work > 1e-9).tolist())
         assert set(range(j0 + 1, j1)) <= shared <= set(range(j0, j1 + 1))
         assert np.all(work >= -1e-9)
