@@ -73,3 +73,39 @@ def test_a_critical_angle_wider_than_the_half_lobe_still_bounds_the_opening() ->
     found = opening_cells(recognition(102.0), GRID, OMEGA, math.radians(20.0), EPS)
     xs = sorted(set(np.round(found.x_m, 2).tolist()))
     assert xs[0] == 1.55 and xs[-1] == 2.15
+
+
+def _crosses_every_cell(x, y, yaw, ranges, width, echo, opening, eps) -> list[bool]:
+    """The definition, echo by echo and cell by cell."""
+    found = []
+    for k in range(ranges.size):
+        dx, dy = opening.x_m - x[k], opening.y_m - y[k]
+        delta = np.hypot(dx, dy)
+        inside = (np.abs(delta - ranges[k]) <= eps) & (
+            math.cos(yaw[k]) * dx + math.sin(yaw[k]) * dy > delta * math.cos(width[k] / 2))
+        found.append(bool(echo[k] and inside.any()))
+    return found
+
+
+def test_binned_crossing_equals_every_echo_against_every_cell() -> None:
+    """Openings spread over a site (cells filed in bins of 1 m, and of more where they spread
+    over more than 1,024 bins) and echoes of every direction, near them and far."""
+    from sonarmap.heuristics.openings import Openings
+
+    rng = np.random.default_rng(11)
+    for extent in (3.0, 60.0, 3000.0):
+        centres = rng.uniform(0.0, extent, (12, 2))
+        offsets = rng.uniform(-0.5, 0.5, (12, 40, 2))
+        cells_xy = (centres[:, None, :] + offsets).reshape(-1, 2)
+        opening = Openings(cells_xy[:, 0].copy(), cells_xy[:, 1].copy())
+        n = 3000
+        near = centres[rng.integers(0, 12, n)] + rng.uniform(-7.0, 7.0, (n, 2))
+        x, y = near[:, 0].copy(), near[:, 1].copy()
+        yaw = rng.uniform(-math.pi, math.pi, n)
+        ranges = rng.uniform(0.05, 7.0, n)
+        width = rng.choice([OMEGA, math.radians(60.0), math.radians(170.0)], n)
+        echo = rng.random(n) < 0.9
+        found = crosses_opening(x, y, yaw, ranges, width, echo, opening, EPS)
+        expected = _crosses_every_cell(x, y, yaw, ranges, width, echo, opening, EPS)
+        assert found.tolist() == expected
+        assert 0 < sum(expected) < n

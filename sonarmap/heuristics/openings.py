@@ -92,26 +92,81 @@ def opening_cells(readings: DoorwayReadings, grid: GridGeometry, beam_width_rad:
                     grid.origin_y_m + (rows + 0.5).astype(np.float64) * res)
 
 
+BIN_M = 1.0
+"""Side of the square bins the opening cells are filed in, so that an echo is tested against the
+cells near its arc only (every cell against every echo grew with the log's length squared)."""
+MAX_BINS_A_SIDE = 1024
+
+
 def crosses_opening(sensor_x_m: FloatArray, sensor_y_m: FloatArray, sensor_yaw_rad: FloatArray,
                     range_m: FloatArray, beam_width_rad: FloatArray, echo: npt.NDArray[np.bool_],
                     openings: Openings, max_error_m: float) -> npt.NDArray[np.bool_]:
-    """Which echoes' occupancy bands (|δ - R| <= ε inside the lobe) hold an opening cell's centre."""
+    """Which echoes' occupancy bands (|δ - R| <= ε inside the lobe) hold an opening cell's centre.
+
+    The cells are filed in bins of :data:`BIN_M` (larger where the openings spread over more
+    than :data:`MAX_BINS_A_SIDE` of them); an echo is tested against the cells of the bins its
+    band's bounding box meets, so the cost grows with the echoes, not with echoes × cells.
+    """
     out = np.zeros(range_m.shape, dtype=bool)
     if len(openings):
+        x0, y0 = float(openings.x_m.min()), float(openings.y_m.min())
+        extent = max(float(openings.x_m.max()) - x0, float(openings.y_m.max()) - y0)
+        side = max(BIN_M, extent / (MAX_BINS_A_SIDE - 1))
+        bx = np.floor((openings.x_m - x0) / side).astype(np.int64)
+        by = np.floor((openings.y_m - y0) / side).astype(np.int64)
+        nbx, nby = int(bx.max()) + 1, int(by.max()) + 1
+        ids = by * nbx + bx
+        order = np.argsort(ids, kind="stable")
+        starts = np.searchsorted(ids[order], np.arange(nbx * nby + 1))
         _crossing(sensor_x_m, sensor_y_m, sensor_yaw_rad, np.where(echo, range_m, np.nan),
-                  0.5 * beam_width_rad, openings.x_m, openings.y_m, max_error_m, out)
+                  0.5 * beam_width_rad, openings.x_m[order], openings.y_m[order], x0, y0, side,
+                  nbx, nby, starts, max_error_m, out)
     return out
 
 
 @numba.njit(cache=True, nogil=True)
-def _crossing(sensor_x, sensor_y, yaw, range_m, half_width, cell_x, cell_y, max_error, out):  # type: ignore[no-untyped-def]
-    """out[k]: some cell centre lies within ε of R_k and inside k's lobe (NaN R_k: none)."""
+def _crossing(sensor_x, sensor_y, yaw, range_m, half_width, cell_x, cell_y, x0, y0, side, nbx,  # type: ignore[no-untyped-def]
+              nby, starts, max_error, out):
+    """out[k]: some cell centre lies within ε of R_k and inside k's lobe (NaN R_k: none); the
+    cells sorted by bin, those of bin b at starts[b]..starts[b + 1]."""
+    margin = 1e-6  # the box is grown by far more than its rounding
     for k in range(range_m.size):
+        r = range_m[k]
+        if math.isnan(r):
+            continue
         ux, uy = math.cos(yaw[k]), math.sin(yaw[k])
-        for c in range(cell_x.size):
-            dx, dy = cell_x[c] - sensor_x[k], cell_y[c] - sensor_y[k]
-            delta = math.sqrt(dx * dx + dy * dy)
-            if abs(delta - range_m[k]) <= max_error and ux * dx + uy * dy > delta * math.cos(
-                    half_width[k]):
-                out[k] = True
+        # the band's bounding box: its four corners and the outer arc's poles inside the lobe
+        outer, inner = r + max_error, max(r - max_error, 0.0)
+        lo_x = hi_x = sensor_x[k] + inner * ux
+        lo_y = hi_y = sensor_y[k] + inner * uy
+        for edge in (-half_width[k], half_width[k]):
+            ex, ey = math.cos(yaw[k] + edge), math.sin(yaw[k] + edge)
+            for radius in (inner, outer):
+                lo_x, hi_x = min(lo_x, sensor_x[k] + radius * ex), max(hi_x, sensor_x[k] + radius * ex)
+                lo_y, hi_y = min(lo_y, sensor_y[k] + radius * ey), max(hi_y, sensor_y[k] + radius * ey)
+        cos_half = math.cos(half_width[k])
+        if ux >= cos_half - 1e-12:
+            hi_x = sensor_x[k] + outer
+        if -ux >= cos_half - 1e-12:
+            lo_x = sensor_x[k] - outer
+        if uy >= cos_half - 1e-12:
+            hi_y = sensor_y[k] + outer
+        if -uy >= cos_half - 1e-12:
+            lo_y = sensor_y[k] - outer
+        i0 = max(int(math.floor((lo_x - margin - x0) / side)), 0)
+        i1 = min(int(math.floor((hi_x + margin - x0) / side)), nbx - 1)
+        j0 = max(int(math.floor((lo_y - margin - y0) / side)), 0)
+        j1 = min(int(math.floor((hi_y + margin - y0) / side)), nby - 1)
+        for j in range(j0, j1 + 1):
+            for i in range(i0, i1 + 1):
+                b = j * nbx + i
+                for c in range(starts[b], starts[b + 1]):
+                    dx, dy = cell_x[c] - sensor_x[k], cell_y[c] - sensor_y[k]
+                    delta = math.sqrt(dx * dx + dy * dy)
+                    if abs(delta - r) <= max_error and ux * dx + uy * dy > delta * cos_half:
+                        out[k] = True
+                        break
+                if out[k]:
+                    break
+            if out[k]:
                 break
