@@ -35,17 +35,15 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any, Protocol
 
-import numba
 import numpy as np
 import numpy.typing as npt
-from numba.extending import register_jitable
 
 from sonarmap.batch import BeamBatch, BeamChunk
 from sonarmap.config import Config
 from sonarmap.decay import decay_parameters
 from sonarmap.grid import GridGeometry
 from sonarmap.integrators import State
-from sonarmap.sweep import build_sweep
+from sonarmap.sweep import build_sweep, cached_kernel, reach_m
 from sonarmap.tiles import TileBox, TiledState
 
 KERNEL_CALL = 20_000
@@ -111,7 +109,7 @@ def row_work(batch: BeamBatch, grid: GridGeometry, max_error_m: float,
 
 
 # fastmath: an estimate, which no cell depends on
-@numba.njit(cache=True, nogil=True, error_model="numpy", fastmath=True)
+@cached_kernel(nogil=True, error_model="numpy", fastmath=True)
 def _spread_over_rows(sensor_y_m: Any, range_m: Any, occ_weight: Any, max_error_m: float, up: Any,
                       across: Any, half: Any, cos_half: Any, sin_half: Any, origin_y_m: float,
                       resolution_m: float, lo: int, hi: int) -> Any:
@@ -124,7 +122,7 @@ def _spread_over_rows(sensor_y_m: Any, range_m: Any, occ_weight: Any, max_error_
     level, slope = np.zeros(hi - lo + 1), np.zeros(hi - lo + 1)
     per_m = 1.0 / resolution_m
     for k in range(range_m.size):
-        r = _reach(range_m[k], occ_weight[k], max_error_m)
+        r = max(0.0, reach_m(range_m[k], max_error_m, occ_weight[k]))
         left = up[k] * cos_half[k] + across[k] * sin_half[k]  # the edges' y components
         right = up[k] * cos_half[k] - across[k] * sin_half[k]
         low = -r if -up[k] >= cos_half[k] else r * min(0.0, left, right)
@@ -329,25 +327,17 @@ def _box_tiles(x_min: npt.NDArray[np.float64], x_max: npt.NDArray[np.float64],
     return boxes
 
 
-@numba.njit(cache=True, nogil=True)
+@cached_kernel(nogil=True)
 def _circles_extremes(x: Any, y: Any, range_m: Any, occ_weight: Any, max_error_m: float
                       ) -> tuple[float, float, float, float]:
     """min(x - r), max(x + r), min(y - r), max(y + r) over the beams' r_max, in the float64
     operations of :func:`beam_tiles` (so the same numbers)."""
     x_min, x_max, y_min, y_max = math.inf, -math.inf, math.inf, -math.inf
     for k in range(range_m.size):
-        r = _reach(range_m[k], occ_weight[k], max_error_m)
+        r = max(0.0, reach_m(range_m[k], max_error_m, occ_weight[k]))
         x_min, x_max = min(x_min, x[k] - r), max(x_max, x[k] + r)
         y_min, y_max = min(y_min, y[k] - r), max(y_max, y[k] + r)
     return x_min, x_max, y_min, y_max
-
-
-@register_jitable(inline="always")
-def _reach(range_m: float, occ_weight: float, max_error_m: float) -> float:
-    """:func:`reach` of one beam, for the compiled loops here (numba's cache of this file
-    would not see a change of :func:`sonarmap.sweep.reach_m` in another; the tests hold them
-    equal)."""
-    return max(0.0, range_m + max_error_m if occ_weight > 0.0 else range_m - max_error_m)
 
 
 def tile_extent(touched: npt.NDArray[np.uint8]) -> TileBox | None:

@@ -420,8 +420,18 @@ def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: boo
             cells += count
         return cells
 
-    with _kernel_cache_dir():
-        return numba.njit(cache=True, nogil=True, error_model="numpy", fastmath=_FASTMATH)(sweep)
+    kernel: Sweep = cached_kernel(nogil=True, error_model="numpy", fastmath=_FASTMATH)(sweep)
+    return kernel
+
+
+def cached_kernel(**options: Any) -> Callable[[Callable[..., Any]], Any]:
+    """``numba.njit(cache=True, **options)`` with the walker's cache directory, named after the
+    package's sources (:func:`_kernel_cache_dir`): for compiled code that inlines functions of
+    other files, whose edits numba's own cache would not see."""
+    def decorate(function: Callable[..., Any]) -> Any:
+        with _kernel_cache_dir():
+            return numba.njit(cache=True, **options)(function)
+    return decorate
 
 
 def whole_grid(state: npt.NDArray[np.float32], tile_shift: int = TILE_SHIFT) -> tuple[Any, ...]:
