@@ -97,11 +97,11 @@ def gap_cuts(x0: float, dy: float, resolution_m: float, n: int, empty_end_m: flo
 
 
 @register_jitable(inline='always')
-def place_row_evidence(work: Any, sources: tuple[int, int], out: Any, p: int, q: int, n: int,
-                       cuts: Any, j: int, gap_evidence: tuple[Any, Any]) -> int:
+def place_row_evidence(work: Any, sources: tuple[int, int], targets: tuple[int, int], p: int,
+                       q: int, n: int, cuts: Any, j: int, gap_evidence: tuple[Any, Any]) -> int:
     """Lay one row's evidence out in row order: its cells outside the gap from the flat run
-    at ``p`` of rows ``sources`` of ``work``, the gap's constant inside, into out[0:2] at
-    ``q``; ``cuts[j]`` are the row's cuts.  Returns the flat run's offset after the row.
+    at ``p`` of rows ``sources``, the gap's constant inside, into rows ``targets`` at ``q``;
+    ``cuts[j]`` are the row's cuts.  Returns the flat run's offset after the row.
 
     Indexed with unsigned integers, not through views (whose reference counts, atomic
     operations, the compiler keeps in these loops): numba then knows no index is negative.
@@ -114,14 +114,15 @@ def place_row_evidence(work: Any, sources: tuple[int, int], out: Any, p: int, q:
         to, start = np.uint64(q), np.uint64(p)
         for layer in range(2):
             # each a whole number of vectors long; the next piece overwrites the excess
+            target = targets[layer]
             if piece % 2 == 1:
                 value = gap_evidence[layer]
                 for t in range(padded):
-                    out[layer, to + np.uint64(t)] = value
+                    work[target, to + np.uint64(t)] = value
             else:
                 source = sources[layer]
                 for t in range(padded):
-                    out[layer, to + np.uint64(t)] = work[source, start + np.uint64(t)]
+                    work[target, to + np.uint64(t)] = work[source, start + np.uint64(t)]
         q += cells
         if piece % 2 == 0:
             p += cells

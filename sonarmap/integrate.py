@@ -28,6 +28,7 @@ window would exceed ``max_window_cells`` is split into consecutive runs of beams
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import time
@@ -42,7 +43,6 @@ from sonarmap.config import Config
 from sonarmap.decay import decay_parameters
 from sonarmap.grid import GridGeometry
 from sonarmap.integrators import State
-from sonarmap.phases import KernelArguments, TwoPhases
 from sonarmap.sweep import build_sweep, cached_kernel, reach_m
 from sonarmap.tiles import TileBox, TiledState
 
@@ -199,32 +199,26 @@ class Integration:
         self.sweep = build_sweep(config.beam.model, config.integrator.method,
                                  config.safety_circle.enabled)
         self.pool = ThreadPoolExecutor(self.jobs - 1) if self.jobs > 1 else None
-        self.phases = None if self.pool is None else TwoPhases(
-            config.beam.model, config.integrator.method, config.safety_circle.enabled, self.jobs,
-            self.pool)
         self.cells = 0
         self.kernel_s = 0.0
         started = time.perf_counter()
         empty = np.empty(0)
-        self._call(BeamBatch(*[empty] * len(BeamBatch.__dataclass_fields__)),
-                   config.sensors.beam_width_rad, (0, 1, 0, 1))  # compiles, or loads from numba's cache
+        self._run(BeamBatch(*[empty] * len(BeamBatch.__dataclass_fields__)), None,
+                  (0, grid.height), (0, 1, 0, 1), self.state.window((0, 1, 0, 1)),
+                  self._flags())  # compiles, or loads from numba's cache
         self.compile_s = time.perf_counter() - started
 
     def _flags(self) -> npt.NDArray[np.uint8]:
         return np.zeros((self.state.tile_rows, self.state.tile_cols), dtype=np.uint8)
 
-    def _arguments(self, part: BeamBatch, beam_width_rad: float, box: TileBox, window: State
-                   ) -> KernelArguments:
-        """The kernel's arguments for ``part`` on ``window`` (of tiles ``box``), given a row band
-        and a ``touched``."""
-        arrays = tuple(getattr(part, name) for name in BeamBatch.__dataclass_fields__)
+    def _run(self, part: BeamBatch, beam_width_rad: float | None, rows: tuple[int, int],
+             box: TileBox, window: State, touched: npt.NDArray[np.uint8]) -> int:
+        arrays = (getattr(part, name) for name in BeamBatch.__dataclass_fields__)
         tile = self.state.tile
-        offsets = (box[0] * tile, box[2] * tile, self.grid.height, self.grid.width)
-
-        def arguments(rows: tuple[int, int], touched: npt.NDArray[np.uint8]) -> tuple[Any, ...]:
-            return (window, *self.place, *arrays, *kernel_constants(self.config, beam_width_rad, rows),
-                    *offsets, touched, self.state.tile_shift)
-        return arguments
+        return int(self.sweep(window, *self.place, *arrays,
+                              *kernel_constants(self.config, beam_width_rad, rows),
+                              box[0] * tile, box[2] * tile, self.grid.height, self.grid.width,
+                              touched, self.state.tile_shift))
 
     def integrate(self, chunk: BeamChunk) -> None:
         """Fuse the beams of ``chunk``, in order."""
@@ -265,19 +259,17 @@ class Integration:
         return runs
 
     def _call(self, part: BeamBatch, beam_width_rad: float, box: TileBox) -> int:
-        rows = self.rows or (0, self.grid.height)
-        sensor = (beam_width_rad, self.config.sensors.max_error_m, self.grid.resolution_m)
-        bands = row_bands(part, self.grid, sensor[1], beam_width_rad, self.jobs, rows)
+        bands = row_bands(part, self.grid, self.config.sensors.max_error_m, beam_width_rad, self.jobs,
+                          self.rows)
         while True:
             window = self.state.window(box)
-            arguments = self._arguments(part, beam_width_rad, box, window)
-            flags = [self._flags() for _ in range(self.jobs)]
-            if self.phases is None:
-                cells = int(self.sweep(*arguments(rows, flags[0])))
-            else:
-                cells = self.phases.run(arguments, part.range_m, part.occ_weight, sensor,
-                                        (window.shape[1], window.shape[2]), self.grid.height, rows,
-                                        bands, flags)
+            flags = [self._flags() for _ in bands]
+            band = functools.partial(self._run, part, beam_width_rad)
+            # this thread takes the first band, the pool the others
+            others = [] if self.pool is None else [
+                self.pool.submit(band, rows, box, window, flagged)
+                for rows, flagged in zip(bands[1:], flags[1:], strict=True)]
+            cells = band(bands[0], box, window, flags[0]) + sum(other.result() for other in others)
             touched = np.bitwise_or.reduce(flags)
             reached = tile_extent(touched)
             if reached is None or within(reached, box):

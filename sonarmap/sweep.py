@@ -298,124 +298,6 @@ _FASTMATH = {"contract", "arcp", "nsz"}
 
 
 @functools.cache
-def beam_pieces(model: BeamModelName, method: IntegratorName, safety_circle: bool = False
-                ) -> tuple[Any, Any]:
-    """The walker's work on one reading, in the two pieces every kernel of one beam model,
-    integrator and safety circle inlines (:func:`build_sweep`; :mod:`sonarmap.phases`).
-
-    ``beam_evidence(work, out, base, spans, cuts, touched, reading, sensor, grid)`` finds the
-    beam's cells (:func:`sector_spans`, which marks ``touched`` and fills ``spans``),
-    evaluates the beam model's f_E, f_O of all of them in one flat loop the compiler
-    vectorises, with the integrator's evidence (in a second loop if the integrator's
-    ``long_evidence``), and writes evidence 0 and 1 of the cells, row after row, to
-    out[0:2, base:] (the :data:`LANES` after them are overwritten too).  It touches no
-    state.  ``work`` (7 rows) is its scratch: the geometry of :func:`fill_geometry`, then,
-    for a beam with a gap (:mod:`sonarmap.gap`), the evidence of the cells outside it.
-    ``reading`` is (sx, sy, yaw, R, empty weight, occupancy weight, M); ``sensor`` is
-    (cos ω/2, sin ω/2, ω, ε, c, confine to the safety circle); ``grid`` is (origin x,
-    origin y, Δ, width, height, row_lo, row_hi, tile_shift, row_offset, col_offset,
-    window rows, window columns).  Returns (j0, j1, cells) of :func:`sector_spans`.
-
-    ``update_row(flat, evidence, start, at, n, first, j, robot_x_m, robot_y_m, grid, decay)``
-    integrates the evidence of n cells, evidence[0:2, start:], into the window's cells at
-    flat offsets at.., the grid's row j from column ``first``; with decay = (amplitude,
-    1/2σ²) and an amplitude > 0, each cell decays (:mod:`sonarmap.decay`) just before its
-    update.  The loops are indexed with unsigned integers (numba wraps negative signed
-    ones, and a strided view would hide that a row is contiguous), so they vectorise.
-    """
-    emptiness = safety_emptiness32 if safety_circle else BEAM_MODELS[model].emptiness32
-    occupancy = BEAM_MODELS[model].occupancy32
-    evidence = INTEGRATORS[method].evidence32
-    update = INTEGRATORS[method].update
-    forget = INTEGRATORS[method].decay
-    separate = INTEGRATORS[method].long_evidence
-
-    @register_jitable(inline='always')
-    def beam_evidence(work, out, base, spans, cuts, touched, reading, sensor, grid):  # type: ignore[no-untyped-def]
-        sx, sy, yaw, r, empty_weight, occ_weight, safe_radius_m = reading
-        cos_half, sin_half, beam_width_rad, max_error_m, max_confidence, confine = sensor
-        (origin_x_m, origin_y_m, resolution_m, width, height, row_lo, row_hi, tile_shift,
-         row_offset, col_offset, rows, cols) = grid
-        # the edges' directions from the axis' by the angle-sum identities: one sincos per
-        # reading instead of three
-        ux, uy = math.cos(yaw), math.sin(yaw)
-        lx, ly = ux * cos_half - uy * sin_half, uy * cos_half + ux * sin_half
-        rx, ry = ux * cos_half + uy * sin_half, uy * cos_half - ux * sin_half
-        j0, j1, count = sector_spans(spans, touched, sx, sy, reach_m(r, max_error_m, occ_weight), uy,
-                                     lx, ly, rx, ry, cos_half, origin_x_m, origin_y_m, resolution_m,
-                                     width, height, row_lo, row_hi, tile_shift, row_offset, col_offset,
-                                     rows, cols)
-        if count == 0:  # none of its cells in this band and window: the rest would find none either
-            return j0, j1, count
-        end = empty_region_end_m(r, max_error_m, safe_radius_m, safety_circle and confine != 0.0)
-        gap_end = r - max_error_m
-        if not gap_pays(end, gap_end, beam_width_rad, resolution_m, j1 - j0 + 1):
-            gap_end = -1.0  # fill_geometry then takes every cell
-        kept = fill_geometry(work, spans, cuts, j0, j1, sx, sy, ux, uy, r, end, gap_end,
-                             empty_weight, origin_x_m, origin_y_m, resolution_m)
-        width32, error32, confidence32 = F32(beam_width_rad), F32(max_error_m), F32(max_confidence)
-        r32, m32, wo32 = F32(r), F32(safe_radius_m), F32(occ_weight)
-        # a beam without a gap has its cells' evidence in row order straight away
-        flat_out, ev0, ev1, at = (out, 0, 1, np.uint64(base)) if kept == count else (
-            work, 5, 6, np.uint64(0))
-        for q in range(padded_count(kept)):  # the vectorised loops: float32, no state, no branches
-            cell = at + np.uint64(q)
-            delta = math.sqrt(work[0, q])
-            # tan(θ/2) = cross/(δ + dot) and δ - R = (δ² - R²)/(δ + R), for one division
-            half_tan, offset = two_quotients32(work[1, q], delta + work[2, q], work[3, q], delta + r32)
-            an = angular32(bearing_of_half_tangent32(half_tan), width32)
-            f_empty = work[4, q] * an * emptiness(delta, r32, error32, m32)
-            f_occ = wo32 * an * occupancy(offset, r32, error32)
-            if separate:
-                flat_out[ev0, cell], flat_out[ev1, cell] = f_empty, f_occ
-            else:
-                flat_out[ev0, cell], flat_out[ev1, cell] = evidence(f_empty, f_occ, confidence32)
-        # a loop of its own for a long evidence: one chain of dependent divisions and
-        # polynomials per cell is too long for the processor to overlap enough cells
-        if separate:
-            for q in range(padded_count(kept)):
-                cell = at + np.uint64(q)
-                flat_out[ev0, cell], flat_out[ev1, cell] = evidence(flat_out[ev0, cell],
-                                                                    flat_out[ev1, cell], confidence32)
-        if kept < count:
-            gap_evidence = evidence(F32(0.0), F32(0.0), confidence32)
-            p, q = 0, base
-            for j in range(j0, j1 + 1):
-                n = max(spans[1, j] - spans[0, j] + 1, 0)
-                p = place_row_evidence(work, (5, 6), out, p, q, n, cuts, j, gap_evidence)
-                q += n
-        return j0, j1, count
-
-    @register_jitable(inline='always')
-    def update_row(flat, evidence, start, at, n, first, j, robot_x_m, robot_y_m, grid, decay):  # type: ignore[no-untyped-def]
-        origin_x_m, origin_y_m, resolution_m = grid[0], grid[1], grid[2]
-        amplitude, inv_two_sigma_sq = decay
-        at, start = np.uint64(at), np.uint64(start)
-        if amplitude > 0.0:
-            x0 = origin_x_m + (first + 0.5) * resolution_m - robot_x_m
-            dy = origin_y_m + (j + 0.5) * resolution_m - robot_y_m
-            for t in range(n):
-                dx = x0 + t * resolution_m
-                forget(flat, 0, at + np.uint64(t),
-                       decay_multiplier(dx * dx + dy * dy, amplitude, inv_two_sigma_sq))
-        for t in range(n):
-            cell = start + np.uint64(t)
-            update(flat, 0, at + np.uint64(t), evidence[0, cell], evidence[1, cell])
-
-    return beam_evidence, update_row
-
-
-@register_jitable
-def work_cells(range_m: Any, occ_weight: Any, max_error_m: float, beam_width_rad: float,
-               resolution_m: float, window_cells: int) -> int:
-    """Cells of scratch :func:`beam_pieces`' ``beam_evidence`` needs for any of these readings."""
-    longest = 0.0
-    for k in range(range_m.size):
-        longest = max(longest, reach_m(range_m[k], max_error_m, occ_weight[k]))
-    return min(max_sector_cells(longest, beam_width_rad, resolution_m), window_cells) + LANES
-
-
-@functools.cache
 def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: bool = False
                 ) -> Sweep:
     """The compiled cone walker for one beam model, one integrator, with or without the safety circle.
@@ -433,14 +315,21 @@ def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: boo
     inside the window or not (:func:`sector_spans`).  Cells are computed from the
     whole grid's geometry whatever the band and the window, so kernels given
     disjoint bands or windows of one grid, in any order or at once, update every
-    cell exactly as one kernel given all of it does.  Per reading it computes the
-    beam's evidence, then updates the cells row by row (:func:`beam_pieces`); decay
-    (see :mod:`sonarmap.decay`) is applied to each cell just before its update when
-    ``decay_amplitude > 0``.  With ``safety_circle`` every reading's emptiness is
+    cell exactly as one kernel given all of it does.  Per reading it finds the beam's cells
+    (:func:`sector_spans`), evaluates the beam model's f_E, f_O of all of them
+    in one flat loop the compiler vectorises, with the integrator's evidence (in a second
+    loop if the integrator's ``long_evidence``), then updates the cells row by row
+    (vectorised too); decay (see :mod:`sonarmap.decay`) is applied to each cell just
+    before its update when ``decay_amplitude > 0``.  With ``safety_circle`` every reading's emptiness is
     the safety circle's (§4), e^{-δ/M} with its ``safe_radius_m`` M, instead of the
     model's; the choice is made when compiling, not per cell.
     """
-    beam_evidence, update_row = beam_pieces(model, method, safety_circle)
+    emptiness = safety_emptiness32 if safety_circle else BEAM_MODELS[model].emptiness32
+    occupancy = BEAM_MODELS[model].occupancy32
+    evidence = INTEGRATORS[method].evidence32
+    update = INTEGRATORS[method].update
+    forget = INTEGRATORS[method].decay
+    separate = INTEGRATORS[method].long_evidence
 
     def sweep(state, origin_x_m, origin_y_m, resolution_m, sensor_x_m, sensor_y_m,  # type: ignore[no-untyped-def]
               sensor_yaw_rad, range_m, empty_weight, occ_weight, robot_x_m, robot_y_m,
@@ -448,34 +337,86 @@ def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: boo
               decay_inv_two_sigma_sq, confine_to_safety_circle, row_lo, row_hi, row_offset,
               col_offset, height, width, touched, tile_shift):
         prefer_widest_vectors()  # type: ignore[call-arg]  # 512-bit vectors where the CPU has them
-        sensor = (math.cos(0.5 * beam_width_rad), math.sin(0.5 * beam_width_rad), beam_width_rad,
-                  max_error_m, max_confidence, confine_to_safety_circle)
-        grid = (origin_x_m, origin_y_m, resolution_m, width, height, row_lo, row_hi, tile_shift,
-                row_offset, col_offset, state.shape[1], state.shape[2])
-        decay = (decay_amplitude, decay_inv_two_sigma_sq)
+        # the edges' directions from the axis' by the angle-sum identities: one sincos per
+        # reading instead of three
+        cos_half, sin_half = math.cos(0.5 * beam_width_rad), math.sin(0.5 * beam_width_rad)
+        width32, error32, confidence32 = F32(beam_width_rad), F32(max_error_m), F32(max_confidence)
         spans = np.zeros((3, height), dtype=np.int64)
         cuts = np.zeros((height, 4), dtype=np.int64)
-        # allocated once, so the loop over a beam's cells stays free of allocation (and
-        # vectorises); zeros, not garbage: the padding past a beam's last row is computed
-        # too, and a subnormal there would slow the vector units
-        size = work_cells(range_m, occ_weight, max_error_m, beam_width_rad, resolution_m,
-                          height * width)
-        work = np.zeros((7, size), dtype=np.float32)
-        out = np.zeros((2, size), dtype=np.float32)
-        flat = state.reshape(state.shape[0], 1, state.shape[1] * state.shape[2])  # a view: C-contiguous
+        gap_evidence = evidence(F32(0.0), F32(0.0), confidence32)
+        longest = 0.0
+        for k in range(range_m.size):
+            longest = max(longest, reach_m(range_m[k], max_error_m, occ_weight[k]))
+        # per beam cell: the geometry of fill_geometry, then evidence 0 and 1 in row order,
+        # then (for a beam with a gap) evidence 0 and 1 of the cells outside it; allocated
+        # once, so the loop over a beam's cells stays free of allocation (and vectorises)
+        # (zeros, not garbage: the padding past a beam's last row is computed too, and a
+        # subnormal there would slow the vector units)
+        work = np.zeros((9, min(max_sector_cells(longest, beam_width_rad, resolution_m),
+                                height * width) + LANES), dtype=np.float32)
+        cols = state.shape[2]
+        flat = state.reshape(state.shape[0], 1, state.shape[1] * cols)  # a view: state is C-contiguous
         cells = 0
         for k in range(range_m.size):
-            j0, j1, count = beam_evidence(
-                work, out, 0, spans, cuts, touched,
-                (sensor_x_m[k], sensor_y_m[k], sensor_yaw_rad[k], range_m[k], empty_weight[k],
-                 occ_weight[k], safe_radius_m[k]), sensor, grid)
-            done = 0  # cells updated so far: evidence 0 and 1 of the next are at done
+            sx, sy, yaw, r = sensor_x_m[k], sensor_y_m[k], sensor_yaw_rad[k], range_m[k]
+            ux, uy = math.cos(yaw), math.sin(yaw)
+            lx, ly = ux * cos_half - uy * sin_half, uy * cos_half + ux * sin_half
+            rx, ry = ux * cos_half + uy * sin_half, uy * cos_half - ux * sin_half
+            j0, j1, count = sector_spans(spans, touched, sx, sy, reach_m(r, max_error_m, occ_weight[k]),
+                                         uy, lx, ly, rx, ry, cos_half, origin_x_m, origin_y_m,
+                                         resolution_m, width, height, row_lo, row_hi, tile_shift,
+                                         row_offset, col_offset, state.shape[1], state.shape[2])
+            end = empty_region_end_m(r, max_error_m, safe_radius_m[k],
+                                     safety_circle and confine_to_safety_circle != 0.0)
+            gap_end = r - max_error_m
+            if not gap_pays(end, gap_end, beam_width_rad, resolution_m, j1 - j0 + 1):
+                gap_end = -1.0  # fill_geometry then takes every cell
+            kept = fill_geometry(work, spans, cuts, j0, j1, sx, sy, ux, uy, r, end, gap_end,
+                                 empty_weight[k], origin_x_m, origin_y_m, resolution_m)
+            ev0, ev1 = (5, 6) if kept == count else (7, 8)
+            r32, m32, wo32 = F32(r), F32(safe_radius_m[k]), F32(occ_weight[k])
+            for q in range(padded_count(kept)):  # the vectorised loops: float32, no state, no branches
+                delta = math.sqrt(work[0, q])
+                # tan(θ/2) = cross/(δ + dot) and δ - R = (δ² - R²)/(δ + R), for one division
+                half_tan, offset = two_quotients32(work[1, q], delta + work[2, q], work[3, q],
+                                                   delta + r32)
+                an = angular32(bearing_of_half_tangent32(half_tan), width32)
+                f_empty = work[4, q] * an * emptiness(delta, r32, error32, m32)
+                f_occ = wo32 * an * occupancy(offset, r32, error32)
+                if separate:
+                    work[ev0, q], work[ev1, q] = f_empty, f_occ
+                else:
+                    work[ev0, q], work[ev1, q] = evidence(f_empty, f_occ, confidence32)
+            # a loop of its own for a long evidence: one chain of dependent divisions and
+            # polynomials per cell is too long for the processor to overlap enough cells
+            if separate:
+                for q in range(padded_count(kept)):
+                    work[ev0, q], work[ev1, q] = evidence(work[ev0, q], work[ev1, q], confidence32)
+            if kept < count:
+                p, q = 0, 0
+                for j in range(j0, j1 + 1):
+                    n = max(spans[1, j] - spans[0, j] + 1, 0)
+                    p = place_row_evidence(work, (7, 8), (5, 6), p, q, n, cuts, j, gap_evidence)
+                    q += n
+            done = np.uint64(0)  # cells updated so far: evidence 0 and 1 of the next are at done
             for j in range(j0, j1 + 1):
                 row = np.uint64(j)
                 n = max(spans[1, row] - spans[0, row] + 1, 0)
-                update_row(flat, out, done, spans[2, row], n, spans[0, row], j, robot_x_m[k],
-                           robot_y_m[k], grid, decay)
-                done += n
+                # the state as one row, at an unsigned offset (numba wraps negative signed
+                # indices, and a strided view hides that the row is contiguous): the compiler
+                # then sees consecutive cells and vectorises the update
+                at = np.uint64(spans[2, row])
+                if decay_amplitude > 0.0:
+                    x0 = origin_x_m + (spans[0, j] + 0.5) * resolution_m - robot_x_m[k]
+                    ddy = origin_y_m + (j + 0.5) * resolution_m - robot_y_m[k]
+                    for t in range(n):
+                        ddx = x0 + t * resolution_m
+                        forget(flat, 0, at + np.uint64(t), decay_multiplier(
+                            ddx * ddx + ddy * ddy, decay_amplitude, decay_inv_two_sigma_sq))
+                for t in range(n):
+                    cell = done + np.uint64(t)
+                    update(flat, 0, at + np.uint64(t), work[5, cell], work[6, cell])
+                done += np.uint64(n)
             cells += count
         return cells
 
