@@ -27,6 +27,9 @@ Missed free cells (observed truly free, not labelled empty):
 ``weak``              in a confined empty region, occupancy in [empty_threshold, 0.5]
 ``contradicted``      in a confined empty region, occupancy in (0.5, occupied_threshold]
 
+It also prints the band in front of the walls: the observed free cells within one cell of a
+true wall, how many of them are labelled empty, and the free coverage away from it.
+
 Beside the scores it prints the same two ratios over *sonar-observable* cells, a
 denominator under evaluation, not a metric of ``sonarmap score``: from every reading the run
 fires, from its true transducer pose, rays 0.5° apart across the lobe run to the first wall;
@@ -259,6 +262,10 @@ def diagnose(world_name: str, config: Config) -> dict[str, object]:
     free["labelled_occupied"] = int(np.count_nonzero(inner & occupied))
     free["weak"] = int(np.count_nonzero(inner & ~occupied & (p <= 0.5)))
     free["contradicted"] = int(np.count_nonzero(inner & ~occupied & (p > 0.5)))
+    band = seen_free & within_one_cell(t == TruthLabel.OCCUPIED)  # in front of the walls
+    metrics_band = {"band_of_free": _share(band, seen_free), "band_empty": _share(band & empty, band),
+                    "away_free_coverage": _share(seen_free & ~band & empty, seen_free & ~band),
+                    "band_missed_of_free": _share(band & ~empty, seen_free)}
     sonar_free, sonar_walls = sonar_observable(world, sim, config, grid.shape,
                                                (grid.origin_x_m, grid.origin_y_m))
     sonar_walls &= t == TruthLabel.OCCUPIED
@@ -267,7 +274,7 @@ def diagnose(world_name: str, config: Config) -> dict[str, object]:
                "sonar_occupied_recall": _share(sonar_walls & within_one_cell(occupied), sonar_walls),
                "sonar_free_coverage": _share(sonar_free & empty, sonar_free),
                "sonar_walls_of_seen": _share(sonar_walls & seen_walls, seen_walls),
-               "sonar_free_of_seen": _share(sonar_free & seen_free, seen_free)}
+               "sonar_free_of_seen": _share(sonar_free & seen_free, seen_free), **metrics_band}
     return {"metrics": metrics, "walls": walls, "walls_total": int(np.count_nonzero(seen_walls)),
             "free": free, "free_total": int(np.count_nonzero(seen_free))}
 
@@ -301,6 +308,10 @@ def main() -> int:
         print(f"   sonar-observable: occupied_recall {m['sonar_occupied_recall']:.3f}  "
               f"free_coverage {m['sonar_free_coverage']:.3f}  (of the line-of-sight observed: "
               f"walls {m['sonar_walls_of_seen']:.3f}, free {m['sonar_free_of_seen']:.3f})")
+        print(f"   band in front of the walls (free within one cell of a wall): "
+              f"{m['band_of_free']:.1%} of the free, {m['band_empty']:.0%} of it empty, "
+              f"{m['band_missed_of_free']:.1%} of the free missed there; away from the walls "
+              f"free_coverage {m['away_free_coverage']:.3f}")
         for part in ("walls", "free"):
             total = found[f"{part}_total"]
             assert isinstance(total, int)
