@@ -23,7 +23,7 @@ from sonarmap.chunks import InContext
 from sonarmap.config import Config, NoEcho, SafetyBound, SensorConfig
 from sonarmap.errors import InputError
 from sonarmap.first_pass import FirstPass
-from sonarmap.heuristics.doorway import doorway_windows
+from sonarmap.heuristics.doorway import recognised_doorways
 from sonarmap.heuristics.safety_circle import safe_radii
 from sonarmap.heuristics.surfaces import surface_safe_radii
 from sonarmap.readings import RangeKind, SonarLog, classify_ranges, concat_logs
@@ -212,10 +212,7 @@ def beams_in_context(part: InContext, ring: Ring, config: Config,
                      first_pass: FirstPass | None = None) -> BeamChunk:
     """The kernel input of the chunk ``part`` (its context feeds the §4 and §5 heuristics).
 
-    With ``first_pass``, the safety radii of the chunk's corroborated echoes are raised to
-    the surfaces it found (:mod:`sonarmap.heuristics.known_surfaces`) when
-    ``safety_circle.known_surfaces`` is on, and echoes whose arcs cross the openings of
-    the doorways it recognised put no occupancy (:mod:`sonarmap.heuristics.openings`).
+    With ``first_pass``, adjusted by its findings (:func:`with_findings`).
     """
     log, sensors, safety_circle = part.log, config.sensors, config.safety_circle
     kernel, (sensor_x, sensor_y, sensor_yaw), kinds, use = _kernel_readings(log, config)
@@ -231,33 +228,60 @@ def beams_in_context(part: InContext, ring: Ring, config: Config,
                                   sensor_yaw, log.range_m, min_range, max_range, beam_width,
                                   safety_circle.window_s, safety_circle.critical_angle_rad,
                                   sensors.max_error_m)
-    door, candidates = doorway_windows(log.time_s, ring_position, ring.count,
-                                       sensor_x, sensor_y, sensor_yaw, log.range_m, max_range,
-                                       beam_width, safety_circle.window_s,
-                                       config.doorway.min_depth_m).recognised(config.doorway)
-    door[:part.start] = door[part.stop:] = False  # the context's own doorways are its chunks'
+    # the context's own doorways are its chunks'
+    door, found = recognised_doorways(log.time_s, ring_position, ring.count, sensor_x, sensor_y,
+                                      sensor_yaw, log.range_m, max_range, beam_width,
+                                      safety_circle.window_s, config.doorway,
+                                      slice(part.start, part.stop))
     if config.doorway.exemption:  # §5: no safety circle where the scan is a doorway
         safe = np.where(door & (kinds == RangeKind.ECHO), np.maximum(safe, log.range_m), safe)
-    occ_weight = kernel.batch.occ_weight
-    if first_pass is not None:
-        echo = kinds == RangeKind.ECHO
-        echo[:part.start] = echo[part.stop:] = False
-        poses = (sensor_x, sensor_y, sensor_yaw)
-        if safety_circle.enabled and safety_circle.known_surfaces:
-            safe = first_pass.raised_radii(poses, log.range_m, beam_width, safe, echo,
-                                           sensors.max_error_m)
-        crossing = first_pass.crossing_openings(poses, log.range_m, beam_width, echo,
-                                                sensors.max_error_m)
-        occ_weight = np.where(crossing[use], 0.0, occ_weight)
-    doorways = DoorwayReadings(log.time_s[door], log.sensor[door], candidates.point_x_m[door],
-                               candidates.point_y_m[door], candidates.alpha_deg[door],
-                               candidates.beta_deg[door], candidates.d_m[door],
-                               candidates.wall_yaw_rad[door], candidates.distance_m[door])
+    doorways = DoorwayReadings(log.time_s[door], log.sensor[door], found.point_x_m,
+                               found.point_y_m, found.alpha_deg, found.beta_deg, found.d_m,
+                               found.wall_yaw_rad, found.distance_m)
     used = np.flatnonzero(use)
     inside = slice(int(np.searchsorted(used, part.start)), int(np.searchsorted(used, part.stop)))
-    batch = dataclasses.replace(kernel.batch, safe_radius_m=safe[use], occ_weight=occ_weight)[inside]
-    return BeamChunk(batch, kernel.time_s[inside], kernel.sensor[inside],
-                     kernel.beam_width_rad[inside], doorways)
+    batch = dataclasses.replace(kernel.batch, safe_radius_m=safe[use])[inside]
+    chunk = BeamChunk(batch, kernel.time_s[inside], kernel.sensor[inside],
+                      kernel.beam_width_rad[inside], doorways)
+    return chunk if first_pass is None else with_findings(chunk, first_pass, config)
+
+
+def with_findings(chunk: BeamChunk, first_pass: FirstPass, config: Config) -> BeamChunk:
+    """``chunk``'s beams (as :func:`beams_in_context` gives them without a first pass) adjusted
+    by what a first fusion found: the safety radii of its echoes raised to the surfaces found
+    (:mod:`sonarmap.heuristics.known_surfaces`) when ``safety_circle.known_surfaces`` is on, and
+    the echoes whose arcs cross the openings of the doorways it recognised put no occupancy
+    (:mod:`sonarmap.heuristics.openings`).  Each beam on its own: no context is needed."""
+    batch, max_error = chunk.batch, config.sensors.max_error_m
+    poses = (batch.sensor_x_m, batch.sensor_y_m, batch.sensor_yaw_rad)
+    echo = batch.occ_weight > 0.0  # an echo (a cleared no-echo reading puts no occupancy)
+    safe = batch.safe_radius_m
+    if config.safety_circle.enabled and config.safety_circle.known_surfaces:
+        safe = first_pass.raised_radii(poses, batch.range_m, chunk.beam_width_rad, safe, echo,
+                                       max_error)
+    crossing = first_pass.crossing_openings(poses, batch.range_m, chunk.beam_width_rad, echo,
+                                            max_error)
+    occ_weight = np.where(crossing, 0.0, batch.occ_weight)
+    return dataclasses.replace(chunk, batch=dataclasses.replace(batch, safe_radius_m=safe,
+                                                                occ_weight=occ_weight))
+
+
+def beams_again(log: SonarLog, config: Config, safe_radius_m: FloatArray | None,
+                doorways: DoorwayReadings | None) -> BeamChunk:
+    """The kernel input of a chunk of a log fused before, given the safety radii and doorway
+    readings :func:`beams_in_context` found for it then (the same readings in the same context
+    make the same of them: no context, no heuristics again); before any first pass's findings.
+
+    Raises :class:`InputError` when the chunk is not the one fused before (``None``: there was
+    none): the log changed between the passes (a recording still being written).
+    """
+    kernel = _kernel_readings(log, config)[0]
+    if safe_radius_m is None or doorways is None or safe_radius_m.size != len(kernel.batch):
+        raise InputError(f"{log.source}: the log changed while it was read (the second fusion "
+                         f"read other readings than the first); fuse it once it is complete")
+    return dataclasses.replace(kernel, batch=dataclasses.replace(kernel.batch,
+                                                                 safe_radius_m=safe_radius_m),
+                               doorways=doorways)
 
 
 def beams_from_logs(logs: Sequence[SonarLog], config: Config, first_pass: FirstPass | None = None

@@ -25,8 +25,10 @@ from sonarmap.batch import (
     DoorwayReadings,
     LogFacts,
     LogSurvey,
+    beams_again,
     beams_in_context,
     join_doorways,
+    with_findings,
 )
 from sonarmap.chunks import in_context
 from sonarmap.config import Config, config_to_dict
@@ -40,6 +42,7 @@ from sonarmap.integrate import Fusing, Integration
 from sonarmap.integrators import INTEGRATORS
 from sonarmap.io import iter_log, log_options
 from sonarmap.readings import SonarLog
+from sonarmap.spill import Spill
 from sonarmap.tiles import STRIP_CELLS, TiledState, unknown_state
 
 Progress = Callable[[int, int], None]
@@ -175,42 +178,90 @@ def fuse_sources(sources: Sequence[LogSource], config: Config, *,
     total = sum(f.read - f.skipped["malformed_row"] - f.skipped["malformed_message"] for f in facts)
     passes = fusions(config)
     factory = integration or functools.partial(_in_process, jobs=jobs)
-    first_pass = None
     totals = {"cells": 0.0, "kernel_s": 0.0, "compile_s": 0.0}  # over the passes
-    for number in range(passes):
-        state, doors, used, kernel = _fusion_pass(
-            sources, facts, grid, config, factory(grid, config), first_pass,
-            _offset(progress, number, total, passes), beam_sink if number == passes - 1 else None)
-        for key, value in (("cells", kernel.cells), ("kernel_s", kernel.kernel_s),
-                           ("compile_s", kernel.compile_s)):
-            totals[key] += value
-        result = FuseResult(config, grid, state, integrator.layers, tuple(f.path_m for f in facts),
-                            {}, doors, time_span_s)
-        if number < passes - 1:
-            first_pass = _findings(result)
+    first_pass = None
+    with Spill() as radii:
+        kept = _Kept(radii)
+        for number in range(passes):
+            last = number == passes - 1
+            chunks = (_interpreted(sources, facts, config) if first_pass is None
+                      else _adjusted(kept.again(sources, config), first_pass, config))
+            state, doors, used, kernel = _fusion_pass(
+                chunks, factory(grid, config), _offset(progress, number, total, passes),
+                beam_sink if last else None, None if last else kept)
+            for key, value in (("cells", kernel.cells), ("kernel_s", kernel.kernel_s),
+                               ("compile_s", kernel.compile_s)):
+                totals[key] += value
+            result = FuseResult(config, grid, state, integrator.layers,
+                                tuple(f.path_m for f in facts), {}, doors, time_span_s)
+            if not last:
+                first_pass = _findings(result)
     return dataclasses.replace(result, summary=_summary(facts, used, len(doors), result, totals,
                                                         passes))
 
 
-def _fusion_pass(sources: Sequence[LogSource], facts: Sequence[LogFacts], grid: GridGeometry,
-                 config: Config, kernel: Fusing, first_pass: FirstPass | None,
-                 progress: Callable[[int], None] | None, beam_sink: BeamSink | None
+Chunks = Iterator[tuple[BeamChunk, int]]
+"""A fusion's kernel input, chunk by chunk, each with the readings of the log it came from."""
+
+
+def _interpreted(sources: Sequence[LogSource], facts: Sequence[LogFacts], config: Config) -> Chunks:
+    """Every chunk of every log, its beams as the heuristics make them in context."""
+    for source, log_facts in zip(sources, facts, strict=True):
+        for part in in_context(source(), config.safety_circle.window_s):
+            yield beams_in_context(part, log_facts.ring, config), part.stop - part.start
+
+
+def _adjusted(chunks: Chunks, first_pass: FirstPass, config: Config) -> Chunks:
+    """``chunks`` adjusted by a first fusion's findings (:func:`sonarmap.batch.with_findings`)."""
+    for chunk, readings in chunks:
+        yield with_findings(chunk, first_pass, config), readings
+
+
+class _Kept:
+    """What the heuristics of one fusion made of every chunk (safety radii, doorway readings),
+    for the next fusion of the same chunks: the same readings in the same context, so the same
+    interpretation (the §4 bound and the §5 windows are a third of the work at 0.05 m)."""
+
+    def __init__(self, radii: Spill) -> None:
+        self.radii = radii  # of the beams, chunk by chunk
+        self.doorways: list[DoorwayReadings] = []
+
+    def keep(self, chunk: BeamChunk) -> None:
+        self.radii.append(chunk.batch.safe_radius_m)
+        self.doorways.append(chunk.doorways)
+
+    def again(self, sources: Sequence[LogSource], config: Config) -> Chunks:
+        """The chunks kept, read again (:func:`sonarmap.batch.beams_again`)."""
+        radii, doorways = iter(self.radii), iter(self.doorways)
+        source_name = ""
+        for source in sources:
+            for log in source():
+                source_name = log.source
+                if len(log):
+                    yield beams_again(log, config, next(radii, None), next(doorways, None)), len(log)
+        if next(doorways, None) is not None:
+            raise InputError(f"{source_name}: the log changed while it was read (the second fusion "
+                             f"read fewer readings than the first); fuse it once it is complete")
+
+
+def _fusion_pass(chunks: Chunks, kernel: Fusing, progress: Callable[[int], None] | None,
+                 beam_sink: BeamSink | None, kept: _Kept | None
                  ) -> tuple[TiledState, DoorwayReadings, int, Fusing]:
     """One fusion of every log: the state, the doorway readings, the readings used, the kernel."""
     done = used = 0
     doorways = []
     try:
-        for source, log_facts in zip(sources, facts, strict=True):
-            for part in in_context(source(), config.safety_circle.window_s):
-                chunk = beams_in_context(part, log_facts.ring, config, first_pass)
-                kernel.integrate(chunk)
-                if beam_sink is not None:
-                    beam_sink.add(chunk)
-                used += len(chunk.batch)
-                doorways.append(chunk.doorways)
-                done += part.stop - part.start
-                if progress is not None:
-                    progress(done)
+        for chunk, readings in chunks:
+            kernel.integrate(chunk)
+            if beam_sink is not None:
+                beam_sink.add(chunk)
+            if kept is not None:
+                kept.keep(chunk)
+            used += len(chunk.batch)
+            doorways.append(chunk.doorways)
+            done += readings
+            if progress is not None:
+                progress(done)
         state = kernel.finish()
     finally:
         kernel.close()

@@ -147,40 +147,44 @@ def _all_features(readings, rows, ex, ey, sensor_x_m, sensor_y_m, yaw, reach, ha
 
 
 @numba.njit(cache=True, nogil=True)
-def _scan_neighbours(time_s, ring_position, count, window_s, echo,  # type: ignore[no-untyped-def]
-                     other_side):
-    """For every reading k, its own index and those of its four ring neighbours' readings with
-    an echo nearest in time (-1: none within ``window_s``); with ``other_side``, where a
-    neighbour also has one on the other side of k in time within ``window_s``, that one."""
+def _scan_neighbours(time_s, ring_position, count, window_s, echo):  # type: ignore[no-untyped-def]
+    """Both windows of every reading k (module docstring): (nearest, other_side), each row its
+    own index and those of its four ring neighbours' readings with an echo (-1: none within
+    ``window_s``).  nearest takes each neighbour's reading nearest in time; other_side, where the
+    neighbour also has one on the other side of k in time within ``window_s``, that one.
+
+    One sweep each way keeps, per reading, only its four neighbours' latest readings."""
     n = time_s.size
-    before = np.full((n, count), -1, dtype=np.int64)
-    after = np.full((n, count), -1, dtype=np.int64)
+    before = np.full((n, 5), -1, dtype=np.int64)
+    after = np.full((n, 5), -1, dtype=np.int64)
     latest = np.full(count, -1, dtype=np.int64)
     for k in range(n):
         if echo[k]:
             latest[ring_position[k]] = k
-        before[k] = latest
+        for slot in (0, 1, 3, 4):
+            before[k, slot] = latest[(ring_position[k] + slot - 2) % count]
     latest[:] = -1
     for k in range(n - 1, -1, -1):
         if echo[k]:
             latest[ring_position[k]] = k
-        after[k] = latest
-    out = np.full((n, 5), -1, dtype=np.int64)
-    for k in range(n):
-        out[k, 2] = k
         for slot in (0, 1, 3, 4):
-            t = (ring_position[k] + slot - 2) % count
+            after[k, slot] = latest[(ring_position[k] + slot - 2) % count]
+    nearest = np.full((n, 5), -1, dtype=np.int64)
+    other_side = np.full((n, 5), -1, dtype=np.int64)
+    for k in range(n):
+        nearest[k, 2] = other_side[k, 2] = k
+        for slot in (0, 1, 3, 4):
             best, gap = -1, window_s
-            for j in (before[k, t], after[k, t]):
+            for j in (before[k, slot], after[k, slot]):
                 if j >= 0 and abs(time_s[j] - time_s[k]) <= gap:
                     best, gap = j, abs(time_s[j] - time_s[k])
-            other = after[k, t] if best == before[k, t] else before[k, t]
-            if (other_side and best >= 0 and other >= 0
-                    and abs(time_s[other] - time_s[k]) <= window_s
+            nearest[k, slot] = best
+            other = after[k, slot] if best == before[k, slot] else before[k, slot]
+            if (best >= 0 and other >= 0 and abs(time_s[other] - time_s[k]) <= window_s
                     and (time_s[other] - time_s[k]) * (time_s[best] - time_s[k]) < 0):
                 best = other
-            out[k, slot] = best
-    return out
+            other_side[k, slot] = best
+    return nearest, other_side
 
 
 @dataclass(frozen=True)
@@ -236,9 +240,10 @@ def doorway_windows(time_s: FloatArray, ring_position: IntArray, count: int,
                     beam_width_rad: float | FloatArray, window_s: float,
                     min_depth_m: float) -> ScanWindows:
     """Both windows of every reading taken as d3 (:func:`doorway_candidates`, the same arguments)."""
-    args = (time_s, ring_position, count, sensor_x_m, sensor_y_m, sensor_yaw_rad, range_m,
-            max_range_m, beam_width_rad, window_s, min_depth_m)
-    return ScanWindows(doorway_candidates(*args), doorway_candidates(*args, other_side=True))
+    scan = _Scan.of(time_s, ring_position, count, sensor_x_m, sensor_y_m, sensor_yaw_rad, range_m,
+                    max_range_m, beam_width_rad, window_s)
+    nearest, other_side = (scan.candidates(rows, min_depth_m) for rows in scan.windows)
+    return ScanWindows(nearest, other_side)
 
 
 def doorway_candidates(time_s: FloatArray, ring_position: IntArray, count: int,
@@ -253,32 +258,141 @@ def doorway_candidates(time_s: FloatArray, ring_position: IntArray, count: int,
     ``max_range_m`` and the beam width ω one for all readings or one per reading;
     ``other_side`` picks the window of :class:`ScanWindows`.
     """
+    scan = _Scan.of(time_s, ring_position, count, sensor_x_m, sensor_y_m, sensor_yaw_rad, range_m,
+                    max_range_m, beam_width_rad, window_s)
+    return scan.candidates(scan.windows[int(other_side)], min_depth_m)
+
+
+def recognised_doorways(time_s: FloatArray, ring_position: IntArray, count: int,
+                        sensor_x_m: FloatArray, sensor_y_m: FloatArray, sensor_yaw_rad: FloatArray,
+                        range_m: FloatArray, max_range_m: float | FloatArray,
+                        beam_width_rad: float | FloatArray, window_s: float,
+                        thresholds: DoorwayConfig, d3: slice = slice(None)
+                        ) -> tuple[npt.NDArray[np.bool_], DoorwayCandidates]:
+    """What ``doorway_windows(...).recognised(thresholds)`` says of the readings ``d3`` (the others
+    are no doorways; they still serve as neighbours), the same bit for bit, with only the work
+    the test needs: the features of readings with an echo, α and t_B from P2 and P4 first, and P1
+    and P5 placed only where those pass; the second window only where the first fails.
+
+    Returns which readings are doorways, and their features (one row per doorway, in order).
+    """
+    scan = _Scan.of(time_s, ring_position, count, sensor_x_m, sensor_y_m, sensor_yaw_rad, range_m,
+                    max_range_m, beam_width_rad, window_s)
     n = time_s.size
-    echo = np.isfinite(range_m) & (range_m < max_range_m) & (range_m > 0)
-    reach = np.where(echo, range_m, 0.0)
-    ex = sensor_x_m + reach * np.cos(sensor_yaw_rad)
-    ey = sensor_y_m + reach * np.sin(sensor_yaw_rad)
-    near = (_scan_neighbours(time_s, ring_position, count, window_s, echo, other_side) if n
-            else np.zeros((0, 5), int))
-    valid = np.all(near >= 0, axis=1)
-    rows = np.where(valid[:, None], near, 0)
-    # consecutive: evenly spaced, counter-clockwise, within half a turn (module docstring)
-    gaps = np.mod(np.diff(sensor_yaw_rad[rows], axis=1), 2.0 * np.pi)
-    valid &= ((gaps.max(axis=1) < 1.5 * gaps.min(axis=1)) & (gaps.sum(axis=1) < np.pi)
-              if n else valid)
-    ux, uy = np.cos(sensor_yaw_rad), np.sin(sensor_yaw_rad)
+    among = np.zeros(n, dtype=bool)
+    among[d3] = True
+    among &= scan.echo  # no echo: no doorway (module docstring)
+    nearest, other_side = scan.windows
+    nearest_ok, other_ok = (_complete(rows, sensor_yaw_rad, among) for rows in scan.windows)
+    door = np.zeros(n, dtype=bool)
     features = np.full((n, 4), np.nan)
     wall_yaw = np.full(n, np.nan)
-    half = np.ascontiguousarray(np.broadcast_to(0.5 * np.asarray(beam_width_rad, dtype=np.float64),
-                                                (n,)))
-    _all_features(np.flatnonzero(valid), rows, ex, ey, sensor_x_m, sensor_y_m, sensor_yaw_rad,
-                  reach, half, features, wall_yaw)
-    alpha, beta, d, t_b = features.T
-    deeper = valid & echo & (range_m > t_b + min_depth_m)  # no echo: no doorway (docstring)
-    with np.errstate(invalid="ignore"):  # no B (NaN, or inf along the axis): NaN points, by design
-        point_x, point_y = sensor_x_m + t_b * ux, sensor_y_m + t_b * uy
-    return DoorwayCandidates(
-        alpha_deg=alpha, beta_deg=beta, d_m=d, point_x_m=point_x, point_y_m=point_y,
-        wall_yaw_rad=wall_yaw, distance_m=t_b,
-        deeper=deeper, valid=valid,
-    )
+    _recognise(np.flatnonzero(nearest_ok | other_ok), nearest, nearest_ok, other_side, other_ok,
+               scan.ex, scan.ey, sensor_x_m, sensor_y_m, sensor_yaw_rad, scan.reach, scan.half,
+               range_m, thresholds.min_depth_m, thresholds.max_angle_deg, thresholds.max_dist_m,
+               door, features, wall_yaw)
+    alpha, beta, d, t_b = features[door].T
+    point_x = sensor_x_m[door] + t_b * scan.ux[door]
+    point_y = sensor_y_m[door] + t_b * scan.uy[door]
+    found = np.ones(alpha.size, dtype=bool)
+    return door, DoorwayCandidates(alpha_deg=alpha, beta_deg=beta, d_m=d, point_x_m=point_x,
+                                   point_y_m=point_y, wall_yaw_rad=wall_yaw[door], distance_m=t_b,
+                                   deeper=found, valid=found)
+
+
+@numba.njit(cache=True, nogil=True)
+def _recognise(readings, nearest, nearest_ok, other_side, other_ok, ex, ey, sensor_x_m,  # type: ignore[no-untyped-def]
+               sensor_y_m, yaw, reach, half_width, range_m, min_depth, max_angle, max_dist, door,
+               out, wall_yaw):
+    """:class:`DoorwayCandidates`' ``detected`` of each reading k in ``readings`` in either window
+    (``*_ok``: complete), into door[k]; where it is, out[k] = (α, β, d, t_B) and wall_yaw[k] of the
+    window that recognises it (the nearest if both), as :func:`_all_features` computes them."""
+    for k in readings:
+        ux, uy = math.cos(yaw[k]), math.sin(yaw[k])
+        for rows, ok in ((nearest, nearest_ok), (other_side, other_ok)):
+            if not ok[k]:
+                continue
+            r = rows[k]
+            px, py = ex[r], ey[r]
+            sx, sy, yaws, sr, sh = sensor_x_m[r], sensor_y_m[r], yaw[r], reach[r], half_width[r]
+            place_on_arcs(px, py, sx, sy, yaws, sr, sh, 1, 3)
+            t_b, alpha = _axis_crossing(px[1], py[1], px[3], py[3], sensor_x_m[k], sensor_y_m[k],
+                                        ux, uy)
+            if not (range_m[k] > t_b + min_depth and abs(alpha - 90.0) < max_angle):
+                continue
+            place_on_arcs(px, py, sx, sy, yaws, sr, sh, 0, 4)
+            t_a, beta = _axis_crossing(px[0], py[0], px[4], py[4], sensor_x_m[k], sensor_y_m[k],
+                                       ux, uy)
+            if abs(beta - alpha) < max_angle and abs(t_a - t_b) < max_dist:
+                door[k] = True
+                out[k] = (alpha, beta, t_a - t_b, t_b)
+                wall_yaw[k] = math.atan2(py[3] - py[1], px[3] - px[1])
+                break
+
+
+@dataclass(frozen=True)
+class _Scan:
+    """What the features of every reading as d3 start from (world frame)."""
+
+    echo: npt.NDArray[np.bool_]  # an echo within range
+    reach: FloatArray  # R where there is an echo, else 0
+    ex: FloatArray  # the echo point on the axis
+    ey: FloatArray
+    ux: FloatArray  # the axis
+    uy: FloatArray
+    half: FloatArray  # ω/2
+    windows: tuple[IntArray, IntArray]  # :func:`_scan_neighbours`' nearest and other_side
+    time_s: FloatArray
+    sensor_x_m: FloatArray
+    sensor_y_m: FloatArray
+    sensor_yaw_rad: FloatArray
+    range_m: FloatArray
+
+    @classmethod
+    def of(cls, time_s: FloatArray, ring_position: IntArray, count: int, sensor_x_m: FloatArray,
+           sensor_y_m: FloatArray, sensor_yaw_rad: FloatArray, range_m: FloatArray,
+           max_range_m: float | FloatArray, beam_width_rad: float | FloatArray, window_s: float
+           ) -> _Scan:
+        n = time_s.size
+        echo = np.isfinite(range_m) & (range_m < max_range_m) & (range_m > 0)
+        reach = np.where(echo, range_m, 0.0)
+        ux, uy = np.cos(sensor_yaw_rad), np.sin(sensor_yaw_rad)
+        windows = (_scan_neighbours(time_s, ring_position, count, window_s, echo) if n
+                   else (np.zeros((0, 5), np.int64), np.zeros((0, 5), np.int64)))
+        half = np.ascontiguousarray(np.broadcast_to(0.5 * np.asarray(beam_width_rad, dtype=np.float64),
+                                                    (n,)))
+        return cls(echo, reach, sensor_x_m + reach * ux, sensor_y_m + reach * uy, ux, uy, half,
+                   windows, time_s, sensor_x_m, sensor_y_m, sensor_yaw_rad, range_m)
+
+    def candidates(self, near: IntArray, min_depth_m: float) -> DoorwayCandidates:
+        """Every reading's features in the window ``near``."""
+        n = self.time_s.size
+        valid = _complete(near, self.sensor_yaw_rad)
+        features = np.full((n, 4), np.nan)
+        wall_yaw = np.full(n, np.nan)
+        _all_features(np.flatnonzero(valid), near, self.ex, self.ey, self.sensor_x_m,
+                      self.sensor_y_m, self.sensor_yaw_rad, self.reach, self.half, features,
+                      wall_yaw)
+        alpha, beta, d, t_b = features.T
+        # no echo: no doorway (module docstring)
+        deeper = valid & self.echo & (self.range_m > t_b + min_depth_m)
+        with np.errstate(invalid="ignore"):  # no B (NaN, or inf along the axis): NaN points, by design
+            point_x, point_y = self.sensor_x_m + t_b * self.ux, self.sensor_y_m + t_b * self.uy
+        return DoorwayCandidates(
+            alpha_deg=alpha, beta_deg=beta, d_m=d, point_x_m=point_x, point_y_m=point_y,
+            wall_yaw_rad=wall_yaw, distance_m=t_b,
+            deeper=deeper, valid=valid,
+        )
+
+
+def _complete(near: IntArray, sensor_yaw_rad: FloatArray,
+              among: npt.NDArray[np.bool_] | None = None) -> npt.NDArray[np.bool_]:
+    """Which windows (rows of ``near``) are complete: all five readings there, consecutive —
+    evenly spaced, counter-clockwise, within half a turn (module docstring); of ``among`` only."""
+    valid: npt.NDArray[np.bool_] = np.all(near >= 0, axis=1)
+    if among is not None:
+        valid &= among
+    rows = np.flatnonzero(valid)
+    gaps = np.mod(np.diff(sensor_yaw_rad[near[rows]], axis=1), 2.0 * np.pi)
+    valid[rows] = (gaps.max(axis=1) < 1.5 * gaps.min(axis=1)) & (gaps.sum(axis=1) < np.pi)
+    return valid
