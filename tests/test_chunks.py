@@ -184,3 +184,33 @@ def test_a_log_that_changes_between_the_passes_is_an_error_not_a_wrong_map() -> 
 
     with pytest.raises(InputError, match="the log changed while it was read"):
         fuse_sources([growing], load_config())
+
+
+def test_a_log_that_changes_between_the_two_fusions_is_an_error_not_a_wrong_map() -> None:
+    """The second fusion takes the first's safety radii and doorways chunk by chunk: a log read
+    differently the third time (survey, first fusion, second) cannot be given them."""
+    log = read_log(LAB, LogOptions(sensor_count=20))
+    for changed in (log.readings(slice(0, 150)), log.readings(slice(0, 300))):
+        calls: list[int] = []
+
+        def source(changed: SonarLog = changed, calls: list[int] = calls) -> list[SonarLog]:
+            calls.append(1)
+            return pieces(log.readings(slice(0, 200)) if len(calls) < 3 else changed, 50)
+
+        with pytest.raises(InputError, match="the log changed while it was read"):
+            fuse_sources([source], load_config())
+        assert len(calls) == 3
+
+
+def test_the_second_fusion_reuses_the_first_fusions_heuristics(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The §4 bound and the §5 windows run in the first fusion only (the second's beams are those
+    computed afresh, which test_the_beam_sink_gets_the_time_span_then_every_chunk_in_order pins)."""
+    import sonarmap.batch
+
+    calls = []
+    bound = sonarmap.batch.surface_safe_radii
+    monkeypatch.setattr(sonarmap.batch, "surface_safe_radii",
+                        lambda *args: calls.append(1) or bound(*args))
+    log = read_log(LAB, LogOptions(sensor_count=20))
+    result = fuse_sources([functools.partial(pieces, log, 100)], load_config())
+    assert result.summary["passes"] == 2 and len(calls) == -(-len(log) // 100)

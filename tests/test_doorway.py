@@ -403,3 +403,37 @@ def test_a_cluster_finds_a_doorway_only_if_it_points_through_it() -> None:
                        np.array([True]))
         counts = evaluate_doorways([run], DoorwayConfig())
         assert (counts.true_positives, counts.false_positives) == ((1, 0) if found else (0, 1))
+
+
+@pytest.mark.parametrize("settings", [[], ["doorway.max_angle_deg=60", "doorway.max_dist_m=1.0",
+                                           "doorway.min_depth_m=0.05"]])
+@pytest.mark.parametrize("name", ["laboratory.csv", "office.mcap", "square_room.csv"])
+def test_recognised_doorways_are_those_both_windows_find_bit_for_bit(settings, name) -> None:
+    """The compiled pass that fuse takes gives what doorway_windows().recognised gives, for the
+    readings taken as d3 (the permissive thresholds recognise hundreds; walls with gaps too)."""
+    from pathlib import Path
+
+    from sonarmap.batch import transducer_poses
+    from sonarmap.config import load_config
+    from sonarmap.heuristics.doorway import doorway_windows, recognised_doorways
+    from sonarmap.io import log_options, read_log
+
+    config = load_config(None, settings)
+    log = read_log(Path(__file__).resolve().parents[1] / "samples" / name, log_options(config))
+    x, y, yaw, position, count = transducer_poses(log, config.sensors)
+    sensors = config.sensors
+    args = (log.time_s, position, count, x, y, yaw, log.range_m, sensors.max_range_m,
+            sensors.beam_width_rad, config.safety_circle.window_s)
+    door, features = doorway_windows(*args, config.doorway.min_depth_m).recognised(config.doorway)
+    d3 = slice(len(log) // 3, len(log) - 100)
+    inside = np.zeros(len(log), dtype=bool)
+    inside[d3] = True
+    for among, expected in ((slice(None), door), (d3, door & inside)):
+        found, got = recognised_doorways(*args, config.doorway, among)
+        np.testing.assert_array_equal(found, expected)
+        for name_ in ("alpha_deg", "beta_deg", "d_m", "point_x_m", "point_y_m", "wall_yaw_rad",
+                      "distance_m"):
+            assert getattr(got, name_).tobytes() == getattr(features, name_)[expected].tobytes()
+    assert np.count_nonzero(door & ~inside) > 0 or not settings
+    assert np.count_nonzero(door) > (100 if settings else 0) or (name == "square_room.csv"
+                                                                 and not settings)

@@ -1,4 +1,4 @@
-"""JSON text built with numpy: the very bytes ``json`` writes, number by number."""
+"""JSON text of records built in one compiled loop: the very bytes ``json`` writes, number by number."""
 
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ import pytest
 from sonarmap.io import json_text
 
 
-def texts(field: np.ndarray) -> list[str]:
-    return [bytes(row[row != json_text.PAD]).decode() for row in field.reshape(-1, field.shape[-1])]
+def split(text: bytes, ends: np.ndarray) -> list[str]:
+    return [text[a:b].decode() for a, b in zip([0, *ends[:-1].tolist()], ends.tolist(), strict=True)]
 
 
 @pytest.mark.parametrize("scale", [1e-3, 1.0, 30.0, 1e4, 9e8])
@@ -19,27 +19,28 @@ def test_decimals_are_written_as_repr_writes_them(scale: float) -> None:
     rng = np.random.default_rng(3)
     values = np.round(np.r_[rng.uniform(-scale, scale, 20_000), -0.0, 0.0, -0.0004, 0.001, 2.5],
                       3)
-    assert texts(json_text.decimal_field(values, 3)) == [repr(v) for v in values.tolist()]
-    grid = values[:20_000].reshape(100, 200)  # any shape
-    assert texts(json_text.decimal_field(grid, 3)) == [repr(v) for v in grid.ravel().tolist()]
+    text, ends = json_text.records(["", ""], ["v"], integers={}, decimals={"v": values}, choices={},
+                                   places=3)
+    assert split(text, ends) == [repr(v) for v in values.tolist()]
 
 
 def test_integers_are_written_as_json_writes_them() -> None:
     values = np.array([0, 1, 9, 10, 999, 1000, 1001, 100_000, 123_456_789, 9_999_999_999])
-    assert texts(json_text.integer_field(values)) == [json.dumps(v) for v in values.tolist()]
+    text, ends = json_text.records(["", ""], ["n"], integers={"n": values}, decimals={}, choices={},
+                                   places=3)
+    assert split(text, ends) == [json.dumps(v) for v in values.tolist()]
 
 
-def test_rows_join_fields_and_drop_the_padding() -> None:
-    rows = json_text.Rows(3, 4)  # grows past its first width
-    rows.add(json_text.constant_field('{"a":'))
-    rows.add(json_text.integer_field(np.array([5, 50, 500])))
-    rows.add(json_text.constant_field(',"c":'))
-    rows.add(json_text.choice_field(("true", "false"), np.array([0, 1, 0])))
-    rows.add(json_text.constant_field("}"))
-    text, ends = rows.texts()
-    parts = [text[a:b].decode() for a, b in zip([0, *ends[:-1]], ends, strict=True)]
-    assert [json.loads(p) for p in parts] == [{"a": 5, "c": True}, {"a": 50, "c": False},
-                                             {"a": 500, "c": True}]
+def test_records_fill_the_holes_of_their_template_in_order() -> None:
+    text, ends = json_text.records(
+        ['{"a":', ',"b":', ',"c":', ',"a2":', "}"], ["a", "b", "c", "a"],
+        integers={"a": np.array([5, 50, 500])}, decimals={"b": np.array([0.5, -1.25, 3.0])},
+        choices={"c": (("true", "false"), np.array([0, 1, 0]))}, places=2)
+    assert [json.loads(p) for p in split(text, ends)] == [
+        {"a": 5, "b": 0.5, "c": True, "a2": 5}, {"a": 50, "b": -1.25, "c": False, "a2": 50},
+        {"a": 500, "b": 3.0, "c": True, "a2": 500}]
+    assert text.decode() == ('{"a":5,"b":0.5,"c":true,"a2":5}{"a":50,"b":-1.25,"c":false,"a2":50}'
+                             '{"a":500,"b":3.0,"c":true,"a2":500}')
 
 
 def test_fits_refuses_non_finite_and_huge_values() -> None:

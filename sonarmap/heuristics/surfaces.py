@@ -123,17 +123,20 @@ def _safe_radii(time_s, ring_position, count, sensor_x, sensor_y, yaw, bound_m, 
     """
     n = time_s.size
     out = limit.copy()
+    cos_yaw, sin_yaw = np.empty(n), np.empty(n)  # once a reading, not once a pair
+    for k in range(n):
+        cos_yaw[k], sin_yaw[k] = math.cos(yaw[k]), math.sin(yaw[k])
     for backward in (False, True):
         latest = np.full(count, -1, dtype=np.int64)
         for step in range(n):
             k = n - 1 - step if backward else step
             latest[ring_position[k]] = k
-            ux, uy = math.cos(yaw[k]), math.sin(yaw[k])
+            ux, uy = cos_yaw[k], sin_yaw[k]
             for p in range(count):  # the half-scan's echoes within the window, k itself aside
                 j = latest[p]
                 if j < 0 or j == k or not math.isfinite(bound_m[j]) \
                         or abs(time_s[k] - time_s[j]) > window_s \
-                        or ux * math.cos(yaw[j]) + uy * math.sin(yaw[j]) <= 1e-9:
+                        or ux * cos_yaw[j] + uy * sin_yaw[j] <= 1e-9:
                     continue
                 apart = math.hypot(sensor_x[j] - sensor_x[k], sensor_y[j] - sensor_y[k])
                 if bound_m[j] - apart >= out[k]:

@@ -34,6 +34,7 @@ as such; every other field (exponents, ``+1``, ``Infinity``) goes through
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 import numpy.typing as npt
 
@@ -64,21 +65,7 @@ class _Column:
         self.lengths = lengths = ends - starts
         self.blank = lengths == 0
         self.negative = data[starts] == ord("-")  # a blank field's start is its separator
-        mantissa = np.zeros(len(starts), dtype=np.int64)
-        digits = np.zeros(len(starts), dtype=np.uint8)
-        points = np.zeros(len(starts), dtype=np.uint8)
-        fraction = np.zeros(len(starts), dtype=np.uint8)
-        at = starts.copy()
-        for offset in range(min(int(lengths.max(initial=0)), _WIDEST)):
-            inside = offset < lengths
-            byte = data[at]  # data is padded: no field's offset runs off its end
-            at += 1
-            digit = byte - np.uint8(ord("0"))
-            is_digit = (digit < 10) & inside
-            mantissa = np.where(is_digit, mantissa * 10 + digit, mantissa)
-            digits += is_digit
-            fraction += is_digit & (points > 0)
-            points += (byte == ord(".")) & inside
+        mantissa, digits, points, fraction = _scan_fields(data, starts, lengths, _WIDEST)
         self.mantissa, self.point = mantissa, points > 0
         # [-]digits[.digits], at least one digit and at most _MAX_DIGITS
         self.decimal = ((digits + points + self.negative == lengths) & (points <= 1) & (digits >= 1)
@@ -123,6 +110,30 @@ class _Column:
         if not (self.decimal & ~self.point & ~self.negative).all() or (self.mantissa >= limit).any():
             return None
         return self.mantissa.astype(np.float64)
+
+
+@numba.njit(cache=True, nogil=True)
+def _scan_fields(data: npt.NDArray[np.uint8], starts: Ints, lengths: Ints, widest: int
+                 ) -> tuple[Ints, npt.NDArray[np.uint8], npt.NDArray[np.uint8], npt.NDArray[np.uint8]]:
+    """Per field, its first ``widest`` bytes read: the digits as one integer (wrapping as int64
+    does), how many digits, points and digits after the first point."""
+    n = starts.size
+    mantissa = np.zeros(n, dtype=np.int64)
+    digits = np.zeros(n, dtype=np.uint8)
+    points = np.zeros(n, dtype=np.uint8)
+    fraction = np.zeros(n, dtype=np.uint8)
+    for k in range(n):
+        m, count, point, after = np.int64(0), 0, 0, 0
+        for at in range(starts[k], starts[k] + min(lengths[k], widest)):
+            digit = np.int64(data[at]) - 48
+            if 0 <= digit < 10:
+                m = m * 10 + digit
+                count += 1
+                after += point > 0
+            elif data[at] == 46:  # "."
+                point += 1
+        mantissa[k], digits[k], points[k], fraction[k] = m, count, point, after
+    return mantissa, digits, points, fraction
 
 
 def _rounded(mantissa: Ints, fraction: npt.NDArray[np.uint8]) -> tuple[Floats, npt.NDArray[np.bool_]]:

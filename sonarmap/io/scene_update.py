@@ -2,7 +2,7 @@
 the doorways, as the JSON :mod:`sonarmap.io.map_mcap` writes (see its docstring for the topics,
 the times and the references used).
 
-A beam's JSON is built column by column with numpy (:func:`beam_updates_json`), byte for byte the
+A beam's JSON is built from a template in one compiled loop (:func:`beam_updates_json`), byte for byte the
 ``json`` encoding of the dicts :func:`beam_updates` makes, which stays as its readable reference.
 """
 
@@ -156,11 +156,11 @@ def _beam_entity(sensor: int, stamp_ns: int, points: list[dict[str, Any]],
 
 
 def beam_updates_json(chunk: BeamChunk, times: McapTimes) -> Iterator[tuple[int, bytes]]:
-    """:func:`beam_updates` as the JSON map.mcap holds, byte for byte, built with numpy.
+    """:func:`beam_updates` as the JSON map.mcap holds, byte for byte, compiled.
 
     ``json.dumps`` of the nested dicts costs ~165 µs an update of ten beams; here
     every beam of a block fills the template of its entity's JSON
-    (:func:`_beam_template`) column by column (:mod:`sonarmap.io.json_text`).
+    (:func:`_beam_template`) in one compiled loop (:mod:`sonarmap.io.json_text`).
     Values that template cannot hold (non-finite or huge coordinates, which the
     dicts turn into ``json``'s ``ValueError`` or an exponent) take the dicts.
     """
@@ -200,21 +200,12 @@ _UPDATES_A_BLOCK = 256  # ~2,500 beams: ~2 MB of text rows at a time
 def _beam_rows(columns: dict[str, npt.NDArray[Any]]) -> tuple[bytes, npt.NDArray[np.int64]]:
     """Each beam's entity JSON and a "," after it, one after another, and where each ends."""
     constants, holes = _beam_template()
-    fields = {name: json_text.integer_field(columns[name]) for name in ("sec", "nsec", "sensor")}
-    fields["color"] = json_text.choice_field(_BEAM_COLORS, columns["echo"])
-    coordinates = [hole for hole in holes if hole not in fields]
-    texts = json_text.decimal_field(np.stack([columns[name] for name in coordinates], axis=1),
-                                    COORD_DECIMALS)  # one call for all: numpy's overhead is per call
-    fields.update((name, texts[:, k]) for k, name in enumerate(coordinates))
-    rows = json_text.Rows(columns["sec"].size, _ROW_BYTES)
-    rows.add(json_text.constant_field(constants[0]))
-    for hole, constant in zip(holes, constants[1:], strict=True):
-        rows.add(fields[hole])
-        rows.add(json_text.constant_field(constant))
-    return rows.texts()
-
-
-_ROW_BYTES = 1024  # a beam entity's JSON is ~700 bytes; Rows grows if it needs more
+    integers = {name: columns[name] for name in ("sec", "nsec", "sensor")}
+    return json_text.records(constants, holes, integers=integers,
+                             decimals={hole: columns[hole] for hole in holes
+                                       if hole not in integers and hole != "color"},
+                             choices={"color": (_BEAM_COLORS, columns["echo"])},
+                             places=COORD_DECIMALS)
 
 
 @functools.cache
