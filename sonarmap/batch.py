@@ -175,7 +175,7 @@ class LogSurvey:
         ids, first = np.unique(chunk.sensor, return_index=True)
         for sensor, where in zip(ids.tolist(), first.tolist(), strict=True):
             self.yaw_of.setdefault(sensor, float(yaw[where]))
-        kernel, _, kinds, use = _kernel_readings(chunk, self.config)
+        kernel, _, kinds, use = kernel_readings(chunk, self.config)
         self.skipped.update(_skips(kinds, self.config.sensors.no_echo is NoEcho.CLEAR))
         self.cleared += int(np.count_nonzero(kinds[use] != RangeKind.ECHO))
         if len(kernel.batch):
@@ -215,7 +215,7 @@ def beams_in_context(part: InContext, ring: Ring, config: Config,
     With ``first_pass``, adjusted by its findings (:func:`with_findings`).
     """
     log, sensors, safety_circle = part.log, config.sensors, config.safety_circle
-    kernel, (sensor_x, sensor_y, sensor_yaw), kinds, use = _kernel_readings(log, config)
+    kernel, (sensor_x, sensor_y, sensor_yaw), kinds, use = kernel_readings(log, config)
     min_range, max_range, beam_width = reading_limits(log, sensors)
     ring_position = ring.positions(log.sensor, log.source)
     if not safety_circle.enabled:
@@ -264,24 +264,6 @@ def with_findings(chunk: BeamChunk, first_pass: FirstPass, config: Config) -> Be
     occ_weight = np.where(crossing, 0.0, batch.occ_weight)
     return dataclasses.replace(chunk, batch=dataclasses.replace(batch, safe_radius_m=safe,
                                                                 occ_weight=occ_weight))
-
-
-def beams_again(log: SonarLog, config: Config, safe_radius_m: FloatArray | None,
-                doorways: DoorwayReadings | None) -> BeamChunk:
-    """The kernel input of a chunk of a log fused before, given the safety radii and doorway
-    readings :func:`beams_in_context` found for it then (the same readings in the same context
-    make the same of them: no context, no heuristics again); before any first pass's findings.
-
-    Raises :class:`InputError` when the chunk is not the one fused before (``None``: there was
-    none): the log changed between the passes (a recording still being written).
-    """
-    kernel = _kernel_readings(log, config)[0]
-    if safe_radius_m is None or doorways is None or safe_radius_m.size != len(kernel.batch):
-        raise InputError(f"{log.source}: the log changed while it was read (the second fusion "
-                         f"read other readings than the first); fuse it once it is complete")
-    return dataclasses.replace(kernel, batch=dataclasses.replace(kernel.batch,
-                                                                 safe_radius_m=safe_radius_m),
-                               doorways=doorways)
 
 
 def beams_from_logs(logs: Sequence[SonarLog], config: Config, first_pass: FirstPass | None = None
@@ -335,7 +317,7 @@ def reading_limits(log: SonarLog, sensors: SensorConfig
             sensors.beam_width_rad if log.beam_width_rad is None else log.beam_width_rad)
 
 
-def _kernel_readings(log: SonarLog, config: Config
+def kernel_readings(log: SonarLog, config: Config
                      ) -> tuple[BeamChunk, tuple[FloatArray, FloatArray, FloatArray],
                                 npt.NDArray[np.int8], npt.NDArray[np.bool_]]:
     """The readings the kernel takes (without safety radii or doorways), every reading's

@@ -11,7 +11,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 from collections import Counter
-from collections.abc import Callable, Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -25,10 +25,8 @@ from sonarmap.batch import (
     DoorwayReadings,
     LogFacts,
     LogSurvey,
-    beams_again,
     beams_in_context,
     join_doorways,
-    with_findings,
 )
 from sonarmap.chunks import in_context
 from sonarmap.config import Config, config_to_dict
@@ -42,7 +40,7 @@ from sonarmap.integrate import Fusing, Integration
 from sonarmap.integrators import INTEGRATORS
 from sonarmap.io import iter_log, log_options
 from sonarmap.readings import SonarLog
-from sonarmap.spill import Spill
+from sonarmap.refusion import Chunks, Kept, LogSource, adjusted
 from sonarmap.tiles import STRIP_CELLS, TiledState, unknown_state
 
 Progress = Callable[[int, int], None]
@@ -107,8 +105,6 @@ class FuseResult:
             yield max(0, hi - step), hi
 
 
-LogSource = Callable[[], Iterable[SonarLog]]
-"""Gives a log's readings in consecutive chunks, afresh each time it is called."""
 
 IntegrationFactory = Callable[[GridGeometry, Config], Fusing]
 """``factory(grid, config)``: what runs the kernel over the grid, e.g. on a Dask cluster
@@ -128,12 +124,12 @@ def fuse(
     """Fuse every reading of ``logs``, in order, into one certainty grid.
 
     Each log is read twice, in chunks (:data:`sonarmap.io.CHUNK_READINGS`): once to
-    find the grid's extent, the ring and the accounting, once to fuse; with
-    ``safety_circle.known_surfaces`` a third time, to fuse again with the safety radii
-    raised to the surfaces the first fusion found
-    (:mod:`sonarmap.heuristics.known_surfaces`; the map is the second's).  No more
-    than a chunk's beams are held at a time (``beam_sink`` takes each chunk's), so
-    memory does not grow with the logs' length.
+    find the grid's extent, the ring and the accounting, once to fuse; with two fusions
+    (:func:`fusions`) a third time, to fuse again given what the first found
+    (:mod:`sonarmap.first_pass`; the map is the second's), with the safety radii and
+    doorway readings the first computed for each chunk (:class:`sonarmap.refusion.Kept`:
+    8 bytes a beam).  Beyond those radii no more than a chunk's beams are held at a time
+    (``beam_sink`` takes each chunk's), so memory does not otherwise grow with the logs' length.
 
     Raises
     ------
@@ -180,28 +176,23 @@ def fuse_sources(sources: Sequence[LogSource], config: Config, *,
     factory = integration or functools.partial(_in_process, jobs=jobs)
     totals = {"cells": 0.0, "kernel_s": 0.0, "compile_s": 0.0}  # over the passes
     first_pass = None
-    with Spill() as radii:
-        kept = _Kept(radii)
-        for number in range(passes):
-            last = number == passes - 1
-            chunks = (_interpreted(sources, facts, config) if first_pass is None
-                      else _adjusted(kept.again(sources, config), first_pass, config))
-            state, doors, used, kernel = _fusion_pass(
-                chunks, factory(grid, config), _offset(progress, number, total, passes),
-                beam_sink if last else None, None if last else kept)
-            for key, value in (("cells", kernel.cells), ("kernel_s", kernel.kernel_s),
-                               ("compile_s", kernel.compile_s)):
-                totals[key] += value
-            result = FuseResult(config, grid, state, integrator.layers,
-                                tuple(f.path_m for f in facts), {}, doors, time_span_s)
-            if not last:
-                first_pass = _findings(result)
+    kept = Kept()
+    for number in range(passes):
+        last = number == passes - 1
+        chunks = (_interpreted(sources, facts, config) if first_pass is None
+                  else adjusted(kept.again(sources, config), first_pass, config))
+        state, doors, used, kernel = _fusion_pass(
+            chunks, factory(grid, config), _offset(progress, number, total, passes),
+            beam_sink if last else None, None if last else kept)
+        for key, value in (("cells", kernel.cells), ("kernel_s", kernel.kernel_s),
+                           ("compile_s", kernel.compile_s)):
+            totals[key] += value
+        result = FuseResult(config, grid, state, integrator.layers,
+                            tuple(f.path_m for f in facts), {}, doors, time_span_s)
+        if not last:
+            first_pass = _findings(result)
     return dataclasses.replace(result, summary=_summary(facts, used, len(doors), result, totals,
                                                         passes))
-
-
-Chunks = Iterator[tuple[BeamChunk, int]]
-"""A fusion's kernel input, chunk by chunk, each with the readings of the log it came from."""
 
 
 def _interpreted(sources: Sequence[LogSource], facts: Sequence[LogFacts], config: Config) -> Chunks:
@@ -211,41 +202,8 @@ def _interpreted(sources: Sequence[LogSource], facts: Sequence[LogFacts], config
             yield beams_in_context(part, log_facts.ring, config), part.stop - part.start
 
 
-def _adjusted(chunks: Chunks, first_pass: FirstPass, config: Config) -> Chunks:
-    """``chunks`` adjusted by a first fusion's findings (:func:`sonarmap.batch.with_findings`)."""
-    for chunk, readings in chunks:
-        yield with_findings(chunk, first_pass, config), readings
-
-
-class _Kept:
-    """What the heuristics of one fusion made of every chunk (safety radii, doorway readings),
-    for the next fusion of the same chunks: the same readings in the same context, so the same
-    interpretation (the §4 bound and the §5 windows are a third of the work at 0.05 m)."""
-
-    def __init__(self, radii: Spill) -> None:
-        self.radii = radii  # of the beams, chunk by chunk
-        self.doorways: list[DoorwayReadings] = []
-
-    def keep(self, chunk: BeamChunk) -> None:
-        self.radii.append(chunk.batch.safe_radius_m)
-        self.doorways.append(chunk.doorways)
-
-    def again(self, sources: Sequence[LogSource], config: Config) -> Chunks:
-        """The chunks kept, read again (:func:`sonarmap.batch.beams_again`)."""
-        radii, doorways = iter(self.radii), iter(self.doorways)
-        source_name = ""
-        for source in sources:
-            for log in source():
-                source_name = log.source
-                if len(log):
-                    yield beams_again(log, config, next(radii, None), next(doorways, None)), len(log)
-        if next(doorways, None) is not None:
-            raise InputError(f"{source_name}: the log changed while it was read (the second fusion "
-                             f"read fewer readings than the first); fuse it once it is complete")
-
-
 def _fusion_pass(chunks: Chunks, kernel: Fusing, progress: Callable[[int], None] | None,
-                 beam_sink: BeamSink | None, kept: _Kept | None
+                 beam_sink: BeamSink | None, kept: Kept | None
                  ) -> tuple[TiledState, DoorwayReadings, int, Fusing]:
     """One fusion of every log: the state, the doorway readings, the readings used, the kernel."""
     done = used = 0

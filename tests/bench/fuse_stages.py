@@ -30,7 +30,7 @@ STAGES = (  # "module:name" (a function or Class.method), then modules that impo
     "sonarmap.fuse:_survey", "sonarmap.fuse:_findings", "sonarmap.fuse:_label_counts",
     "sonarmap.chunks:in_context sonarmap.fuse",
     "sonarmap.batch:beams_in_context sonarmap.fuse", "sonarmap.batch:beams_again sonarmap.fuse",
-    "sonarmap.batch:with_findings sonarmap.fuse", "sonarmap.batch:_kernel_readings",
+    "sonarmap.batch:with_findings sonarmap.fuse", "sonarmap.batch:kernel_readings",
     "sonarmap.batch:safe_radii", "sonarmap.batch:surface_safe_radii",
     "sonarmap.batch:doorway_windows", "sonarmap.batch:recognised_doorways",
     "sonarmap.first_pass:FirstPass.raised_radii", "sonarmap.first_pass:FirstPass.crossing_openings",

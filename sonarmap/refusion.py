@@ -1,0 +1,87 @@
+"""The second fusion of the logs (``safety_circle.known_surfaces``, ``doorway.clear_opening``).
+
+:func:`sonarmap.fuse.fuse_sources` fuses the logs once, then again given what the first
+fusion found (:mod:`sonarmap.first_pass`).  The second fusion reads every chunk again, but
+takes the safety radii (§4) and doorway readings (§5) the first computed for it
+(:class:`Kept`: the same readings in the same context make the same of them, so the heuristics
+run once), and adjusts its beams by the findings (:func:`sonarmap.batch.with_findings`), each
+beam on its own: no context around a chunk is needed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Iterable, Iterator, Sequence
+
+from sonarmap.batch import BeamChunk, DoorwayReadings, FloatArray, kernel_readings, with_findings
+from sonarmap.config import Config
+from sonarmap.errors import InputError
+from sonarmap.first_pass import FirstPass
+from sonarmap.readings import SonarLog
+
+LogSource = Callable[[], Iterable[SonarLog]]
+"""Gives a log's readings in consecutive chunks, afresh each time it is called."""
+
+Chunks = Iterator[tuple[BeamChunk, int]]
+"""A fusion's kernel input, chunk by chunk, each with the readings of the log it came from."""
+
+
+def beams_again(log: SonarLog, config: Config, safe_radius_m: FloatArray | None,
+                doorways: DoorwayReadings | None) -> BeamChunk:
+    """The kernel input of a chunk of a log fused before, given the safety radii and doorway
+    readings :func:`sonarmap.batch.beams_in_context` found for it then (the same readings in the same context
+    make the same of them: no context, no heuristics again); before any first pass's findings.
+
+    Raises :class:`InputError` when the chunk is not the one fused before (``None``: there was
+    none): the log changed between the passes (a recording still being written).
+    """
+    kernel = kernel_readings(log, config)[0]
+    if safe_radius_m is None or doorways is None or safe_radius_m.size != len(kernel.batch):
+        raise InputError(f"{log.source}: the log changed while it was read (the second fusion "
+                         f"read other readings than the first); fuse it once it is complete")
+    return dataclasses.replace(kernel, batch=dataclasses.replace(kernel.batch,
+                                                                 safe_radius_m=safe_radius_m),
+                               doorways=doorways)
+
+
+def adjusted(chunks: Chunks, first_pass: FirstPass, config: Config) -> Chunks:
+    """``chunks`` adjusted by a first fusion's findings (:func:`sonarmap.batch.with_findings`)."""
+    for chunk, readings in chunks:
+        yield with_findings(chunk, first_pass, config), readings
+
+
+class Kept:
+    """What the heuristics of one fusion made of every chunk (safety radii, doorway readings),
+    for the next fusion of the same chunks: the same readings in the same context, so the same
+    interpretation (the §4 bound and the §5 windows cost 9 of 36 µs a reading on the site log at
+    0.05 m when both fusions ran them).  It holds 8 bytes a beam (a radius) until the second
+    fusion has taken them: the one thing of the first fusion that grows with the log."""
+
+    def __init__(self) -> None:
+        self.radii: list[FloatArray] = []  # of the beams, chunk by chunk
+        self.doorways: list[DoorwayReadings] = []
+
+    def keep(self, chunk: BeamChunk) -> None:
+        self.radii.append(chunk.batch.safe_radius_m.copy())  # not the view of its context's
+        self.doorways.append(chunk.doorways)
+
+    def again(self, sources: Sequence[LogSource], config: Config) -> Chunks:
+        """The chunks kept, read again (:func:`beams_again`); each chunk's radii are let go once
+        it is given out."""
+        radii, doorways = _taken(self.radii), iter(self.doorways)
+        source_name = ""
+        for source in sources:
+            for log in source():
+                source_name = log.source
+                if len(log):
+                    yield beams_again(log, config, next(radii, None), next(doorways, None)), len(log)
+        if next(doorways, None) is not None:
+            raise InputError(f"{source_name}: the log changed while it was read (the second fusion "
+                             f"read fewer readings than the first); fuse it once it is complete")
+
+
+def _taken(parts: list[FloatArray]) -> Iterator[FloatArray]:
+    """The parts in order, each dropped from ``parts`` as it is given out."""
+    parts.reverse()
+    while parts:
+        yield parts.pop()
