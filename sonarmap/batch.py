@@ -318,8 +318,8 @@ def reading_limits(log: SonarLog, sensors: SensorConfig
 
 
 def kernel_readings(log: SonarLog, config: Config
-                     ) -> tuple[BeamChunk, tuple[FloatArray, FloatArray, FloatArray],
-                                npt.NDArray[np.int8], npt.NDArray[np.bool_]]:
+                    ) -> tuple[BeamChunk, tuple[FloatArray, FloatArray, FloatArray],
+                               npt.NDArray[np.int8], npt.NDArray[np.bool_]]:
     """The readings the kernel takes (without safety radii or doorways), every reading's
     transducer pose in the world, the REP 117 kinds and which readings the kernel takes."""
     sensors = config.sensors

@@ -272,7 +272,8 @@ def recognised_doorways(time_s: FloatArray, ring_position: IntArray, count: int,
     """What ``doorway_windows(...).recognised(thresholds)`` says of the readings ``d3`` (the others
     are no doorways; they still serve as neighbours), the same bit for bit, with only the work
     the test needs: the features of readings with an echo, α and t_B from P2 and P4 first, and P1
-    and P5 placed only where those pass; the second window only where the first fails.
+    and P5 placed only where those pass; the second window only where the first fails and
+    holds other readings.
 
     Returns which readings are doorways, and their features (one row per doorway, in order).
     """
@@ -309,10 +310,13 @@ def _recognise(readings, nearest, nearest_ok, other_side, other_ok, ex, ey, sens
     window that recognises it (the nearest if both), as :func:`_all_features` computes them."""
     for k in readings:
         ux, uy = math.cos(yaw[k]), math.sin(yaw[k])
-        for rows, ok in ((nearest, nearest_ok), (other_side, other_ok)):
-            if not ok[k]:
+        same = nearest_ok[k]  # the other window the same readings: the same features, failed
+        for slot in range(5):
+            same &= nearest[k, slot] == other_side[k, slot]
+        for window in range(2):
+            if not (nearest_ok[k] if window == 0 else other_ok[k] and not same):
                 continue
-            r = rows[k]
+            r = nearest[k] if window == 0 else other_side[k]
             px, py = ex[r], ey[r]
             sx, sy, yaws, sr, sh = sensor_x_m[r], sensor_y_m[r], yaw[r], reach[r], half_width[r]
             place_on_arcs(px, py, sx, sy, yaws, sr, sh, 1, 3)
