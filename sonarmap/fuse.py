@@ -258,7 +258,7 @@ def first_fusion(sonar_logs: Sequence[SonarLog], config: Config) -> FirstPass | 
 def _findings(result: FuseResult) -> FirstPass:
     """What a fusion found, for the next: its occupied cells and doorways' openings."""
     openings = _openings(result) if result.config.doorway.clear_opening else None
-    return FirstPass(result.grid, functools.partial(_occupied_rows, result), openings)
+    return FirstPass(result.grid, _OccupiedRows(result), openings)
 
 
 def _openings(result: FuseResult) -> Openings:
@@ -271,9 +271,34 @@ def _openings(result: FuseResult) -> Openings:
                          config.safety_circle.critical_angle_rad, config.sensors.max_error_m)
 
 
-def _occupied_rows(result: FuseResult, lo: int, hi: int) -> npt.NDArray[np.bool_]:
-    occupied: npt.NDArray[np.bool_] = result.labels(lo, hi) == Label.OCCUPIED
-    return occupied
+class _OccupiedRows:
+    """``result``'s cells labelled occupied, rows lo <= j < hi, as ``FirstPass.occupied_rows``.
+
+    The chunks of the second fusion ask for bands of rows that overlap (each reaches as far
+    as its beams); each band of :data:`OCCUPIED_STRIP` rows is labelled once and kept as bits.
+    """
+
+    def __init__(self, result: FuseResult) -> None:
+        self.result = result
+        self.strips: dict[int, npt.NDArray[np.uint8]] = {}  # first row / OCCUPIED_STRIP: packed bits
+
+    def __call__(self, lo: int, hi: int) -> npt.NDArray[np.bool_]:
+        width, step = self.result.grid.width, OCCUPIED_STRIP
+        parts = []
+        for strip in range(lo // step, -(-hi // step)):
+            if strip not in self.strips:
+                first = strip * step
+                labels = self.result.labels(first, min(first + step, self.result.grid.height))
+                self.strips[strip] = np.packbits(labels == Label.OCCUPIED, axis=1)
+            parts.append(np.unpackbits(self.strips[strip], axis=1, count=width).view(np.bool_))
+        rows = np.concatenate(parts) if parts else np.zeros((0, width), dtype=np.bool_)
+        start = lo - (lo // step) * step
+        occupied: npt.NDArray[np.bool_] = rows[start:start + hi - lo]
+        return occupied
+
+
+OCCUPIED_STRIP = 64
+"""Rows labelled at a time for the second fusion (a tile's height)."""
 
 
 def _in_process(grid: GridGeometry, config: Config, jobs: int) -> Integration:

@@ -104,3 +104,20 @@ def test_range_limits_stated_by_the_log_decide_what_is_an_echo() -> None:
     assert fuse_logs([beam_log(None)], config).summary["readings"]["skipped"] == {}
     short = fuse_logs([beam_log(None, (0.2, 2.5))], config)
     assert short.summary["readings"]["skipped"] == {"no_echo": 4}
+
+
+def test_the_first_fusions_occupied_cells_are_its_labels_in_any_band_of_rows() -> None:
+    """The second fusion reads the first's occupied cells in overlapping bands, each labelled once."""
+    from sonarmap.fuse import _OccupiedRows
+    from sonarmap.io import LogOptions, read_log
+
+    log = read_log(Path(__file__).resolve().parents[1] / "samples" / "laboratory.csv",
+                   LogOptions(sensor_count=20))
+    result = fuse_logs([log], load_config(None, ["grid.resolution_m=0.05"]))
+    occupied = _OccupiedRows(result)
+    height = result.grid.height
+    assert height > 130
+    for lo, hi in ((0, height), (3, 70), (64, 128), (100, 101), (height - 5, height), (7, 7)):
+        expected = result.labels(lo, hi) == Label.OCCUPIED
+        np.testing.assert_array_equal(occupied(lo, hi), expected)
+    assert expected.shape == (0, result.grid.width) and occupied(0, height).any()
