@@ -29,8 +29,9 @@ from typing import Any
 STAGES = (  # "module:name" (a function or Class.method), then modules that imported the function
     "sonarmap.fuse:_survey", "sonarmap.fuse:_findings", "sonarmap.fuse:_label_counts",
     "sonarmap.chunks:in_context sonarmap.fuse",
-    "sonarmap.batch:beams_in_context sonarmap.fuse", "sonarmap.batch:beams_again sonarmap.fuse",
-    "sonarmap.batch:with_findings sonarmap.fuse", "sonarmap.batch:kernel_readings",
+    "sonarmap.batch:beams_in_context sonarmap.fuse", "sonarmap.refusion:beams_again",
+    "sonarmap.batch:with_findings sonarmap.refusion",
+    "sonarmap.batch:kernel_readings sonarmap.refusion", "sonarmap.batch:_kernel_readings",
     "sonarmap.batch:safe_radii", "sonarmap.batch:surface_safe_radii",
     "sonarmap.batch:doorway_windows", "sonarmap.batch:recognised_doorways",
     "sonarmap.first_pass:FirstPass.raised_radii", "sonarmap.first_pass:FirstPass.crossing_openings",
