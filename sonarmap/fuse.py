@@ -11,7 +11,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 from collections import Counter
-from collections.abc import Callable, Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -40,6 +40,7 @@ from sonarmap.integrate import Fusing, Integration
 from sonarmap.integrators import INTEGRATORS
 from sonarmap.io import iter_log, log_options
 from sonarmap.readings import SonarLog
+from sonarmap.refusion import Chunks, Kept, LogSource, adjusted
 from sonarmap.tiles import STRIP_CELLS, TiledState, unknown_state
 
 Progress = Callable[[int, int], None]
@@ -104,8 +105,6 @@ class FuseResult:
             yield max(0, hi - step), hi
 
 
-LogSource = Callable[[], Iterable[SonarLog]]
-"""Gives a log's readings in consecutive chunks, afresh each time it is called."""
 
 IntegrationFactory = Callable[[GridGeometry, Config], Fusing]
 """``factory(grid, config)``: what runs the kernel over the grid, e.g. on a Dask cluster
@@ -125,12 +124,12 @@ def fuse(
     """Fuse every reading of ``logs``, in order, into one certainty grid.
 
     Each log is read twice, in chunks (:data:`sonarmap.io.CHUNK_READINGS`): once to
-    find the grid's extent, the ring and the accounting, once to fuse; with
-    ``safety_circle.known_surfaces`` a third time, to fuse again with the safety radii
-    raised to the surfaces the first fusion found
-    (:mod:`sonarmap.heuristics.known_surfaces`; the map is the second's).  No more
-    than a chunk's beams are held at a time (``beam_sink`` takes each chunk's), so
-    memory does not grow with the logs' length.
+    find the grid's extent, the ring and the accounting, once to fuse; with two fusions
+    (:func:`fusions`) a third time, to fuse again given what the first found
+    (:mod:`sonarmap.first_pass`; the map is the second's), with the safety radii and
+    doorway readings the first computed for each chunk (:class:`sonarmap.refusion.Kept`:
+    8 bytes a beam).  Beyond those radii no more than a chunk's beams are held at a time
+    (``beam_sink`` takes each chunk's), so memory does not otherwise grow with the logs' length.
 
     Raises
     ------
@@ -175,42 +174,52 @@ def fuse_sources(sources: Sequence[LogSource], config: Config, *,
     total = sum(f.read - f.skipped["malformed_row"] - f.skipped["malformed_message"] for f in facts)
     passes = fusions(config)
     factory = integration or functools.partial(_in_process, jobs=jobs)
-    first_pass = None
     totals = {"cells": 0.0, "kernel_s": 0.0, "compile_s": 0.0}  # over the passes
+    first_pass = None
+    kept = Kept()
     for number in range(passes):
+        last = number == passes - 1
+        chunks = (_interpreted(sources, facts, config) if first_pass is None
+                  else adjusted(kept.again(sources, config), first_pass, config))
         state, doors, used, kernel = _fusion_pass(
-            sources, facts, grid, config, factory(grid, config), first_pass,
-            _offset(progress, number, total, passes), beam_sink if number == passes - 1 else None)
+            chunks, factory(grid, config), _offset(progress, number, total, passes),
+            beam_sink if last else None, None if last else kept)
         for key, value in (("cells", kernel.cells), ("kernel_s", kernel.kernel_s),
                            ("compile_s", kernel.compile_s)):
             totals[key] += value
-        result = FuseResult(config, grid, state, integrator.layers, tuple(f.path_m for f in facts),
-                            {}, doors, time_span_s)
-        if number < passes - 1:
+        result = FuseResult(config, grid, state, integrator.layers,
+                            tuple(f.path_m for f in facts), {}, doors, time_span_s)
+        if not last:
             first_pass = _findings(result)
     return dataclasses.replace(result, summary=_summary(facts, used, len(doors), result, totals,
                                                         passes))
 
 
-def _fusion_pass(sources: Sequence[LogSource], facts: Sequence[LogFacts], grid: GridGeometry,
-                 config: Config, kernel: Fusing, first_pass: FirstPass | None,
-                 progress: Callable[[int], None] | None, beam_sink: BeamSink | None
+def _interpreted(sources: Sequence[LogSource], facts: Sequence[LogFacts], config: Config) -> Chunks:
+    """Every chunk of every log, its beams as the heuristics make them in context."""
+    for source, log_facts in zip(sources, facts, strict=True):
+        for part in in_context(source(), config.safety_circle.window_s):
+            yield beams_in_context(part, log_facts.ring, config), part.stop - part.start
+
+
+def _fusion_pass(chunks: Chunks, kernel: Fusing, progress: Callable[[int], None] | None,
+                 beam_sink: BeamSink | None, kept: Kept | None
                  ) -> tuple[TiledState, DoorwayReadings, int, Fusing]:
     """One fusion of every log: the state, the doorway readings, the readings used, the kernel."""
     done = used = 0
     doorways = []
     try:
-        for source, log_facts in zip(sources, facts, strict=True):
-            for part in in_context(source(), config.safety_circle.window_s):
-                chunk = beams_in_context(part, log_facts.ring, config, first_pass)
-                kernel.integrate(chunk)
-                if beam_sink is not None:
-                    beam_sink.add(chunk)
-                used += len(chunk.batch)
-                doorways.append(chunk.doorways)
-                done += part.stop - part.start
-                if progress is not None:
-                    progress(done)
+        for chunk, readings in chunks:
+            kernel.integrate(chunk)
+            if beam_sink is not None:
+                beam_sink.add(chunk)
+            if kept is not None:
+                kept.keep(chunk)
+            used += len(chunk.batch)
+            doorways.append(chunk.doorways)
+            done += readings
+            if progress is not None:
+                progress(done)
         state = kernel.finish()
     finally:
         kernel.close()
@@ -249,7 +258,7 @@ def first_fusion(sonar_logs: Sequence[SonarLog], config: Config) -> FirstPass | 
 def _findings(result: FuseResult) -> FirstPass:
     """What a fusion found, for the next: its occupied cells and doorways' openings."""
     openings = _openings(result) if result.config.doorway.clear_opening else None
-    return FirstPass(result.grid, functools.partial(_occupied_rows, result), openings)
+    return FirstPass(result.grid, _OccupiedRows(result), openings)
 
 
 def _openings(result: FuseResult) -> Openings:
@@ -262,9 +271,34 @@ def _openings(result: FuseResult) -> Openings:
                          config.safety_circle.critical_angle_rad, config.sensors.max_error_m)
 
 
-def _occupied_rows(result: FuseResult, lo: int, hi: int) -> npt.NDArray[np.bool_]:
-    occupied: npt.NDArray[np.bool_] = result.labels(lo, hi) == Label.OCCUPIED
-    return occupied
+class _OccupiedRows:
+    """``result``'s cells labelled occupied, rows lo <= j < hi, as ``FirstPass.occupied_rows``.
+
+    The chunks of the second fusion ask for bands of rows that overlap (each reaches as far
+    as its beams); each band of :data:`OCCUPIED_STRIP` rows is labelled once and kept as bits.
+    """
+
+    def __init__(self, result: FuseResult) -> None:
+        self.result = result
+        self.strips: dict[int, npt.NDArray[np.uint8]] = {}  # first row / OCCUPIED_STRIP: packed bits
+
+    def __call__(self, lo: int, hi: int) -> npt.NDArray[np.bool_]:
+        width, step = self.result.grid.width, OCCUPIED_STRIP
+        parts = []
+        for strip in range(lo // step, -(-hi // step)):
+            if strip not in self.strips:
+                first = strip * step
+                labels = self.result.labels(first, min(first + step, self.result.grid.height))
+                self.strips[strip] = np.packbits(labels == Label.OCCUPIED, axis=1)
+            parts.append(np.unpackbits(self.strips[strip], axis=1, count=width).view(np.bool_))
+        rows = np.concatenate(parts) if parts else np.zeros((0, width), dtype=np.bool_)
+        start = lo - (lo // step) * step
+        occupied: npt.NDArray[np.bool_] = rows[start:start + hi - lo]
+        return occupied
+
+
+OCCUPIED_STRIP = 64
+"""Rows labelled at a time for the second fusion (a tile's height)."""
 
 
 def _in_process(grid: GridGeometry, config: Config, jobs: int) -> Integration:
