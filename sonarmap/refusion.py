@@ -11,7 +11,10 @@ beam on its own: no context around a chunk is needed.
 from __future__ import annotations
 
 import dataclasses
+import zlib
 from collections.abc import Callable, Iterable, Iterator, Sequence
+
+import numpy as np
 
 from sonarmap.batch import BeamChunk, DoorwayReadings, FloatArray, kernel_readings, with_findings
 from sonarmap.config import Config
@@ -27,16 +30,19 @@ Chunks = Iterator[tuple[BeamChunk, int]]
 
 
 def beams_again(log: SonarLog, config: Config, safe_radius_m: FloatArray | None,
-                doorways: DoorwayReadings | None) -> BeamChunk:
+                doorways: DoorwayReadings | None, fingerprint: int | None) -> BeamChunk:
     """The kernel input of a chunk of a log fused before, given the safety radii and doorway
     readings :func:`sonarmap.batch.beams_in_context` found for it then (the same readings in the same context
-    make the same of them: no context, no heuristics again); before any first pass's findings.
+    make the same of them: no context, no heuristics again) and the :func:`fingerprint` of its
+    beams then; before any first pass's findings.
 
     Raises :class:`InputError` when the chunk is not the one fused before (``None``: there was
-    none): the log changed between the passes (a recording still being written).
+    none; or its beams differ): the log changed between the passes (a recording still being
+    written, a file rewritten).
     """
     kernel = kernel_readings(log, config)[0]
-    if safe_radius_m is None or doorways is None or safe_radius_m.size != len(kernel.batch):
+    if (safe_radius_m is None or doorways is None or safe_radius_m.size != len(kernel.batch)
+            or fingerprint != beams_fingerprint(kernel)):
         raise InputError(f"{log.source}: the log changed while it was read (the second fusion "
                          f"read other readings than the first); fuse it once it is complete")
     return dataclasses.replace(kernel, batch=dataclasses.replace(kernel.batch,
@@ -60,24 +66,41 @@ class Kept:
     def __init__(self) -> None:
         self.radii: list[FloatArray] = []  # of the beams, chunk by chunk
         self.doorways: list[DoorwayReadings] = []
+        self.fingerprints: list[int] = []
 
     def keep(self, chunk: BeamChunk) -> None:
         self.radii.append(chunk.batch.safe_radius_m.copy())  # not the view of its context's
         self.doorways.append(chunk.doorways)
+        self.fingerprints.append(beams_fingerprint(chunk))
 
     def again(self, sources: Sequence[LogSource], config: Config) -> Chunks:
         """The chunks kept, read again (:func:`beams_again`); each chunk's radii are let go once
         it is given out."""
-        radii, doorways = _taken(self.radii), iter(self.doorways)
+        radii, doorways, fingerprints = _taken(self.radii), iter(self.doorways), iter(self.fingerprints)
         source_name = ""
         for source in sources:
             for log in source():
                 source_name = log.source
                 if len(log):
-                    yield beams_again(log, config, next(radii, None), next(doorways, None)), len(log)
+                    yield beams_again(log, config, next(radii, None), next(doorways, None),
+                                      next(fingerprints, None)), len(log)
         if next(doorways, None) is not None:
             raise InputError(f"{source_name}: the log changed while it was read (the second fusion "
                              f"read fewer readings than the first); fuse it once it is complete")
+
+
+def beams_fingerprint(chunk: BeamChunk) -> int:
+    """A CRC-32 of what the kernel takes of ``chunk``'s readings (all but the safety radii and
+    doorways, which the heuristics make of them): a chunk read again with other readings,
+    in any value, is told from the one kept (some 70 bytes a beam, a small fraction of a
+    reading's cost)."""
+    batch = chunk.batch
+    crc = 0
+    for values in (chunk.time_s, chunk.sensor, chunk.beam_width_rad, batch.sensor_x_m,
+                   batch.sensor_y_m, batch.sensor_yaw_rad, batch.range_m, batch.empty_weight,
+                   batch.occ_weight, batch.robot_x_m, batch.robot_y_m):
+        crc = zlib.crc32(np.ascontiguousarray(values).tobytes(), crc)
+    return crc
 
 
 def _taken(parts: list[FloatArray]) -> Iterator[FloatArray]:

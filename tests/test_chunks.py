@@ -214,3 +214,24 @@ def test_the_second_fusion_reuses_the_first_fusions_heuristics(monkeypatch: pyte
     log = read_log(LAB, LogOptions(sensor_count=20))
     result = fuse_sources([functools.partial(pieces, log, 100)], load_config())
     assert result.summary["passes"] == 2 and len(calls) == -(-len(log) // 100)
+
+
+def test_a_log_whose_values_change_between_the_two_fusions_is_an_error_not_a_wrong_map() -> None:
+    """The same number of readings and beams a chunk, one range changed on the third read: the
+    first fusion's safety radii and doorways are not those of the readings read again."""
+    log = read_log(LAB, LogOptions(sensor_count=20)).readings(slice(0, 200))
+    changed_range = log.range_m.copy()
+    changed_range[np.flatnonzero(np.isfinite(changed_range))[5]] += 0.5
+    changed = dataclasses.replace(log, range_m=changed_range)
+    calls: list[int] = []
+
+    def source() -> list[SonarLog]:
+        calls.append(1)
+        return pieces(log if len(calls) < 3 else changed, 50)
+
+    with pytest.raises(InputError, match="the log changed while it was read"):
+        fuse_sources([source], load_config())
+    assert len(calls) == 3
+    calls.clear()
+    changed = log  # read alike each time: no error
+    assert fuse_sources([source], load_config()).summary["passes"] == 2 and len(calls) == 3
