@@ -179,11 +179,11 @@ def fuse_sources(sources: Sequence[LogSource], config: Config, *,
     kept = Kept()
     for number in range(passes):
         last = number == passes - 1
-        chunks = (_interpreted(sources, facts, config) if first_pass is None
+        chunks = (_interpreted(sources, facts, config, None if last else kept) if first_pass is None
                   else adjusted(kept.again(sources, config), first_pass, config))
         state, doors, used, kernel = _fusion_pass(
             chunks, factory(grid, config), _offset(progress, number, total, passes),
-            beam_sink if last else None, None if last else kept)
+            beam_sink if last else None)
         for key, value in (("cells", kernel.cells), ("kernel_s", kernel.kernel_s),
                            ("compile_s", kernel.compile_s)):
             totals[key] += value
@@ -195,16 +195,20 @@ def fuse_sources(sources: Sequence[LogSource], config: Config, *,
                                                         passes))
 
 
-def _interpreted(sources: Sequence[LogSource], facts: Sequence[LogFacts], config: Config) -> Chunks:
-    """Every chunk of every log, its beams as the heuristics make them in context."""
-    for source, log_facts in zip(sources, facts, strict=True):
+def _interpreted(sources: Sequence[LogSource], facts: Sequence[LogFacts], config: Config,
+                 kept: Kept | None) -> Chunks:
+    """Every chunk of every log, its beams as the heuristics make them in context (each kept
+    in ``kept``, if given, for the next fusion)."""
+    for number, (source, log_facts) in enumerate(zip(sources, facts, strict=True)):
         for part in in_context(source(), config.safety_circle.window_s):
-            yield beams_in_context(part, log_facts.ring, config), part.stop - part.start
+            chunk = beams_in_context(part, log_facts.ring, config)
+            if kept is not None:
+                kept.keep(chunk, number)
+            yield chunk, part.stop - part.start
 
 
 def _fusion_pass(chunks: Chunks, kernel: Fusing, progress: Callable[[int], None] | None,
-                 beam_sink: BeamSink | None, kept: Kept | None
-                 ) -> tuple[TiledState, DoorwayReadings, int, Fusing]:
+                 beam_sink: BeamSink | None) -> tuple[TiledState, DoorwayReadings, int, Fusing]:
     """One fusion of every log: the state, the doorway readings, the readings used, the kernel."""
     done = used = 0
     doorways = []
@@ -213,8 +217,6 @@ def _fusion_pass(chunks: Chunks, kernel: Fusing, progress: Callable[[int], None]
             kernel.integrate(chunk)
             if beam_sink is not None:
                 beam_sink.add(chunk)
-            if kept is not None:
-                kept.keep(chunk)
             used += len(chunk.batch)
             doorways.append(chunk.doorways)
             done += readings

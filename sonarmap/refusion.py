@@ -64,29 +64,39 @@ class Kept:
     fusion has taken them: the one thing of the first fusion that grows with the log."""
 
     def __init__(self) -> None:
-        self.radii: list[FloatArray] = []  # of the beams, chunk by chunk
+        self.radii: list[FloatArray | None] = []  # of the beams, chunk by chunk (None: taken)
         self.doorways: list[DoorwayReadings] = []
         self.fingerprints: list[int] = []
+        self.logs: list[int] = []  # which of the sources each chunk came from
 
-    def keep(self, chunk: BeamChunk) -> None:
+    def keep(self, chunk: BeamChunk, log_number: int) -> None:
+        """Keep ``chunk``'s, a chunk of the ``log_number``-th source."""
         self.radii.append(chunk.batch.safe_radius_m.copy())  # not the view of its context's
         self.doorways.append(chunk.doorways)
         self.fingerprints.append(beams_fingerprint(chunk))
+        self.logs.append(log_number)
 
     def again(self, sources: Sequence[LogSource], config: Config) -> Chunks:
         """The chunks kept, read again (:func:`beams_again`); each chunk's radii are let go once
-        it is given out."""
-        radii, doorways, fingerprints = _taken(self.radii), iter(self.doorways), iter(self.fingerprints)
-        source_name = ""
-        for source in sources:
+        it is given out.  A log read with more or fewer chunks than the first time is named."""
+        taken = 0
+        for number, source in enumerate(sources):
+            source_name = ""
             for log in source():
                 source_name = log.source
-                if len(log):
-                    yield beams_again(log, config, next(radii, None), next(doorways, None),
-                                      next(fingerprints, None)), len(log)
-        if next(doorways, None) is not None:
-            raise InputError(f"{source_name}: the log changed while it was read (the second fusion "
-                             f"read fewer readings than the first); fuse it once it is complete")
+                if not len(log):
+                    continue
+                mine = taken < len(self.logs) and self.logs[taken] == number
+                radii = self.radii[taken] if mine else None
+                doorways = self.doorways[taken] if mine else None
+                yield beams_again(log, config, radii, doorways,
+                                  self.fingerprints[taken] if mine else None), len(log)
+                self.radii[taken] = None
+                taken += 1
+            if taken < len(self.logs) and self.logs[taken] == number:
+                name = source_name or f"log {number + 1}"
+                raise InputError(f"{name}: the log changed while it was read (the second fusion "
+                                 f"read fewer readings than the first); fuse it once it is complete")
 
 
 def beams_fingerprint(chunk: BeamChunk) -> int:
@@ -101,10 +111,3 @@ def beams_fingerprint(chunk: BeamChunk) -> int:
                    batch.occ_weight, batch.robot_x_m, batch.robot_y_m):
         crc = zlib.crc32(np.ascontiguousarray(values).tobytes(), crc)
     return crc
-
-
-def _taken(parts: list[FloatArray]) -> Iterator[FloatArray]:
-    """The parts in order, each dropped from ``parts`` as it is given out."""
-    parts.reverse()
-    while parts:
-        yield parts.pop()

@@ -235,3 +235,20 @@ def test_a_log_whose_values_change_between_the_two_fusions_is_an_error_not_a_wro
     calls.clear()
     changed = log  # read alike each time: no error
     assert fuse_sources([source], load_config()).summary["passes"] == 2 and len(calls) == 3
+
+
+@pytest.mark.parametrize("shrinks", [0, 1])
+def test_the_log_that_changes_between_the_two_fusions_is_the_one_named(shrinks: int) -> None:
+    """Of two logs, the one read with a chunk fewer the third time is named in the error, not
+    the next one, whose first chunk would otherwise have been given the lost chunk's radii."""
+    logs = [dataclasses.replace(read_log(LAB, LogOptions(sensor_count=20)).readings(slice(0, 200)),
+                                source=name) for name in ("first.csv", "second.csv")]
+    calls: list[int] = []
+
+    def source(number: int) -> list[SonarLog]:
+        calls.append(number)
+        shrunk = number == shrinks and calls.count(number) == 3
+        return pieces(logs[number].readings(slice(0, 150 if shrunk else 200)), 50)
+
+    with pytest.raises(InputError, match=f"^{logs[shrinks].source}: the log changed while it was read"):
+        fuse_sources([functools.partial(source, 0), functools.partial(source, 1)], load_config())
