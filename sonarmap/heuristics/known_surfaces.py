@@ -50,6 +50,7 @@ from numba.extending import register_jitable
 
 FloatArray = npt.NDArray[np.float64]
 BoolGrid = npt.NDArray[np.bool_]
+IndexArray = npt.NDArray[np.int64]
 
 @register_jitable
 def _row_span(dy: float, sx: float, yaw: float, half_width: float, radius: float, pad: float
@@ -74,59 +75,111 @@ def _row_span(dy: float, sx: float, yaw: float, half_width: float, radius: float
     return x0, x1
 
 
+# Below this cosine of a cell centre's angle off the axis the exact test decides; above it the
+# centre is within ω/2 of the axis, so surely within ω/2 + asin(r/δ).  The margin (far above
+# the cosines' rounding, far below the gap asin(r/δ) >= r/(R + ε/2 + r) leaves) keeps the
+# centres on the lobe's edge ω/2 on the exact path.
+_INSIDE_MARGIN = 1e-9
+
+
 @register_jitable
 def known_surface_reach(sx: float, sy: float, yaw: float, range_m: float, half_width: float,
-                        max_error: float, occupied: BoolGrid, row_offset: int, origin_x: float,
-                        origin_y: float, resolution: float) -> float:
+                        max_error: float, row_start: IndexArray, columns: IndexArray, row_offset: int,
+                        width: int, origin_x: float, origin_y: float, resolution: float) -> float:
     """F of one reading if its echo is corroborated, else 0 (see the module docstring).
 
-    ``occupied``: cells labelled occupied by the first pass, its row 0 the grid's row
-    ``row_offset`` (the grid's corner at ``origin_x``, ``origin_y``: a cell's centre is
-    computed from the grid's indices, the same whatever band of rows is given).  A cell
-    is taken as its centre ± half its diagonal r: in the lobe if its centre is within
+    The cells labelled occupied by the first pass, as :func:`occupied_columns` gives them:
+    row ``row_offset + j`` of the grid (``width`` cells a row; its corner at ``origin_x``,
+    ``origin_y``: a cell's centre is computed from the grid's indices, the same whatever band
+    of rows is given) has those in ``columns[row_start[j]:row_start[j + 1]]``, ascending.  A
+    cell is taken as its centre ± half its diagonal r: in the lobe if its centre is within
     ω/2 + asin(r/δ) of the axis, on the echo arc if [δ - r, δ + r] meets [R - ε/2, R + ε/2],
     and it ends the emptiness at δ - r, its nearest possible point (δ its centre's distance).
+    Only the cells in the lobe that could change the answer (on the arc while it is not yet
+    corroborated, or nearer than the reach so far) are tested against the lobe; see
+    :func:`known_surface_reach_reference` for the plain definition.
     """
     r = resolution / math.sqrt(2.0)
     own_band = range_m - max_error - r
     ux, uy = math.cos(yaw), math.sin(yaw)
+    surely_inside = math.cos(half_width) + _INSIDE_MARGIN
     radius = range_m + 0.5 * max_error
+    rows = row_start.size - 1
     j0 = max(int(math.floor((sy - radius - r - origin_y) / resolution)), row_offset)
-    j1 = min(int(math.floor((sy + radius + r - origin_y) / resolution)),
-             row_offset + occupied.shape[0] - 1)
+    j1 = min(int(math.floor((sy + radius + r - origin_y) / resolution)), row_offset + rows - 1)
     corroborated = False
     reach = range_m
     for j in range(j0, j1 + 1):
+        first, last = row_start[j - row_offset], row_start[j - row_offset + 1]
+        if first == last:
+            continue
         dy = origin_y + (j + 0.5) * resolution - sy
         # cells whose centres lie within a half diagonal of the sector
         x0, x1 = _row_span(dy, sx, yaw, half_width, radius, r)
         i0 = max(int(math.ceil((x0 - origin_x) / resolution - 0.5)), 0)
-        i1 = min(int(math.floor((x1 - origin_x) / resolution - 0.5)), occupied.shape[1] - 1)
-        for i in range(i0, i1 + 1):
-            if not occupied[j - row_offset, i]:
-                continue
+        i1 = min(int(math.floor((x1 - origin_x) / resolution - 0.5)), width - 1)
+        p = first + np.searchsorted(columns[first:last], i0)
+        while p < last and columns[p] <= i1:
+            i = columns[p]
+            p += 1
             dx = origin_x + (i + 0.5) * resolution - sx
             delta = math.sqrt(dx * dx + dy * dy)
-            if delta > r and ux * dx + uy * dy < delta * math.cos(
+            near = max(delta - r, 0.0)
+            on_arc = near <= range_m + 0.5 * max_error and delta + r >= range_m - 0.5 * max_error
+            ends = delta < own_band and near < reach
+            if not ends and (corroborated or not on_arc):
+                continue  # changes neither answer, in the lobe or not
+            dot = ux * dx + uy * dy
+            if dot < delta * surely_inside and delta > r and dot < delta * math.cos(
                     min(half_width + math.asin(r / delta), math.pi)):
                 continue  # wholly outside the lobe
-            near = max(delta - r, 0.0)
-            corroborated |= near <= range_m + 0.5 * max_error and delta + r >= range_m - 0.5 * max_error
-            if delta < own_band:
-                reach = min(reach, near)
+            corroborated |= on_arc
+            if ends:
+                reach = near
     return reach if corroborated else 0.0
 
 
+def known_surface_reach_reference(sx: float, sy: float, yaw: float, range_m: float, half_width: float,
+                                  max_error: float, occupied: BoolGrid, row_offset: int,
+                                  origin_x: float, origin_y: float, resolution: float) -> float:
+    """:func:`known_surface_reach` by its definition, for the tests: every occupied cell of
+    the band (``occupied``'s row 0 the grid's row ``row_offset``), tested whether in the
+    lobe, within R + ε/2 + r (r half a cell's diagonal), on the arc, in the echo's own band."""
+    r = resolution / math.sqrt(2.0)
+    corroborated, reach = False, range_m
+    for j, i in zip(*np.nonzero(occupied), strict=True):
+        dx = origin_x + (int(i) + 0.5) * resolution - sx
+        dy = origin_y + (int(j) + row_offset + 0.5) * resolution - sy
+        delta = math.sqrt(dx * dx + dy * dy)
+        if delta > range_m + 0.5 * max_error + r:
+            continue
+        if delta > r and math.cos(yaw) * dx + math.sin(yaw) * dy < delta * math.cos(
+                min(half_width + math.asin(r / delta), math.pi)):
+            continue
+        near = max(delta - r, 0.0)
+        corroborated |= near <= range_m + 0.5 * max_error and delta + r >= range_m - 0.5 * max_error
+        if delta < range_m - max_error - r:
+            reach = min(reach, near)
+    return reach if corroborated else 0.0
+
+
+def occupied_columns(occupied: BoolGrid) -> tuple[IndexArray, IndexArray]:
+    """(row_start, columns): row j's occupied cells are columns[row_start[j]:row_start[j + 1]]."""
+    rows, columns = np.nonzero(occupied)
+    row_start = np.searchsorted(rows, np.arange(occupied.shape[0] + 1)).astype(np.int64)
+    return row_start, columns.astype(np.int64)
+
+
 @numba.njit(cache=True, nogil=True)
-def _known_radii(sensor_x, sensor_y, yaw, range_m, half_width, safe, occupied, row_offset,  # type: ignore[no-untyped-def]
-                 origin_x, origin_y, resolution, max_error):
+def _known_radii(sensor_x, sensor_y, yaw, range_m, half_width, safe, row_start, columns,  # type: ignore[no-untyped-def]
+                 row_offset, width, origin_x, origin_y, resolution, max_error):
     """max(M, F) for every reading whose M is below R; the others' M as it is."""
     out = safe.copy()
     for k in range(range_m.size):
         if safe[k] < range_m[k]:
             out[k] = max(safe[k], known_surface_reach(
-                sensor_x[k], sensor_y[k], yaw[k], range_m[k], half_width[k], max_error, occupied,
-                row_offset, origin_x, origin_y, resolution))
+                sensor_x[k], sensor_y[k], yaw[k], range_m[k], half_width[k], max_error, row_start,
+                columns, row_offset, width, origin_x, origin_y, resolution))
     return out
 
 
@@ -143,8 +196,8 @@ def known_surface_radii(sensor_x_m: FloatArray, sensor_y_m: FloatArray, sensor_y
     lower-left corner at (``origin_x_m``, ``origin_y_m``).
     """
     safe = np.where(echo, safe_radius_m, np.inf)
+    row_start, columns = occupied_columns(occupied)
     raised: FloatArray = _known_radii(
-        sensor_x_m, sensor_y_m, sensor_yaw_rad, range_m, 0.5 * beam_width_rad, safe,
-        np.ascontiguousarray(occupied), row_offset, origin_x_m, origin_y_m, resolution_m,
-        max_error_m)
+        sensor_x_m, sensor_y_m, sensor_yaw_rad, range_m, 0.5 * beam_width_rad, safe, row_start,
+        columns, row_offset, occupied.shape[1], origin_x_m, origin_y_m, resolution_m, max_error_m)
     return np.where(echo, raised, safe_radius_m)
