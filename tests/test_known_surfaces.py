@@ -9,7 +9,7 @@ import pytest
 
 from sonarmap.first_pass import FirstPass
 from sonarmap.grid import GridGeometry
-from sonarmap.heuristics.known_surfaces import known_surface_radii
+from sonarmap.heuristics.known_surfaces import known_surface_radii, known_surface_reach_reference
 
 RES, EPS, OMEGA = 0.1, 0.1, math.radians(30.0)
 SENSOR = (1.0, 3.0)  # looking along +x, the lobe ±15°
@@ -99,3 +99,77 @@ def test_the_first_pass_reads_every_row_a_reading_needs_whatever_its_chunk() -> 
     whole = known_surface_radii(x, y, yaw, ranges, np.full(n, OMEGA), np.full(n, 0.1),
                                 np.ones(n, dtype=bool), occupied, 0, 0.0, 0.0, res, eps)
     assert np.array_equal(alone, whole) and np.count_nonzero(whole > 0.1) > 100
+
+
+def fast_and_plain(x: np.ndarray, y: np.ndarray, yaw: np.ndarray, ranges: np.ndarray,
+                   occupied: np.ndarray, res: float, eps: float, row_offset: int = 0
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """F of each reading by the compiled search and by its plain definition (M = 0: F itself)."""
+    n = x.size
+    fast = known_surface_radii(x, y, yaw, ranges, np.full(n, OMEGA), np.zeros(n), np.ones(n, dtype=bool),
+                               occupied, row_offset, 0.0, 0.0, res, eps)
+    plain = np.array([known_surface_reach_reference(x[k], y[k], yaw[k], ranges[k], 0.5 * OMEGA, eps,
+                                                    occupied, row_offset, 0.0, 0.0, res)
+                      for k in range(n)])
+    return fast, plain
+
+
+@pytest.mark.parametrize("density", [0.03, 0.3])
+def test_the_search_equals_the_plain_definition_on_random_maps(density: float) -> None:
+    rng = np.random.default_rng(7)
+    occupied = rng.random((50, 70)) < density
+    n = 400
+    x, y = rng.uniform(-0.5, 7.5, n), rng.uniform(-0.5, 5.5, n)
+    yaw, ranges = rng.uniform(-math.pi, math.pi, n), rng.uniform(0.05, 3.0, n)
+    fast, plain = fast_and_plain(x, y, yaw, ranges, occupied[5:45], 0.1, 0.08, row_offset=5)
+    assert fast.tobytes() == plain.tobytes()
+    # both answers occur, and reaches below R
+    assert np.count_nonzero(plain == 0.0) > 20 and np.count_nonzero((plain > 0) & (plain < ranges)) > 20
+
+
+def test_the_search_equals_the_plain_definition_on_the_lobes_edge() -> None:
+    # one occupied cell (centre (3.05, 2.05)); sensors 2 m from it, their axes turned so that the
+    # centre lies within a few ulps of ω/2 off the axis (where the arcsine and cosine are skipped
+    # no more) and of ω/2 + asin(r/δ) (the exact test's edge), each side
+    occupied = np.zeros((40, 60), dtype=bool)
+    occupied[20, 30] = True
+    cx, cy, delta = 3.05, 2.05, 2.0
+    r = RES / math.sqrt(2.0)
+    x, y, yaw = [], [], []
+    for bearing in np.linspace(0.0, 2.0 * math.pi, 13)[:-1]:
+        sx, sy = cx - delta * math.cos(bearing), cy - delta * math.sin(bearing)
+        to_cell = math.atan2(cy - sy, cx - sx)
+        for off in (0.5 * OMEGA, 0.5 * OMEGA + math.asin(r / math.hypot(cx - sx, cy - sy))):
+            for side in (-1.0, 1.0):
+                edge = to_cell - side * off
+                for ulps in range(-4, 5):
+                    x.append(sx)
+                    y.append(sy)
+                    yaw.append(edge + ulps * math.ulp(edge))
+    n = len(x)
+    fast, plain = fast_and_plain(np.array(x), np.array(y), np.array(yaw), np.full(n, delta), occupied,
+                                 RES, EPS)
+    assert fast.tobytes() == plain.tobytes()
+    assert 0 < np.count_nonzero(plain) < n  # edges on both sides of the exact test among them
+
+
+def test_the_search_equals_the_plain_definition_at_the_arcs_and_bands_ends_and_the_r_cap() -> None:
+    # a cell straight ahead (δ exact: dy = 0), R a few ulps around the values that put it at the
+    # arc's outer end (δ - r = R + ε/2), its inner end (δ + r = R - ε/2) and the echo's own band's
+    # end (δ = R - ε - r); then with a cell 2.25 m ahead too, on the arc of the readings near the
+    # band's end: F there is δ - r or R, the cap
+    lone = np.zeros((20, 80), dtype=bool)
+    lone[10, 30] = True  # centre (3.05, 1.05), the sensor at (1.0, 1.05)
+    r = RES / math.sqrt(2.0)
+    delta = 3.05 - 1.0
+    ranges = np.array([end + k * math.ulp(end) for end in (delta - r - 0.5 * EPS, delta + r + 0.5 * EPS,
+                                                           delta + EPS + r) for k in range(-6, 7)])
+    n = ranges.size
+    x, y = np.full(n, 1.0), np.full(n, 1.05)
+    fast, plain = fast_and_plain(x, y, np.zeros(n), ranges, lone, RES, EPS)
+    assert fast.tobytes() == plain.tobytes() and 0 < np.count_nonzero(plain) < n
+    two = lone.copy()
+    two[10, 32] = True
+    fast, plain = fast_and_plain(x, y, np.zeros(n), ranges, two, RES, EPS)
+    assert fast.tobytes() == plain.tobytes()
+    assert np.any(plain == ranges) and np.any((plain > 0) & (plain < ranges))

@@ -80,6 +80,9 @@ def _row_span(dy: float, sx: float, yaw: float, half_width: float, radius: float
 # the cosines' rounding, far below the gap asin(r/δ) >= r/(R + ε/2 + r) leaves) keeps the
 # centres on the lobe's edge ω/2 on the exact path.
 _INSIDE_MARGIN = 1e-9
+# The spans of cells searched are widened by this (m): rounding never leaves out a cell within
+# them, and the cells on their edges are decided by the tests of the plain definition.
+_SPAN_MARGIN = 1e-9
 
 
 @register_jitable
@@ -95,9 +98,10 @@ def known_surface_reach(sx: float, sy: float, yaw: float, range_m: float, half_w
     cell is taken as its centre ± half its diagonal r: in the lobe if its centre is within
     ω/2 + asin(r/δ) of the axis, on the echo arc if [δ - r, δ + r] meets [R - ε/2, R + ε/2],
     and it ends the emptiness at δ - r, its nearest possible point (δ its centre's distance).
-    Only the cells in the lobe that could change the answer (on the arc while it is not yet
-    corroborated, or nearer than the reach so far) are tested against the lobe; see
-    :func:`known_surface_reach_reference` for the plain definition.
+    Only the cells that could change the answer (on the arc while none has corroborated it,
+    or nearer than the reach so far) are tested against the lobe, and once corroborated each
+    row's span shrinks to the cells nearer than the reach so far (R's cap on it included);
+    :func:`known_surface_reach_reference` is the plain definition, which it equals bit for bit.
     """
     r = resolution / math.sqrt(2.0)
     own_band = range_m - max_error - r
@@ -105,8 +109,9 @@ def known_surface_reach(sx: float, sy: float, yaw: float, range_m: float, half_w
     surely_inside = math.cos(half_width) + _INSIDE_MARGIN
     radius = range_m + 0.5 * max_error
     rows = row_start.size - 1
-    j0 = max(int(math.floor((sy - radius - r - origin_y) / resolution)), row_offset)
-    j1 = min(int(math.floor((sy + radius + r - origin_y) / resolution)), row_offset + rows - 1)
+    pad = r + _SPAN_MARGIN
+    j0 = max(int(math.floor((sy - radius - pad - origin_y) / resolution)), row_offset)
+    j1 = min(int(math.floor((sy + radius + pad - origin_y) / resolution)), row_offset + rows - 1)
     corroborated = False
     reach = range_m
     for j in range(j0, j1 + 1):
@@ -114,8 +119,10 @@ def known_surface_reach(sx: float, sy: float, yaw: float, range_m: float, half_w
         if first == last:
             continue
         dy = origin_y + (j + 0.5) * resolution - sy
-        # cells whose centres lie within a half diagonal of the sector
-        x0, x1 = _row_span(dy, sx, yaw, half_width, radius, r)
+        # cells whose centres lie within a half diagonal of the sector; once corroborated,
+        # only those nearer than both the echo's own band and the reach so far
+        span = min(own_band, reach + r) - r if corroborated else radius
+        x0, x1 = _row_span(dy, sx, yaw, half_width, span, pad)
         i0 = max(int(math.ceil((x0 - origin_x) / resolution - 0.5)), 0)
         i1 = min(int(math.floor((x1 - origin_x) / resolution - 0.5)), width - 1)
         p = first + np.searchsorted(columns[first:last], i0)
