@@ -15,7 +15,8 @@ over the busier of the two, the speedup the run would have with a core for each
 
 Then the scheme :mod:`sonarmap.cluster` did not choose, on the same cluster: each
 worker reads the log and makes every beam itself, for its band of rows (no beams
-sent; the reading and the beams done once per band).  A last row fuses with a
+sent; the reading and the beams done once per band, and with two fusions the first over the
+whole grid, since the second's beams depend on what it found anywhere).  A last row fuses with a
 kernel that does nothing: reading the log twice and making the beams, the client's
 serial share of a cluster run, which bounds its speedup (the workers' share, the
 kernel, shrinks with their number; this does not).
@@ -23,6 +24,7 @@ kernel, shrinks with their number; this does not).
 
 from __future__ import annotations
 
+import itertools
 import math
 import sys
 import tempfile
@@ -39,7 +41,7 @@ import psutil
 from sonarmap.batch import BeamChunk, beams_from_logs
 from sonarmap.cluster import ClusterIntegration, dask_client
 from sonarmap.config import Config, SensorConfig, load_config
-from sonarmap.fuse import fuse
+from sonarmap.fuse import fuse, fusions
 from sonarmap.grid import GridGeometry
 from sonarmap.integrate import Integration, default_jobs, row_bands
 from sonarmap.integrators import INTEGRATORS, State
@@ -144,10 +146,18 @@ def _runs(log: Path, config: Config, client: Client, workers: int
 
 def _band_read_by_worker(log: Path, config: Config, rows: tuple[int, int]
                          ) -> tuple[tuple[int, int], State]:
-    """The other scheme: a worker reads the log and makes every beam itself, for its band."""
+    """The other scheme: a worker reads the log and makes every beam itself, for its band.
+
+    With two fusions (:func:`sonarmap.fuse.fusions`, the default) the worker makes the first
+    over the whole grid, since the second's beams depend on what the first found anywhere in
+    their lobes, and only the last over its band.
+    """
+    calls = itertools.count(1)
+
     def integration(grid: GridGeometry, config: Config) -> Integration:
+        last = next(calls) == fusions(config)
         return Integration(unknown_state(config.integrator.method, grid.height, grid.width), grid,
-                           config, rows=rows)
+                           config, rows=rows if last else None)
 
     return rows, fuse([log], config, integration=integration).state.rows(*rows)
 
