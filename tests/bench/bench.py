@@ -472,7 +472,7 @@ def report_jobs(rows: list[JobsRow], readings: int, load: tuple[float, float]) -
 
 
 def jobs_table(plan: Plan, config: Config, circled: BeamBatch) -> None:
-    jobs_batch = circled[:min(len(circled), 40_000 if plan is FULL else 2_000)]
+    jobs_batch = circled[:min(len(circled), 200_000 if plan is FULL else 2_000)]
     before = os.getloadavg()[0]
     rows = measure_jobs(plan, config, jobs_batch)
     report_jobs(rows, len(jobs_batch), (before, os.getloadavg()[0]))
