@@ -41,7 +41,7 @@ from sonarmap.integrators import INTEGRATORS
 from sonarmap.io import iter_log, log_options
 from sonarmap.readings import SonarLog
 from sonarmap.refusion import Chunks, Kept, LogSource, adjusted
-from sonarmap.tiles import STRIP_CELLS, TiledState, unknown_state
+from sonarmap.tiles import STRIP_CELLS, TILE_SHIFT, TiledState, unknown_state
 
 Progress = Callable[[int, int], None]
 """Called as ``progress(readings_done, readings_total)`` while the kernel runs."""
@@ -299,7 +299,7 @@ class _OccupiedRows:
         return occupied
 
 
-OCCUPIED_STRIP = 64
+OCCUPIED_STRIP = 1 << TILE_SHIFT
 """Rows labelled at a time for the second fusion (a tile's height)."""
 
 
