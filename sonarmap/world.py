@@ -57,10 +57,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-# config.py is the only module that reads YAML; these helpers keep world files'
-# errors worded and located exactly like config errors.
-from sonarmap.config import check_number, read_yaml_tree, shown, unknown_key_message
 from sonarmap.errors import ConfigError
+from sonarmap.yaml_tree import check_number, read_yaml_tree, shown, unknown_key_message
 
 Point = tuple[float, float]
 Segment = tuple[Point, Point]
