@@ -5,8 +5,11 @@ occupancy starts at R - ε: the cells whose centres lie between the two circles 
 f_E = f_O = 0, so their evidence is the integrator's evidence of (0, 0) whatever their
 bearing.  On the reference workload two thirds of a beam's cells lie there.  The walker
 computes the geometry and evidence of the other cells only (in one flat run, as
-before), then lays the evidence out row by row with the gap's constant in between
-(:func:`place_row_evidence`), so the update sees every cell of the beam as before.
+before).  Where that evidence of (0, 0) leaves a cell as it is (both integrators,
+``Integrator.zero_evidence_is_identity``) and no decay is on, it then updates only the cells
+outside the gap, straight from the flat run, and leaves the gap alone; else (decay moves
+every cell of the beam) it lays the evidence out row by row with the gap's constant in
+between (:func:`place_row_evidence`), so the update sees every cell of the beam as before.
 
 A row of the beam meets the gap in at most two runs of cells, described by four cuts
 c0 <= c1 <= c2 <= c3 (offsets into the row's n cells): cells [c0, c1) and [c2, c3) are
@@ -34,23 +37,31 @@ of vectors, into padding at the end of the work array, so no loop ends in scalar
 (at 0.1 m a row has about 20 cells: its last few, one at a time, cost as much as the rest)."""
 
 
-GAP_CELLS_PER_ROW = 24.0
-"""Skip a beam's gap only if it holds at least this many cells per row of the beam: cutting a
-row and placing its evidence costs about as much as the geometry and evidence of 24 cells
-(measured on the reference workload: at 0.1 m, with about 14 gap cells a row, skipping the
-gap of every beam made the walker 1.25x slower; at 0.02 m, about 70, 1.67x faster)."""
+PLACED_GAP_CELLS_PER_ROW = 24.0
+"""Skip a beam's gap, its evidence then placed for the update, only if the gap holds at least this
+many cells per row of the beam: cutting a row and placing its evidence costs about as much as the
+geometry and evidence of 24 cells (measured on the reference workload: at 0.1 m, with about 14 gap
+cells a row, skipping the gap of every beam made the walker 1.25x slower; at 0.02 m, about 70,
+1.67x faster)."""
+
+LEFT_GAP_CELLS_PER_ROW = 8.0
+"""The same where the gap's cells are left alone (no placement, no update), which costs less:
+cutting a row and its three runs cost about the geometry, evidence and update of 8 cells
+(measured on the reference workload, default model, against 0, 16 and 24: at 0.1 m 1.11x main's
+kernel, 1.04x with 0; 0.05 m and 0.02 m alike within the noise)."""
 
 
 @register_jitable
 def gap_pays(empty_end_m: float, gap_end_m: float, beam_width_rad: float, resolution_m: float,
-             rows: int) -> bool:
+             rows: int, cells_per_row: float) -> bool:
     """Whether the gap between the circles of radius ``empty_end_m`` and ``gap_end_m`` holds
-    enough cells (its area over Δ², with ω) for skipping it to pay (:data:`GAP_CELLS_PER_ROW`)."""
+    enough cells (its area over Δ², with ω) for skipping it to pay: at least ``cells_per_row``
+    (:data:`PLACED_GAP_CELLS_PER_ROW`, :data:`LEFT_GAP_CELLS_PER_ROW`) a row of the beam."""
     if gap_end_m <= 0.0 or gap_end_m <= empty_end_m:
         return False
     inner = max(empty_end_m, 0.0)
     cells = 0.5 * beam_width_rad * (gap_end_m * gap_end_m - inner * inner) / (resolution_m * resolution_m)
-    return cells >= GAP_CELLS_PER_ROW * rows
+    return cells >= cells_per_row * rows
 
 
 @register_jitable(inline='always')

@@ -139,6 +139,16 @@ class Integrator:
     at 0.02 m: Bayes' in the beam model's loop made the walker 0.86-0.96x as fast, the
     addition's there 1.01-1.13x, with the one-division quotients of
     :func:`sonarmap.vecmath.two_quotients32`, neutral for Bayes.)"""
+    zero_evidence_is_identity: bool
+    """Whether ``update`` with ``evidence32(0, 0, c)`` leaves every cell the walker can produce
+    without decay as it is, bit for bit: the walker then leaves a beam's gap, where f_E = f_O = 0
+    (:mod:`sonarmap.gap`), alone instead of updating it (with decay on, the gap's cells still
+    decay, so it updates them).  True of both integrators, by IEEE arithmetic in round to
+    nearest: their evidence of (0, 0) is (+0, +0) (c > 0.5: (2c - 1)·(0 - 0) = +0, and
+    2·atanh(+0) = +0; c·0 = +0), and x + (+0) = x for every x but -0, which no state holds: a
+    state starts at +0 and a sum is -0 only if both terms are -0 (Bayes' x + e; the addition's
+    p + r·(1 - p), whose r·(1 - p) >= 0 is -0 only for r = -0, fused or not).  (Adding -0 would
+    leave every x as it is, -0 too.)"""
 
     def create(self, height: int, width: int) -> State:
         """A fresh state: every cell unknown."""
@@ -151,10 +161,11 @@ class Integrator:
 INTEGRATORS: dict[IntegratorName, Integrator] = {
     IntegratorName.BAYES: Integrator(
         ("log_odds",), (0.0,), bayes_log_evidence, bayes_log_evidence32, bayes_update,
-        bayes_decay, bayes_occupancy, long_evidence=True,
+        bayes_decay, bayes_occupancy, long_evidence=True, zero_evidence_is_identity=True,
     ),
     IntegratorName.ADDITION: Integrator(
         ("p_empty", "p_occupied"), (0.0, 0.0), addition_evidence, addition_evidence32,
         addition_update, addition_decay, addition_occupancy, long_evidence=False,
+        zero_evidence_is_identity=True,
     ),
 }

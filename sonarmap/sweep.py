@@ -36,8 +36,16 @@ from numba.extending import register_jitable
 from sonarmap.beams import BEAM_MODELS, angular32, empty_region_end_m, safety_emptiness32
 from sonarmap.config import BeamModelName, IntegratorName
 from sonarmap.decay import decay_multiplier
-from sonarmap.gap import LANES, gap_cuts, gap_pays, padded_count, place_row_evidence
-from sonarmap.integrators import INTEGRATORS
+from sonarmap.gap import (
+    LANES,
+    LEFT_GAP_CELLS_PER_ROW,
+    PLACED_GAP_CELLS_PER_ROW,
+    gap_cuts,
+    gap_pays,
+    padded_count,
+    place_row_evidence,
+)
+from sonarmap.integrators import INTEGRATORS, Integrator
 from sonarmap.tiles import TILE_SHIFT
 from sonarmap.vecmath import bearing_of_half_tangent32, prefer_widest_vectors, two_quotients32
 
@@ -300,6 +308,14 @@ _FASTMATH = {"contract", "arcp", "nsz"}
 @functools.cache
 def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: bool = False
                 ) -> Sweep:
+    """The compiled cone walker for one beam model, one integrator of :data:`INTEGRATORS`, with or
+    without the safety circle: :func:`compose_sweep` of ``INTEGRATORS[method]``."""
+    return compose_sweep(model, INTEGRATORS[method], safety_circle)
+
+
+@functools.cache
+def compose_sweep(model: BeamModelName, integrator: Integrator, safety_circle: bool = False
+                  ) -> Sweep:
     """The compiled cone walker for one beam model, one integrator, with or without the safety circle.
 
     The kernel ``sweep(state, origin_x_m, origin_y_m, resolution_m, <the nine
@@ -308,7 +324,8 @@ def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: boo
     confine_to_safety_circle, row_lo, row_hi, row_offset, col_offset, height, width,
     touched, tile_shift, reach_rows)`` integrates every reading in order into the rows
     row_lo <= j < row_hi of a grid of ``height`` x ``width`` cells (see
-    :mod:`sonarmap.integrators`) and returns the number of cell updates.  ``state``
+    :mod:`sonarmap.integrators`) and returns the number of cells of their beams (every cell
+    of each beam, those of its gap included, updated or not: see below).  ``state``
     holds a window of that grid: its cell (j - row_offset, i - col_offset) is the
     grid's (j, i), and cells outside it are left alone; ``touched`` (uint8, one per
     tile of 2^tile_shift cells a side) is marked for every tile the beams reach,
@@ -323,16 +340,20 @@ def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: boo
     in one flat loop the compiler vectorises, with the integrator's evidence (in a second
     loop if the integrator's ``long_evidence``), then updates the cells row by row
     (vectorised too); decay (see :mod:`sonarmap.decay`) is applied to each cell just
-    before its update when ``decay_amplitude > 0``.  With ``safety_circle`` every reading's emptiness is
-    the safety circle's (§4), e^{-δ/M} with its ``safe_radius_m`` M, instead of the
-    model's; the choice is made when compiling, not per cell.
+    before its update when ``decay_amplitude > 0``.  A beam's gap (:mod:`sonarmap.gap`), where
+    f_E = f_O = 0, gets no geometry or evidence where skipping it pays, and with no decay and
+    an integrator whose ``zero_evidence_is_identity`` no update either: its cells are left as
+    they are, which is what updating them would give, bit for bit.  With ``safety_circle``
+    every reading's emptiness is the safety circle's (§4), e^{-δ/M} with its ``safe_radius_m``
+    M, instead of the model's; the choice is made when compiling, not per cell.
     """
     emptiness = safety_emptiness32 if safety_circle else BEAM_MODELS[model].emptiness32
     occupancy = BEAM_MODELS[model].occupancy32
-    evidence = INTEGRATORS[method].evidence32
-    update = INTEGRATORS[method].update
-    forget = INTEGRATORS[method].decay
-    separate = INTEGRATORS[method].long_evidence
+    evidence = integrator.evidence32
+    update = integrator.update
+    forget = integrator.decay
+    separate = integrator.long_evidence
+    inert_gap = integrator.zero_evidence_is_identity
 
     def sweep(state, origin_x_m, origin_y_m, resolution_m, sensor_x_m, sensor_y_m,  # type: ignore[no-untyped-def]
               sensor_yaw_rad, range_m, empty_weight, occ_weight, robot_x_m, robot_y_m,
@@ -347,6 +368,9 @@ def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: boo
         spans = np.zeros((3, height), dtype=np.int64)
         cuts = np.zeros((height, 4), dtype=np.int64)
         gap_evidence = evidence(F32(0.0), F32(0.0), confidence32)
+        # a gap no update changes: its cells are left alone, not given the evidence of (0, 0)
+        leave_gap = inert_gap and not decay_amplitude > 0.0
+        gap_cells_per_row = LEFT_GAP_CELLS_PER_ROW if leave_gap else PLACED_GAP_CELLS_PER_ROW
         longest = 0.0
         for k in range(range_m.size):
             longest = max(longest, reach_m(range_m[k], max_error_m, occ_weight[k]))
@@ -374,11 +398,12 @@ def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: boo
             end = empty_region_end_m(r, max_error_m, safe_radius_m[k],
                                      safety_circle and confine_to_safety_circle != 0.0)
             gap_end = r - max_error_m
-            if not gap_pays(end, gap_end, beam_width_rad, resolution_m, j1 - j0 + 1):
+            if not gap_pays(end, gap_end, beam_width_rad, resolution_m, j1 - j0 + 1, gap_cells_per_row):
                 gap_end = -1.0  # fill_geometry then takes every cell
             kept = fill_geometry(work, spans, cuts, j0, j1, sx, sy, ux, uy, r, end, gap_end,
                                  empty_weight[k], origin_x_m, origin_y_m, resolution_m)
-            ev0, ev1 = (5, 6) if kept == count else (7, 8)
+            placed = kept < count and not leave_gap  # the gap's evidence to be laid out for the update
+            ev0, ev1 = (7, 8) if placed else (5, 6)
             r32, m32, wo32 = F32(r), F32(safe_radius_m[k]), F32(occ_weight[k])
             for q in range(padded_count(kept)):  # the vectorised loops: float32, no state, no branches
                 delta = math.sqrt(work[0, q])
@@ -397,7 +422,7 @@ def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: boo
             if separate:
                 for q in range(padded_count(kept)):
                     work[ev0, q], work[ev1, q] = evidence(work[ev0, q], work[ev1, q], confidence32)
-            if kept < count:
+            if placed:
                 p, q = 0, 0
                 for j in range(j0, j1 + 1):
                     n = max(spans[1, j] - spans[0, j] + 1, 0)
@@ -411,6 +436,14 @@ def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: boo
                 # indices, and a strided view hides that the row is contiguous): the compiler
                 # then sees consecutive cells and vectorises the update
                 at = np.uint64(spans[2, row])
+                if kept < count and leave_gap:  # only the runs outside the gap, from the flat run
+                    for t0, stop in ((0, cuts[row, 0]), (cuts[row, 1], cuts[row, 2]), (cuts[row, 3], n)):
+                        start = at + np.uint64(t0)
+                        for t in range(stop - t0):
+                            cell = done + np.uint64(t)
+                            update(flat, 0, start + np.uint64(t), work[5, cell], work[6, cell])
+                        done += np.uint64(stop - t0)
+                    continue
                 if decay_amplitude > 0.0:
                     x0 = origin_x_m + (spans[0, j] + 0.5) * resolution_m - robot_x_m[k]
                     ddy = origin_y_m + (j + 0.5) * resolution_m - robot_y_m[k]
