@@ -44,11 +44,12 @@ geometry and evidence of 24 cells (measured on the reference workload: at 0.1 m,
 cells a row, skipping the gap of every beam made the walker 1.25x slower; at 0.02 m, about 70,
 1.67x faster)."""
 
-LEFT_GAP_CELLS_PER_ROW = 8.0
+LEFT_GAP_CELLS_PER_ROW = 4.0
 """The same where the gap's cells are left alone (no placement, no update), which costs less:
-cutting a row and its three runs cost about the geometry, evidence and update of 8 cells
-(measured on the reference workload, default model, against 0, 16 and 24: at 0.1 m 1.11x main's
-kernel, 1.04x with 0; 0.05 m and 0.02 m alike within the noise)."""
+cutting a row (its cuts computed for all rows in one vectorised loop) and its three runs cost
+about the geometry, evidence and update of 4 cells.  (Measured on the reference workload, the
+default model, same process, against main's kernel: 1.29x at 0.1 m with 4, 1.25x with 0, 1.27x
+with 8, 1.23x with 12; at 0.05 m and 0.02 m 1.45-1.50x whichever.)"""
 
 
 @register_jitable
@@ -76,35 +77,55 @@ def disk_run(x0: float, dy: float, resolution_m: float, n: int, radius_sq: float
              ) -> tuple[int, int]:
     """Offsets [a, b) of the row's cells x0 + t·Δ (t < n, at height dy) with x² + dy² <= radius_sq.
 
-    An empty run is returned as a = b (anywhere in [0, n]).
+    An empty run is returned as a = b (anywhere in [0, n]).  Free of branches (selects), so
+    that a loop over rows vectorises.
     """
     room = radius_sq - dy * dy
-    if room < 0.0:
-        return 0, 0
-    half = math.sqrt(room)
+    half = math.sqrt(max(room, 0.0))
     a = max(math.ceil((-half - x0) / resolution_m), 0)
     b = min(math.floor((half - x0) / resolution_m) + 1, n)
-    return (a, b) if a < b else (0, 0)
+    hit = (room >= 0.0) & (a < b)
+    return (a if hit else 0), (b if hit else 0)
 
 
 @register_jitable
 def gap_cuts(x0: float, dy: float, resolution_m: float, n: int, empty_end_m: float,
              gap_end_m: float) -> tuple[int, int, int, int]:
     """The cuts (c0, c1, c2, c3) of the gap between the circles of radius ``empty_end_m``
-    and ``gap_end_m`` in one row (see the module's docstring); (n, n, n, n) if none."""
-    if gap_end_m <= 0.0 or gap_end_m <= empty_end_m:
-        return n, n, n, n
+    and ``gap_end_m`` in one row (see the module's docstring); (n, n, n, n) if none.
+
+    Free of branches, as :func:`disk_run`: a row the gap misses is the run [n, n), a row the
+    empty region misses has its run at the gap's end, and either way the cuts' min and max
+    then give the cases' own answers.
+    """
     ia, ib = disk_run(x0, dy, resolution_m, n, gap_end_m * gap_end_m * (1.0 - MARGIN))
-    if ia == ib:
-        return n, n, n, n
-    ea, eb = ia, ia  # no cell can be in the empty region
-    if empty_end_m >= 0.0:
-        ea, eb = disk_run(x0, dy, resolution_m, n, empty_end_m * empty_end_m * (1.0 + MARGIN))
-    if ea == eb:
-        return ia, ib, ib, ib
+    missed = (gap_end_m <= 0.0) | (gap_end_m <= empty_end_m) | (ia == ib)
+    ia, ib = (n if missed else ia), (n if missed else ib)
+    # no cell can be in the empty region if it ends before the transducer
+    ea, eb = disk_run(x0, dy, resolution_m, n, empty_end_m * empty_end_m * (1.0 + MARGIN))
+    outside = (empty_end_m < 0.0) | (ea == eb)
+    ea, eb = (ib if outside else ea), (ib if outside else eb)
     c1 = min(max(ea, ia), ib)
     c2 = min(max(eb, c1), ib)
     return ia, c1, c2, ib
+
+
+@register_jitable
+def row_gap_cuts(cuts: Any, spans: Any, j0: int, j1: int, sx: float, sy: float, origin_x_m: float,
+                 origin_y_m: float, resolution_m: float, empty_end_m: float, gap_end_m: float) -> None:
+    """:func:`gap_cuts` of rows j0..j1 of a beam from (sx, sy) into cuts[0:4, j], each row's
+    cells spans[0:2, j] of a grid from (origin_x_m, origin_y_m).
+
+    One loop over the rows, which the compiler vectorises (cut one row at a time, the square
+    roots of each row's two circles were a chain of latencies: 15 % of the walker at 0.1 m).
+    """
+    for j in range(j0, j1 + 1):
+        row = np.uint64(j)  # j0 >= 0: unsigned, so that numba does not wrap the index
+        n = max(spans[1, row] - spans[0, row] + 1, 0)
+        x0 = origin_x_m + (spans[0, row] + 0.5) * resolution_m - sx
+        dy = origin_y_m + (j + 0.5) * resolution_m - sy
+        cuts[0, row], cuts[1, row], cuts[2, row], cuts[3, row] = gap_cuts(
+            x0, dy, resolution_m, n, empty_end_m, gap_end_m)
 
 
 @register_jitable(inline='always')
@@ -112,12 +133,12 @@ def place_row_evidence(work: Any, sources: tuple[int, int], targets: tuple[int, 
                        q: int, n: int, cuts: Any, j: int, gap_evidence: tuple[Any, Any]) -> int:
     """Lay one row's evidence out in row order: its cells outside the gap from the flat run
     at ``p`` of rows ``sources``, the gap's constant inside, into rows ``targets`` at ``q``;
-    ``cuts[j]`` are the row's cuts.  Returns the flat run's offset after the row.
+    ``cuts[0:4, j]`` are the row's cuts.  Returns the flat run's offset after the row.
 
     Indexed with unsigned integers, not through views (whose reference counts, atomic
     operations, the compiler keeps in these loops): numba then knows no index is negative.
     """
-    c0, c1, c2, c3 = cuts[j, 0], cuts[j, 1], cuts[j, 2], cuts[j, 3]
+    c0, c1, c2, c3 = cuts[0, j], cuts[1, j], cuts[2, j], cuts[3, j]
     bounds = (0, c0, c1, c2, c3, n)
     for piece in range(5):  # outside, gap, outside, gap, outside
         cells = bounds[piece + 1] - bounds[piece]

@@ -40,10 +40,10 @@ from sonarmap.gap import (
     LANES,
     LEFT_GAP_CELLS_PER_ROW,
     PLACED_GAP_CELLS_PER_ROW,
-    gap_cuts,
     gap_pays,
     padded_count,
     place_row_evidence,
+    row_gap_cuts,
 )
 from sonarmap.integrators import INTEGRATORS, Integrator
 from sonarmap.tiles import TILE_SHIFT
@@ -213,7 +213,7 @@ def fill_geometry(geometry: Any, spans: Any, cuts: Any, j0: int, j1: int, sx: fl
     the empty-region weight (``empty_weight`` if δ <= ``empty_end_m``, else 0; decided on
     the exact δ², so a cell on the region's edge is where float64 puts it).  The gap
     (:mod:`sonarmap.gap`) lies between ``empty_end_m`` and ``gap_end_m`` (none if
-    ``gap_end_m`` is no larger); each row's cuts go to ``cuts[j]``.  Returns the number
+    ``gap_end_m`` is no larger); each row's cuts go to ``cuts[0:4, j]``.  Returns the number
     of cells written.
     """
     end_sq = empty_end_m * empty_end_m if empty_end_m >= 0.0 else -1.0
@@ -229,12 +229,14 @@ def fill_geometry(geometry: Any, spans: Any, cuts: Any, j0: int, j1: int, sx: fl
                          range_sq, end_sq, weight, resolution_m)
             q += n
         return q
+    row_gap_cuts(cuts, spans, j0, j1, sx, sy, origin_x_m, origin_y_m, resolution_m, empty_end_m,
+                 gap_end_m)
     for j in range(j0, j1 + 1):
-        n = max(spans[1, j] - spans[0, j] + 1, 0)
-        x0 = origin_x_m + (spans[0, j] + 0.5) * resolution_m - sx
+        row = np.uint64(j)
+        n = max(spans[1, row] - spans[0, row] + 1, 0)
+        x0 = origin_x_m + (spans[0, row] + 0.5) * resolution_m - sx
         dy = origin_y_m + (j + 0.5) * resolution_m - sy
-        c0, c1, c2, c3 = gap_cuts(x0, dy, resolution_m, n, empty_end_m, gap_end_m)
-        cuts[j, 0], cuts[j, 1], cuts[j, 2], cuts[j, 3] = c0, c1, c2, c3
+        c0, c1, c2, c3 = cuts[0, row], cuts[1, row], cuts[2, row], cuts[3, row]
         for t0, stop in ((0, c0), (c1, c2), (c3, n)):  # the cells outside the gap
             geometry_run(geometry, q, stop - t0, x0 + t0 * resolution_m, dy, ux, uy, range_sq,
                          end_sq, weight, resolution_m)
@@ -366,7 +368,7 @@ def compose_sweep(model: BeamModelName, integrator: Integrator, safety_circle: b
         cos_half, sin_half = math.cos(0.5 * beam_width_rad), math.sin(0.5 * beam_width_rad)
         width32, error32, confidence32 = F32(beam_width_rad), F32(max_error_m), F32(max_confidence)
         spans = np.zeros((3, height), dtype=np.int64)
-        cuts = np.zeros((height, 4), dtype=np.int64)
+        cuts = np.zeros((4, height), dtype=np.int64)
         gap_evidence = evidence(F32(0.0), F32(0.0), confidence32)
         # a gap no update changes: its cells are left alone, not given the evidence of (0, 0)
         leave_gap = inert_gap and not decay_amplitude > 0.0
@@ -437,7 +439,7 @@ def compose_sweep(model: BeamModelName, integrator: Integrator, safety_circle: b
                 # then sees consecutive cells and vectorises the update
                 at = np.uint64(spans[2, row])
                 if kept < count and leave_gap:  # only the runs outside the gap, from the flat run
-                    for t0, stop in ((0, cuts[row, 0]), (cuts[row, 1], cuts[row, 2]), (cuts[row, 3], n)):
+                    for t0, stop in ((0, cuts[0, row]), (cuts[1, row], cuts[2, row]), (cuts[3, row], n)):
                         start = at + np.uint64(t0)
                         for t in range(stop - t0):
                             cell = done + np.uint64(t)
