@@ -431,6 +431,19 @@ def compose_sweep(model: BeamModelName, integrator: Integrator, safety_circle: b
                     p = place_row_evidence(work, (7, 8), (5, 6), p, q, n, cuts, j, gap_evidence)
                     q += n
             done = np.uint64(0)  # cells updated so far: evidence 0 and 1 of the next are at done
+            if kept < count and leave_gap:  # only the runs outside the gap, from the flat run
+                for j in range(j0, j1 + 1):
+                    row = np.uint64(j)
+                    n = max(spans[1, row] - spans[0, row] + 1, 0)
+                    at = np.uint64(spans[2, row])
+                    for t0, stop in ((0, cuts[0, row]), (cuts[1, row], cuts[2, row]), (cuts[3, row], n)):
+                        start = at + np.uint64(t0)
+                        for t in range(stop - t0):
+                            cell = done + np.uint64(t)
+                            update(flat, 0, start + np.uint64(t), work[5, cell], work[6, cell])
+                        done += np.uint64(stop - t0)
+                cells += count
+                continue
             for j in range(j0, j1 + 1):
                 row = np.uint64(j)
                 n = max(spans[1, row] - spans[0, row] + 1, 0)
@@ -438,14 +451,6 @@ def compose_sweep(model: BeamModelName, integrator: Integrator, safety_circle: b
                 # indices, and a strided view hides that the row is contiguous): the compiler
                 # then sees consecutive cells and vectorises the update
                 at = np.uint64(spans[2, row])
-                if kept < count and leave_gap:  # only the runs outside the gap, from the flat run
-                    for t0, stop in ((0, cuts[0, row]), (cuts[1, row], cuts[2, row]), (cuts[3, row], n)):
-                        start = at + np.uint64(t0)
-                        for t in range(stop - t0):
-                            cell = done + np.uint64(t)
-                            update(flat, 0, start + np.uint64(t), work[5, cell], work[6, cell])
-                        done += np.uint64(stop - t0)
-                    continue
                 if decay_amplitude > 0.0:
                     x0 = origin_x_m + (spans[0, j] + 0.5) * resolution_m - robot_x_m[k]
                     ddy = origin_y_m + (j + 0.5) * resolution_m - robot_y_m[k]

@@ -220,6 +220,8 @@ def report(rows: list[Row], default: tuple[BeamModelName, IntegratorName, bool])
               f"{row.numpy_readings / row.numpy_s:>10,.0f} {row.ratio:>6.1f}  "
               f"{_mark(_beats_mrpt(row)):<6}  "
               f"{_mark(row.ratio >= TARGET_RATIO)}")
+    print("cells: every cell of each beam, as summary.json's cells_updated; with the confined safety "
+          "circle and no decay, those of a beam's gap (about two thirds) need no update and get none")
     kernel_counts = sorted(row.kernel_readings for row in rows)
     numpy_counts = sorted(row.numpy_readings for row in rows)
     print(f"best of {REPEATS}: kernel over {kernel_counts[0]:,}-{kernel_counts[-1]:,} readings "
