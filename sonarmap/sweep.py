@@ -202,10 +202,10 @@ def geometry_run(geometry: Any, q: int, cells: int, x_first: float, dy: float, u
 
 
 @register_jitable(inline='always')
-def fill_geometry(geometry: Any, spans: Any, cuts: Any, runs: Any, j0: int, j1: int, sx: float,
-                  sy: float, ux: float, uy: float, range_m: float, empty_end_m: float,
-                  gap_end_m: float, empty_weight: float, origin_x_m: float, origin_y_m: float,
-                  resolution_m: float) -> tuple[int, int]:
+def fill_geometry(geometry: Any, spans: Any, cuts: Any, j0: int, j1: int, sx: float, sy: float,
+                  ux: float, uy: float, range_m: float, empty_end_m: float, gap_end_m: float,
+                  empty_weight: float, origin_x_m: float, origin_y_m: float, resolution_m: float
+                  ) -> int:
     """Per beam cell q outside the gap, row by row, the float32 inputs of the evidence, from float64.
 
     geometry[0..4, q]: δ², cross and dot of the axis with the offset v from the transducer
@@ -213,15 +213,13 @@ def fill_geometry(geometry: Any, spans: Any, cuts: Any, runs: Any, j0: int, j1: 
     the empty-region weight (``empty_weight`` if δ <= ``empty_end_m``, else 0; decided on
     the exact δ², so a cell on the region's edge is where float64 puts it).  The gap
     (:mod:`sonarmap.gap`) lies between ``empty_end_m`` and ``gap_end_m`` (none if
-    ``gap_end_m`` is no larger); each row's cuts go to ``cuts[0:4, j]``, and the runs of cells
-    outside the gap that hold any, in order, to ``runs``: runs[0, r] where run r starts in the
-    state's window (as ``spans[2]``), runs[1, r] its cells.  Returns the number of cells written
-    and (0 without a gap) the number of runs.
+    ``gap_end_m`` is no larger); each row's cuts go to ``cuts[0:4, j]``.  Returns the number
+    of cells written.
     """
     end_sq = empty_end_m * empty_end_m if empty_end_m >= 0.0 else -1.0
     range_sq = range_m * range_m
     weight = np.float32(empty_weight)
-    q, count = 0, 0
+    q = 0
     if not (gap_end_m > 0.0 and gap_end_m > empty_end_m):  # no gap: a row is one run
         for j in range(j0, j1 + 1):
             row = np.uint64(j)
@@ -230,7 +228,7 @@ def fill_geometry(geometry: Any, spans: Any, cuts: Any, runs: Any, j0: int, j1: 
             geometry_run(geometry, q, n, x0, origin_y_m + (j + 0.5) * resolution_m - sy, ux, uy,
                          range_sq, end_sq, weight, resolution_m)
             q += n
-        return q, 0
+        return q
     row_gap_cuts(cuts, spans, j0, j1, sx, sy, origin_x_m, origin_y_m, resolution_m, empty_end_m,
                  gap_end_m)
     for j in range(j0, j1 + 1):
@@ -239,15 +237,11 @@ def fill_geometry(geometry: Any, spans: Any, cuts: Any, runs: Any, j0: int, j1: 
         x0 = origin_x_m + (spans[0, row] + 0.5) * resolution_m - sx
         dy = origin_y_m + (j + 0.5) * resolution_m - sy
         c0, c1, c2, c3 = cuts[0, row], cuts[1, row], cuts[2, row], cuts[3, row]
-        at = spans[2, row]
         for t0, stop in ((0, c0), (c1, c2), (c3, n)):  # the cells outside the gap
             geometry_run(geometry, q, stop - t0, x0 + t0 * resolution_m, dy, ux, uy, range_sq,
                          end_sq, weight, resolution_m)
-            r = np.uint64(count)
-            runs[0, r], runs[1, r] = at + t0, stop - t0
-            count += 1 if stop > t0 else 0  # without a branch: the next run overwrites an empty one
             q += stop - t0
-    return q, count
+    return q
 
 
 Sweep = Callable[..., int]
@@ -375,7 +369,6 @@ def compose_sweep(model: BeamModelName, integrator: Integrator, safety_circle: b
         width32, error32, confidence32 = F32(beam_width_rad), F32(max_error_m), F32(max_confidence)
         spans = np.zeros((3, height), dtype=np.int64)
         cuts = np.zeros((4, height), dtype=np.int64)
-        runs = np.zeros((2, 3 * height), dtype=np.int64)
         gap_evidence = evidence(F32(0.0), F32(0.0), confidence32)
         # a gap no update changes: its cells are left alone, not given the evidence of (0, 0)
         leave_gap = inert_gap and not decay_amplitude > 0.0
@@ -409,9 +402,8 @@ def compose_sweep(model: BeamModelName, integrator: Integrator, safety_circle: b
             gap_end = r - max_error_m
             if not gap_pays(end, gap_end, beam_width_rad, resolution_m, j1 - j0 + 1, gap_cells_per_row):
                 gap_end = -1.0  # fill_geometry then takes every cell
-            kept, run_count = fill_geometry(work, spans, cuts, runs, j0, j1, sx, sy, ux, uy, r, end,
-                                            gap_end, empty_weight[k], origin_x_m, origin_y_m,
-                                            resolution_m)
+            kept = fill_geometry(work, spans, cuts, j0, j1, sx, sy, ux, uy, r, end, gap_end,
+                                 empty_weight[k], origin_x_m, origin_y_m, resolution_m)
             placed = kept < count and not leave_gap  # the gap's evidence to be laid out for the update
             ev0, ev1 = (7, 8) if placed else (5, 6)
             r32, m32, wo32 = F32(r), F32(safe_radius_m[k]), F32(occ_weight[k])
@@ -440,12 +432,16 @@ def compose_sweep(model: BeamModelName, integrator: Integrator, safety_circle: b
                     q += n
             done = np.uint64(0)  # cells updated so far: evidence 0 and 1 of the next are at done
             if kept < count and leave_gap:  # only the runs outside the gap, from the flat run
-                for run in range(run_count):
-                    start, n = np.uint64(runs[0, np.uint64(run)]), runs[1, np.uint64(run)]
-                    for t in range(n):
-                        cell = done + np.uint64(t)
-                        update(flat, 0, start + np.uint64(t), work[5, cell], work[6, cell])
-                    done += np.uint64(n)
+                for j in range(j0, j1 + 1):
+                    row = np.uint64(j)
+                    n = max(spans[1, row] - spans[0, row] + 1, 0)
+                    at = np.uint64(spans[2, row])
+                    for t0, stop in ((0, cuts[0, row]), (cuts[1, row], cuts[2, row]), (cuts[3, row], n)):
+                        start = at + np.uint64(t0)
+                        for t in range(stop - t0):
+                            cell = done + np.uint64(t)
+                            update(flat, 0, start + np.uint64(t), work[5, cell], work[6, cell])
+                        done += np.uint64(stop - t0)
                 cells += count
                 continue
             for j in range(j0, j1 + 1):
