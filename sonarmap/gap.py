@@ -15,8 +15,11 @@ A row of the beam meets the gap in at most two runs of cells, described by four 
 c0 <= c1 <= c2 <= c3 (offsets into the row's n cells): cells [c0, c1) and [c2, c3) are
 in the gap, [0, c0), [c1, c2) and [c3, n) are not.  The cuts are conservative: a cell
 is put in the gap only if its squared distance lies beyond the empty region's end and
-within R - ε by a relative margin (:data:`MARGIN`) far wider than any rounding, so a
-cell on either edge keeps the walker's own exact float64 decision.
+within R - ε by a relative margin (:data:`MARGIN`) far wider than any rounding of the cuts, so
+a cell on the empty region's edge keeps the walker's own exact float64 decision.  At R - ε the
+walker's own decision is float32's, O_r from (δ - R)/ε rounded to about 1e-7, wider than the
+margin: a cell in the gap less than about 1e-7 of R - ε inside it would get O_r <= 2.4e-7 if
+computed (a scan of such cells found some), and gets 0, far below the tests' tolerance.
 """
 
 from __future__ import annotations
@@ -42,7 +45,7 @@ PLACED_GAP_CELLS_PER_ROW = 24.0
 many cells per row of the beam: cutting a row and placing its evidence costs about as much as the
 geometry and evidence of 24 cells (measured on the reference workload: at 0.1 m, with about 14 gap
 cells a row, skipping the gap of every beam made the walker 1.25x slower; at 0.02 m, about 70,
-1.67x faster)."""
+1.67x faster; with the cuts cut one row at a time, not measured again since they are vectorised)."""
 
 LEFT_GAP_CELLS_PER_ROW = 4.0
 """The same where the gap's cells are left alone (no placement, no update), which costs less:
