@@ -45,7 +45,8 @@ from sonarmap.config import Config
 from sonarmap.decay import decay_parameters
 from sonarmap.grid import GridGeometry
 from sonarmap.integrators import State
-from sonarmap.sweep import NO_REACH_ROWS, build_sweep, cached_kernel, reach_m
+from sonarmap.kernel_cache import cached_kernel
+from sonarmap.sweep import NO_REACH_ROWS, build_sweep, reach_m
 from sonarmap.tiles import TileBox, TiledState
 
 KERNEL_CALL = 20_000

@@ -16,19 +16,11 @@ never recompiles; the factory is memoised and numba caches its output on disk.
 
 from __future__ import annotations
 
-import contextlib
 import functools
-import hashlib
 import math
-import os
-import shutil
-import tempfile
-import time
-from collections.abc import Callable, Iterator
-from pathlib import Path
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
-import numba
 import numpy as np
 import numpy.typing as npt
 from numba.extending import register_jitable
@@ -46,6 +38,7 @@ from sonarmap.gap import (
     row_gap_cuts,
 )
 from sonarmap.integrators import INTEGRATORS, Integrator
+from sonarmap.kernel_cache import cached_kernel
 from sonarmap.tiles import TILE_SHIFT
 from sonarmap.vecmath import bearing_of_half_tangent32, prefer_widest_vectors, two_quotients32
 
@@ -247,61 +240,6 @@ def fill_geometry(geometry: Any, spans: Any, cuts: Any, j0: int, j1: int, sx: fl
 Sweep = Callable[..., int]
 
 
-@functools.cache
-def _sources_digest(package: Path) -> str:
-    """A digest of every source file of the package (read once per process)."""
-    digest = hashlib.sha256()
-    for source in sorted(package.rglob("*.py")):
-        digest.update(source.read_bytes())
-    return digest.hexdigest()[:16]
-
-
-WALKER_CACHE_PREFIX = "sonarmap-walker-"
-STALE_AFTER_S = 3600.0
-
-
-def _remove_stale_walkers(pycache: Path) -> None:
-    """Remove the walkers compiled for earlier sources of this package (an upgrade, or every edit
-    of a working copy, leaves one more directory of them in its ``__pycache__``), best effort.
-
-    Only the package's own ``__pycache__``: a directory given as ``$NUMBA_CACHE_DIR``, or the
-    temporary one, may be shared with other installations, whose walkers are theirs to keep.
-    A directory changed in the last :data:`STALE_AFTER_S` is left: a process started before
-    the sources changed may still be writing its walker there.
-    """
-    now = time.time()
-    for stale in pycache.glob(f"{WALKER_CACHE_PREFIX}*"):
-        with contextlib.suppress(OSError):
-            if now - stale.stat().st_mtime > STALE_AFTER_S:
-                shutil.rmtree(stale, ignore_errors=True)
-
-
-@contextlib.contextmanager
-def _kernel_cache_dir() -> Iterator[None]:
-    """Make numba cache the walker in a directory named after the package's sources.
-
-    numba keys a cached kernel on the file that defines it (this one) and would
-    replay it after an edit of the beam models or integrators it inlines from
-    other files.  numba reads its cache directory when a function is decorated,
-    so setting it around the decoration affects only this kernel: under
-    ``$NUMBA_CACHE_DIR`` if set, else ``__pycache__`` beside this file if writable,
-    else the system's temporary directory.
-    """
-    package = Path(__file__).resolve().parent
-    digest = _sources_digest(package)
-    base = os.environ.get("NUMBA_CACHE_DIR") or str(package / "__pycache__")
-    if not (os.environ.get("NUMBA_CACHE_DIR") or os.access(package, os.W_OK)):
-        base = os.path.join(tempfile.gettempdir(), "sonarmap-numba-cache")
-    settings: Any = numba.config
-    previous = settings.CACHE_DIR
-    settings.CACHE_DIR = os.path.join(base, f"{WALKER_CACHE_PREFIX}{digest}")
-    if base == str(package / "__pycache__") and not os.path.isdir(settings.CACHE_DIR):
-        _remove_stale_walkers(Path(base))
-    try:
-        yield
-    finally:
-        settings.CACHE_DIR = previous
-
 # No NaN/inf assumptions ("nnan"/"ninf"): inputs are validated, but the flags
 # would license the compiler to drop the guards in vecmath.
 _FASTMATH = {"contract", "arcp", "nsz"}
@@ -467,16 +405,6 @@ def compose_sweep(model: BeamModelName, integrator: Integrator, safety_circle: b
 
     kernel: Sweep = cached_kernel(nogil=True, error_model="numpy", fastmath=_FASTMATH)(sweep)
     return kernel
-
-
-def cached_kernel(**options: Any) -> Callable[[Callable[..., Any]], Any]:
-    """``numba.njit(cache=True, **options)`` with the walker's cache directory, named after the
-    package's sources (:func:`_kernel_cache_dir`): for compiled code that inlines functions of
-    other files, whose edits numba's own cache would not see."""
-    def decorate(function: Callable[..., Any]) -> Any:
-        with _kernel_cache_dir():
-            return numba.njit(cache=True, **options)(function)
-    return decorate
 
 
 NO_REACH_ROWS = np.empty((2, 0), dtype=np.int64)

@@ -169,7 +169,7 @@ def test_walkers_of_earlier_sources_are_removed_unless_recent(tmp_path) -> None:
     import os
     import time
 
-    from sonarmap.sweep import STALE_AFTER_S, WALKER_CACHE_PREFIX, _remove_stale_walkers
+    from sonarmap.kernel_cache import STALE_AFTER_S, WALKER_CACHE_PREFIX, _remove_stale_walkers
     old, recent = tmp_path / f"{WALKER_CACHE_PREFIX}0001", tmp_path / f"{WALKER_CACHE_PREFIX}0002"
     other = tmp_path / "score._flood-103.py311.nbi"
     for directory in (old, recent):
