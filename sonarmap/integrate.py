@@ -10,8 +10,8 @@ cell from the whole grid's geometry whatever its band, so the result is
 identical bit for bit to one job's, for every integrator, with or without decay.
 The cost is that each thread repeats the setup (its direction, its rows' extent) of
 every beam that reaches its band, though it walks only the rows of its own band; a
-beam that misses the band is skipped before any setup, from the rows the band
-estimate found it can reach (:func:`band_plan`).  The bands are cut where the
+beam whose sector's rows miss the band is skipped by the kernel itself, after its
+direction and before the rest of its setup.  The bands are cut where the
 beams' cells (estimated from each sector's shape, :func:`row_work`) balance.
 The kernel releases the GIL (``nogil``), so threads run in parallel; this thread
 runs the first band and a pool the others.
@@ -45,7 +45,7 @@ from sonarmap.config import Config
 from sonarmap.decay import decay_parameters
 from sonarmap.grid import GridGeometry
 from sonarmap.integrators import State
-from sonarmap.sweep import NO_REACH_ROWS, build_sweep, cached_kernel, reach_m
+from sonarmap.sweep import build_sweep, cached_kernel, reach_m
 from sonarmap.tiles import TileBox, TiledState
 
 KERNEL_CALL = 20_000
@@ -75,35 +75,22 @@ def row_bands(batch: BeamBatch, grid: GridGeometry, max_error_m: float,
     share; only the balance depends on it, never a cell.  ``beam_width_rad`` is ω, one for
     all readings or one per reading.
     """
-    return band_plan(batch, grid, max_error_m, beam_width_rad, jobs, rows)[0]
-
-
-def band_plan(batch: BeamBatch, grid: GridGeometry, max_error_m: float,
-              beam_width_rad: float | npt.NDArray[np.float64], jobs: int,
-              rows: tuple[int, int] | None = None
-              ) -> tuple[list[tuple[int, int]], npt.NDArray[np.int64]]:
-    """:func:`row_bands`, and the kernel's ``reach_rows`` for them (see
-    :func:`sonarmap.sweep.build_sweep`): per beam, rows first..last holding every row it can
-    reach (:func:`row_work`'s ``reached``), so that a band's kernel skips the beams that miss
-    it before any of their setup; for one band, none (:data:`sonarmap.sweep.NO_REACH_ROWS`).
-    """
     lo, hi = (0, grid.height) if rows is None else rows
     if jobs <= 1 or hi - lo < 2 or len(batch) == 0:
-        return [(lo, hi)], NO_REACH_ROWS
-    reached = np.empty((2, len(batch)), dtype=np.int64)
-    done = np.cumsum(row_work(batch, grid, max_error_m, beam_width_rad, (lo, hi), reached))  # rows lo..j
+        return [(lo, hi)]
+    done = np.cumsum(row_work(batch, grid, max_error_m, beam_width_rad, (lo, hi)))  # rows lo..j
     shares = done[-1] * np.arange(1, jobs) / jobs
     after = np.searchsorted(done, shares, side="right")  # done[after - 1] <= share < done[after]
     below = np.where(after > 0, done[np.maximum(after - 1, 0)], 0.0)
     above = done[np.minimum(after, done.size - 1)]
     cuts = lo + after + (above - shares < shares - below)
     edges = np.unique(np.concatenate([[lo], cuts, [hi]]))
-    return [(int(lo), int(hi)) for lo, hi in zip(edges[:-1], edges[1:], strict=True) if hi > lo], reached
+    return [(int(lo), int(hi)) for lo, hi in zip(edges[:-1], edges[1:], strict=True) if hi > lo]
 
 
 def row_work(batch: BeamBatch, grid: GridGeometry, max_error_m: float,
-             beam_width_rad: float | npt.NDArray[np.float64], rows: tuple[int, int],
-             reached: npt.NDArray[np.int64] | None = None) -> npt.NDArray[np.float64]:
+             beam_width_rad: float | npt.NDArray[np.float64], rows: tuple[int, int]
+             ) -> npt.NDArray[np.float64]:
     """An estimate of the cells the beams have in each grid row lo <= j < hi (``rows``).
 
     A beam's cells, its sector's area ω r_max²/2 over Δ², go to the rows whose centres lie
@@ -112,30 +99,21 @@ def row_work(batch: BeamBatch, grid: GridGeometry, max_error_m: float,
     highest at the middle one of the heights of the apex and the two edge ends.  That is
     the width profile of the triangle of those three points, which the sector is but for
     its thin arc cap: a beam along x puts its cells in the few rows of its width, at the
-    apex's height; one along y puts them near its far end.  The directions are float32
-    (numpy vectorises float32 sines); only the balance depends on the estimate.
-
-    ``reached`` (2 x beams), if given, gets each beam's rows of centres between those
-    extremes, grown by a row each way: they hold every row :func:`sonarmap.sweep.sector_spans`
-    walks, since float32 directions (relative error below 1e-7) move an extreme by less than
-    r_max·1e-6, far less than a row (a kernel's skip of the beams outside its band relies on it).
+    apex's height; one along y puts them near its far end.
     """
-    half = np.broadcast_to(0.5 * np.asarray(beam_width_rad, dtype=np.float32), batch.range_m.shape)
-    yaw = batch.sensor_yaw_rad.astype(np.float32)
     work: npt.NDArray[np.float64] = _spread_over_rows(
-        batch.sensor_y_m, batch.range_m, batch.occ_weight, max_error_m, np.sin(yaw), np.cos(yaw), half,
-        np.cos(half), np.sin(half), grid.origin_y_m, grid.resolution_m, *rows,
-        np.empty((2, len(batch)), dtype=np.int64) if reached is None else reached)
+        batch.sensor_y_m, batch.sensor_yaw_rad, batch.range_m, batch.occ_weight, max_error_m,
+        np.broadcast_to(np.asarray(beam_width_rad, dtype=np.float64), batch.range_m.shape),
+        grid.origin_y_m, grid.resolution_m, *rows)
     return work
 
 
 # fastmath: an estimate, which no cell depends on
 @cached_kernel(nogil=True, error_model="numpy", fastmath=True)
-def _spread_over_rows(sensor_y_m: Any, range_m: Any, occ_weight: Any, max_error_m: float, up: Any,
-                      across: Any, half: Any, cos_half: Any, sin_half: Any, origin_y_m: float,
-                      resolution_m: float, lo: int, hi: int, reached: Any) -> Any:
-    """:func:`row_work`'s sum, from each beam's axis (``across``, ``up``) and half width, and
-    its ``reached``.
+def _spread_over_rows(sensor_y_m: Any, yaw_rad: Any, range_m: Any, occ_weight: Any, max_error_m: float,
+                      beam_width_rad: Any, origin_y_m: float, resolution_m: float, lo: int, hi: int
+                      ) -> Any:
+    """:func:`row_work`'s sum.
 
     Each beam adds two linear pieces (rise, fall) to differences of a level and a slope
     per row: one loop, no array per beam (numpy's temporaries of a call's size cost more
@@ -143,18 +121,23 @@ def _spread_over_rows(sensor_y_m: Any, range_m: Any, occ_weight: Any, max_error_
     """
     level, slope = np.zeros(hi - lo + 1), np.zeros(hi - lo + 1)
     per_m = 1.0 / resolution_m
+    half, cos_half, sin_half = 0.0, 1.0, 0.0
     for k in range(range_m.size):
         r = max(0.0, reach_m(range_m[k], max_error_m, occ_weight[k]))
-        left = up[k] * cos_half[k] + across[k] * sin_half[k]  # the edges' y components
-        right = up[k] * cos_half[k] - across[k] * sin_half[k]
-        low = -r if -up[k] >= cos_half[k] else r * min(0.0, left, right)
-        high = r if up[k] >= cos_half[k] else r * max(0.0, left, right)
+        if 0.5 * beam_width_rad[k] != half:  # the widths change seldom, if ever
+            half = 0.5 * beam_width_rad[k]
+            cos_half, sin_half = math.cos(half), math.sin(half)
+        yaw = np.float32(yaw_rad[k])  # float32's sine and cosine: only the balance depends on them
+        up, across = math.sin(yaw), math.cos(yaw)
+        left = up * cos_half + across * sin_half  # the edges' y components
+        right = up * cos_half - across * sin_half
+        low = -r if -up >= cos_half else r * min(0.0, left, right)
+        high = r if up >= cos_half else r * max(0.0, left, right)
         peak = min(max(r * max(min(left, right), min(max(left, right), 0.0)), low), high)
         # heights in rows from row 0's centre; the rows of centres in [low, high] as sweep.centre_span
         base = (sensor_y_m[k] - origin_y_m) * per_m - 0.5
         low, high, peak = base + low * per_m, base + high * per_m, base + peak * per_m
         first, last = math.ceil(low), math.floor(high)
-        reached[0, k], reached[1, k] = first - 1, last + 1
         if first > last:
             continue
         top = min(max(math.floor(peak), first - 1), last)  # rows first..top rise, top+1..last fall
@@ -163,7 +146,7 @@ def _spread_over_rows(sensor_y_m: Any, range_m: Any, occ_weight: Any, max_error_
                 + (last - top) * (high - 0.5 * (top + 1 + last)) * fall)  # its sum over the rows
         if tent <= 0.0:
             continue
-        scale = half[k] * (r * per_m) ** 2 / tent
+        scale = half * (r * per_m) ** 2 / tent
         start, apex, stop = (min(max(first, lo), hi) - lo, min(max(top + 1, lo), hi) - lo,
                              min(max(last + 1, lo), hi) - lo)
         for j0, j1, at, gain in ((start, apex, -low * rise, rise), (apex, stop, high * fall, -fall)):
@@ -226,7 +209,7 @@ class Integration:
         self.kernel_s = 0.0
         started = time.perf_counter()
         empty = np.empty(0)
-        self._run(BeamBatch(*[empty] * len(BeamBatch.__dataclass_fields__)), None, NO_REACH_ROWS,
+        self._run(BeamBatch(*[empty] * len(BeamBatch.__dataclass_fields__)), None,
                   (0, grid.height), (0, 1, 0, 1), self.state.window((0, 1, 0, 1)),
                   self._flags())  # compiles, or loads from numba's cache
         self.compile_s = time.perf_counter() - started
@@ -234,14 +217,14 @@ class Integration:
     def _flags(self) -> npt.NDArray[np.uint8]:
         return np.zeros((self.state.tile_rows, self.state.tile_cols), dtype=np.uint8)
 
-    def _run(self, part: BeamBatch, beam_width_rad: float | None, reach_rows: npt.NDArray[np.int64],
+    def _run(self, part: BeamBatch, beam_width_rad: float | None,
              rows: tuple[int, int], box: TileBox, window: State, touched: npt.NDArray[np.uint8]) -> int:
         arrays = (getattr(part, name) for name in BeamBatch.__dataclass_fields__)
         tile = self.state.tile
         return int(self.sweep(window, *self.place, *arrays,
                               *kernel_constants(self.config, beam_width_rad, rows),
                               box[0] * tile, box[2] * tile, self.grid.height, self.grid.width,
-                              touched, self.state.tile_shift, reach_rows))
+                              touched, self.state.tile_shift))
 
     def integrate(self, chunk: BeamChunk) -> None:
         """Fuse the beams of ``chunk``, in order."""
@@ -282,12 +265,12 @@ class Integration:
         return runs
 
     def _call(self, part: BeamBatch, beam_width_rad: float, box: TileBox) -> int:
-        bands, reach_rows = band_plan(part, self.grid, self.config.sensors.max_error_m, beam_width_rad,
-                                      self.jobs, self.rows)
+        bands = row_bands(part, self.grid, self.config.sensors.max_error_m, beam_width_rad,
+                          self.jobs, self.rows)
         while True:
             window = self.state.window(box)
             flags = [self._flags() for _ in bands]
-            band = functools.partial(self._run, part, beam_width_rad, reach_rows)
+            band = functools.partial(self._run, part, beam_width_rad)
             # this thread takes the first band, the pool the others
             others = [] if self.pool is None else [
                 self.pool.submit(band, rows, box, window, flagged)
@@ -387,5 +370,5 @@ def default_jobs() -> int:
     return os.cpu_count() or 1
 
 
-__all__ = ["KERNEL_CALL", "MAX_WINDOW_CELLS", "Fusing", "Integration", "band_plan", "beam_tiles",
+__all__ = ["KERNEL_CALL", "MAX_WINDOW_CELLS", "Fusing", "Integration", "beam_tiles",
            "call_tiles", "default_jobs", "kernel_constants", "row_bands", "row_work"]

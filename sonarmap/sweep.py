@@ -306,16 +306,14 @@ def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: boo
     BeamBatch arrays in field order>, beam_width_rad, max_error_m,
     max_confidence, decay_amplitude, decay_inv_two_sigma_sq,
     confine_to_safety_circle, row_lo, row_hi, row_offset, col_offset, height, width,
-    touched, tile_shift, reach_rows)`` integrates every reading in order into the rows
+    touched, tile_shift)`` integrates every reading in order into the rows
     row_lo <= j < row_hi of a grid of ``height`` x ``width`` cells (see
     :mod:`sonarmap.integrators`) and returns the number of cell updates.  ``state``
     holds a window of that grid: its cell (j - row_offset, i - col_offset) is the
     grid's (j, i), and cells outside it are left alone; ``touched`` (uint8, one per
     tile of 2^tile_shift cells a side) is marked for every tile the beams reach,
-    inside the window or not (:func:`sector_spans`).  ``reach_rows`` (int64, 2 x readings,
-    or 2 x 0 for none) may give per reading rows first..last that hold every row its beam
-    can reach: the kernel then skips a reading whose rows miss the band before any of its
-    setup (:func:`sonarmap.integrate.band_plan`).  Cells are computed from the
+    inside the window or not (:func:`sector_spans`).  A reading whose sector's rows miss the
+    band is skipped after its direction, before the rest of its setup.  Cells are computed from the
     whole grid's geometry whatever the band and the window, so kernels given
     disjoint bands or windows of one grid, in any order or at once, update every
     cell exactly as one kernel given all of it does.  Per reading it finds the beam's cells
@@ -338,7 +336,7 @@ def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: boo
               sensor_yaw_rad, range_m, empty_weight, occ_weight, robot_x_m, robot_y_m,
               safe_radius_m, beam_width_rad, max_error_m, max_confidence, decay_amplitude,
               decay_inv_two_sigma_sq, confine_to_safety_circle, row_lo, row_hi, row_offset,
-              col_offset, height, width, touched, tile_shift, reach_rows):
+              col_offset, height, width, touched, tile_shift):
         prefer_widest_vectors()  # type: ignore[call-arg]  # 512-bit vectors where the CPU has them
         # the edges' directions from the axis' by the angle-sum identities: one sincos per
         # reading instead of three
@@ -361,20 +359,25 @@ def build_sweep(model: BeamModelName, method: IntegratorName, safety_circle: boo
         flat = state.reshape(state.shape[0], 1, state.shape[1] * cols)  # a view: state is C-contiguous
         cells = 0
         for k in range(range_m.size):
-            if reach_rows.shape[1] > 0 and (reach_rows[1, k] < row_lo or reach_rows[0, k] >= row_hi):
-                continue  # a beam that misses the band: none of its setup
             sx, sy, yaw, r = sensor_x_m[k], sensor_y_m[k], sensor_yaw_rad[k], range_m[k]
+            r_max = reach_m(r, max_error_m, occ_weight[k])
             ux, uy = math.cos(yaw), math.sin(yaw)
             lx, ly = ux * cos_half - uy * sin_half, uy * cos_half + ux * sin_half
             rx, ry = ux * cos_half + uy * sin_half, uy * cos_half - ux * sin_half
-            j0, j1, count = sector_spans(spans, touched, sx, sy, reach_m(r, max_error_m, occ_weight[k]),
+            # the grid rows of the whole sector, as sector_spans finds them before it takes the band's
+            b0, b1 = centre_span(*sector_y_range(sy, r_max, uy, ly, ry, cos_half), origin_y_m,
+                                 resolution_m, height)
+            if b1 < row_lo or b0 >= row_hi:
+                continue  # a beam that misses the band: none of the rest of its setup
+            j0, j1, count = sector_spans(spans, touched, sx, sy, r_max,
                                          uy, lx, ly, rx, ry, cos_half, origin_x_m, origin_y_m,
                                          resolution_m, width, height, row_lo, row_hi, tile_shift,
                                          row_offset, col_offset, state.shape[1], state.shape[2])
             end = empty_region_end_m(r, max_error_m, safe_radius_m[k],
                                      safety_circle and confine_to_safety_circle != 0.0)
             gap_end = r - max_error_m
-            if not gap_pays(end, gap_end, beam_width_rad, resolution_m, j1 - j0 + 1):
+            # decided on the whole sector's rows: every band decides as one job does
+            if not gap_pays(end, gap_end, beam_width_rad, resolution_m, b1 - b0 + 1):
                 gap_end = -1.0  # fill_geometry then takes every cell
             kept = fill_geometry(work, spans, cuts, j0, j1, sx, sy, ux, uy, r, end, gap_end,
                                  empty_weight[k], origin_x_m, origin_y_m, resolution_m)
@@ -439,18 +442,14 @@ def cached_kernel(**options: Any) -> Callable[[Callable[..., Any]], Any]:
     return decorate
 
 
-NO_REACH_ROWS = np.empty((2, 0), dtype=np.int64)
-"""The kernel's ``reach_rows`` when it is to walk every reading (see :func:`build_sweep`)."""
-
-
 def whole_grid(state: npt.NDArray[np.float32], tile_shift: int = TILE_SHIFT) -> tuple[Any, ...]:
     """The kernel's trailing window arguments for a ``state`` that is the whole, dense grid:
-    (row_offset, col_offset, height, width, touched, tile_shift, reach_rows), no rows given,
+    (row_offset, col_offset, height, width, touched, tile_shift), no rows given,
     see :func:`build_sweep`."""
     height, width = state.shape[1], state.shape[2]
     tile = 1 << tile_shift
     touched = np.zeros((-(-height // tile), -(-width // tile)), dtype=np.uint8)
-    return 0, 0, height, width, touched, tile_shift, NO_REACH_ROWS
+    return 0, 0, height, width, touched, tile_shift
 
 
 def sector_bounds(batch: BeamBatch, beam_width_rad: float | npt.NDArray[np.float64],

@@ -79,9 +79,7 @@ def test_row_bands_balance_the_cells_the_kernel_updates(world: str, jobs: int) -
 def test_row_work_spreads_each_sector_over_the_rows_the_kernel_walks() -> None:
     """Per beam: its estimate is its sector's area ω r_max²/2 in cells, spread over the rows
     sweep.sector_spans walks (each but the two end rows, where the tent may reach 0, gets a
-    share), and the rows it says the beam reaches (which a band's kernel skips the beam
-    outside of) hold every row sector_spans walks, a row more each way at most; beams of
-    every direction, echoes and no-echo readings."""
+    share); beams of every direction, echoes and no-echo readings."""
     rng = np.random.default_rng(4)
     grid = GridGeometry(-0.3, 0.2, 0.05, 400, 400)
     count, eps, width = 300, 0.1, 0.5
@@ -93,8 +91,7 @@ def test_row_work_spreads_each_sector_over_the_rows_the_kernel_walks() -> None:
     touched = np.zeros((-(-grid.height // 64), -(-grid.width // 64)), dtype=np.uint8)
     for k in range(count):
         beam = batch[k:k + 1]
-        reached = np.zeros((2, 1), dtype=np.int64)
-        work = row_work(beam, grid, eps, width, (0, grid.height), reached)
+        work = row_work(beam, grid, eps, width, (0, grid.height))
         yaw, r_max = beam.sensor_yaw_rad[0], max(0.0, reach_m(beam.range_m[0], eps, beam.occ_weight[0]))
         ux, uy = math.cos(yaw), math.sin(yaw)
         c, s = math.cos(width / 2), math.sin(width / 2)
@@ -106,8 +103,6 @@ def test_row_work_spreads_each_sector_over_the_rows_the_kernel_walks() -> None:
         assert set(range(j0 + 1, j1)) <= shared <= set(range(j0, j1 + 1))
         assert np.all(work >= -1e-9)
         assert work.sum() == pytest.approx(width / 2 * (r_max / grid.resolution_m) ** 2 if j1 >= j0 else 0)
-        if j1 >= j0:
-            assert reached[0, 0] in (j0 - 1, j0) and reached[1, 0] in (j1, j1 + 1)
 
 
 def test_a_calls_tiles_are_the_union_of_its_beams_tiles() -> None:

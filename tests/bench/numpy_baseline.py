@@ -136,9 +136,8 @@ def numpy_sweep(model: BeamModelName, method: IntegratorName) -> Sweep:
               max_error_m: float, max_confidence: float, decay_amplitude: float,
               decay_inv_two_sigma_sq: float, confine_to_safety_circle: float,
               row_lo: int, row_hi: int, row_offset: int, col_offset: int, height: int, width: int,
-              touched: npt.NDArray[np.uint8], tile_shift: int, reach_rows: npt.NDArray[np.int64]) -> int:
-        # a dense grid only (the bench's): the window is the whole grid, touched is not marked,
-        # every reading is walked (reach_rows only lets the kernel skip work, never cells)
+              touched: npt.NDArray[np.uint8], tile_shift: int) -> int:
+        # a dense grid only (the bench's): the window is the whole grid, touched is not marked
         assert (row_offset, col_offset, height, width) == (0, 0, *state.shape[1:])
         half = 0.5 * beam_width_rad
         cells = 0
