@@ -48,8 +48,12 @@ from sonarmap.integrators import State
 from sonarmap.sweep import build_sweep, cached_kernel, reach_m
 from sonarmap.tiles import TileBox, TiledState
 
-KERNEL_CALL = 20_000
-"""Readings a kernel call takes at most (the progress bar moves between calls)."""
+KERNEL_CALL = 100_000
+"""Readings a kernel call takes at most (a chunk of :data:`sonarmap.io.CHUNK_READINGS` is one
+call per beam width).  Each call costs this thread about 0.3-0.6 ms outside the kernel (the
+windows, the bands, the tiles stored: Python and numpy run from caches that the kernel's pass
+over the call's beams has left cold).  200,000 room readings at 0.1 m, with calls of 20,000:
+4.8 ms of one job's 357 ms, 11.2 ms with two jobs; with 100,000: 2.1 and 6.4 ms."""
 
 
 def kernel_constants(config: Config, beam_width_rad: float | None = None,
@@ -78,7 +82,14 @@ def row_bands(batch: BeamBatch, grid: GridGeometry, max_error_m: float,
     lo, hi = (0, grid.height) if rows is None else rows
     if jobs <= 1 or hi - lo < 2 or len(batch) == 0:
         return [(lo, hi)]
-    done = np.cumsum(row_work(batch, grid, max_error_m, beam_width_rad, (lo, hi)))  # rows lo..j
+    return cut_bands(row_work(batch, grid, max_error_m, beam_width_rad, (lo, hi)), lo, jobs)
+
+
+def cut_bands(work: npt.NDArray[np.float64], lo: int, jobs: int) -> list[tuple[int, int]]:
+    """At most ``jobs`` bands of rows covering rows lo <= j < lo + len(work), ``work[j - lo]``
+    the work of row j, each cut at the row boundary nearest an equal share."""
+    hi = lo + work.size
+    done = np.cumsum(work)  # rows lo..j
     shares = done[-1] * np.arange(1, jobs) / jobs
     after = np.searchsorted(done, shares, side="right")  # done[after - 1] <= share < done[after]
     below = np.where(after > 0, done[np.maximum(after - 1, 0)], 0.0)
@@ -163,6 +174,10 @@ def reach(batch: BeamBatch, max_error_m: float) -> npt.NDArray[np.float64]:
         batch.occ_weight > 0.0, batch.range_m + max_error_m, batch.range_m - max_error_m))
     return r_max
 
+
+SHARED_ESTIMATE = 4096
+"""Readings from which a call's band estimate is shared out among the threads: it costs about
+35 ns a reading, a hand-off to the pool some 40-80 µs."""
 
 MAX_WINDOW_CELLS = 1 << 22
 """The most cells a kernel call's window takes (16 MiB a layer) unless one beam needs more."""
@@ -264,9 +279,24 @@ class Integration:
             first = last
         return runs
 
+    def _bands(self, part: BeamBatch, beam_width_rad: float) -> list[tuple[int, int]]:
+        """:func:`row_bands` of a call, the estimate (a sum over the beams) shared out: with
+        :data:`SHARED_ESTIMATE` readings or more, this thread sums the first share of the beams
+        and each of the pool's threads one other, so that it is not all serial work."""
+        rows = (0, self.grid.height) if self.rows is None else self.rows
+        if self.pool is None or len(part) < SHARED_ESTIMATE or rows[1] - rows[0] < 2:
+            return row_bands(part, self.grid, self.config.sensors.max_error_m, beam_width_rad,
+                             self.jobs, rows)
+        estimate = functools.partial(row_work, grid=self.grid, max_error_m=self.config.sensors.max_error_m,
+                                     beam_width_rad=beam_width_rad, rows=rows)
+        edges = [len(part) * share // self.jobs for share in range(self.jobs + 1)]
+        others = [self.pool.submit(estimate, part[first:last])
+                  for first, last in zip(edges[1:-1], edges[2:], strict=True)]
+        work = estimate(part[:edges[1]]) + sum(other.result() for other in others)
+        return cut_bands(work, rows[0], self.jobs)
+
     def _call(self, part: BeamBatch, beam_width_rad: float, box: TileBox) -> int:
-        bands = row_bands(part, self.grid, self.config.sensors.max_error_m, beam_width_rad,
-                          self.jobs, self.rows)
+        bands = self._bands(part, beam_width_rad)
         while True:
             window = self.state.window(box)
             flags = [self._flags() for _ in bands]
@@ -370,5 +400,5 @@ def default_jobs() -> int:
     return os.cpu_count() or 1
 
 
-__all__ = ["KERNEL_CALL", "MAX_WINDOW_CELLS", "Fusing", "Integration", "beam_tiles",
-           "call_tiles", "default_jobs", "kernel_constants", "row_bands", "row_work"]
+__all__ = ["KERNEL_CALL", "MAX_WINDOW_CELLS", "SHARED_ESTIMATE", "Fusing", "Integration", "beam_tiles",
+           "call_tiles", "cut_bands", "default_jobs", "kernel_constants", "row_bands", "row_work"]

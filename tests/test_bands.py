@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from sonarmap import integrate
 from sonarmap.batch import BeamBatch, beams_from_logs
 from sonarmap.config import load_config
 from sonarmap.fuse import first_fusion, fuse_logs
@@ -116,3 +117,34 @@ def test_a_calls_tiles_are_the_union_of_its_beams_tiles() -> None:
         boxes = beam_tiles(batch, grid, 0.1, 6)
         assert call_tiles(batch, grid, 0.1, 6) == (boxes[0].min(), boxes[1].max(), boxes[2].min(),
                                                    boxes[3].max())
+
+
+@pytest.mark.parametrize("jobs", [2, 3])
+def test_the_estimate_shared_out_among_the_threads_makes_the_map_of_one_job(
+        jobs: int, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A call's band estimate summed in shares of the beams, one a thread (from
+    SHARED_ESTIMATE readings; here from one), is the whole call's estimate but for rounding,
+    and the map is one job's bit for bit, with decay too."""
+    monkeypatch.setattr(integrate, "SHARED_ESTIMATE", 1)
+    config = load_config(None, ["decay.kind=distance"])
+    log = read_log(LAB, LogOptions(sensor_count=20))
+    grid = fuse_logs([log], config).grid
+    chunk = beams_from_logs([log], config)[1]
+    eps, width = config.sensors.max_error_m, config.sensors.beam_width_rad
+    edges = [len(chunk.batch) * share // jobs for share in range(jobs + 1)]
+    shares = sum(row_work(chunk.batch[a:b], grid, eps, width, (0, grid.height))
+                 for a, b in zip(edges[:-1], edges[1:], strict=True))
+    np.testing.assert_allclose(shares, row_work(chunk.batch, grid, eps, width, (0, grid.height)),
+                               rtol=1e-9, atol=1e-9)
+    maps, cells = [], []
+    for count in (1, jobs):
+        integration = Integration(unknown_state(config.integrator.method, *grid.shape), grid, config,
+                                  count)
+        if count > 1:  # the bands the shares give are the whole estimate's
+            assert integration._bands(chunk.batch, width) == row_bands(chunk.batch, grid, eps, width, count)
+        integration.integrate(chunk)
+        integration.close()
+        maps.append(integration.state.dense())
+        cells.append(integration.cells)
+    np.testing.assert_array_equal(maps[1], maps[0])
+    assert cells[1] == cells[0]
