@@ -58,8 +58,9 @@ def measure_jobs(rounds: int, config: Config, batch: BeamBatch,
 
     Same readings, same grid; the state is checked equal to one job's (it is bit for bit).
     Besides wall time, CPU times (which a busy machine disturbs far less): the process's,
-    and the critical path's, this thread's work outside the kernel (the windows, the band
-    estimate, the pool's hand-off) plus the kernel time of the busiest thread.
+    and the critical path's, this thread's work outside the kernel (the windows, its share of
+    the band estimate, the pool's hand-off) plus the kernel time of the busiest thread (the
+    pool's share of the estimate runs beside this thread's, so it is not on the path).
     """
     from sonarmap.batch import BeamChunk, DoorwayReadings
     from sonarmap.integrate import Integration, default_jobs
