@@ -10,6 +10,10 @@
   maximum confidence.  It touches no state, so the walker computes it for all
   cells of a beam in one vectorised loop;
 - ``update(state, j, i, e0, e1)``: integrate that evidence into cell (j, i);
+- ``update_lanes(state, starts, evidence, row, firsts, counts)``: the same ``update`` of
+  cells state[:, 0, i + t] with evidence[row, k + t], evidence[row + 1, k + t], for each run
+  (i, k, count) of the tuples and 0 <= t < min(count, :data:`sonarmap.lanes.RUN_LANES`), a
+  masked vector a run (:mod:`sonarmap.lanes`), bit for bit;
 - ``decay(state, j, i, m)``: move cell (j, i) toward unknown by multiplier m;
 - ``occupancy(state)``: a map in [0, 1] with 0.5 as the unknown level, the
   quantity the decision thresholds of :mod:`sonarmap.decision` apply to.
@@ -29,6 +33,7 @@ import numpy.typing as npt
 from numba.extending import register_jitable
 
 from sonarmap.config import IntegratorName
+from sonarmap.lanes import add_lanes, probabilistic_sum_lanes
 from sonarmap.vecmath import Float32, atanh2, atanh2_32
 
 State = npt.NDArray[np.float32]
@@ -62,6 +67,13 @@ def bayes_update(state: Any, j: int, i: int, log_evidence: float, _unused: float
     many readings agree, and any later reading can still move it.
     """
     state[0, j, i] += log_evidence
+
+
+@register_jitable
+def bayes_update_lanes(state: Any, starts: Any, evidence: Any, row: int, firsts: Any, counts: Any
+                       ) -> None:
+    """:func:`bayes_update` of runs of cells (see the module's docstring)."""
+    add_lanes(state, 0, starts, evidence, row, firsts, counts)
 
 
 @register_jitable
@@ -109,6 +121,14 @@ def addition_update(state: Any, j: int, i: int, r_empty: float, r_occ: float) ->
 
 
 @register_jitable
+def addition_update_lanes(state: Any, starts: Any, evidence: Any, row: int, firsts: Any,
+                          counts: Any) -> None:
+    """:func:`addition_update` of runs of cells (see the module's docstring)."""
+    probabilistic_sum_lanes(state, 0, starts, evidence, row, firsts, counts)
+    probabilistic_sum_lanes(state, 1, starts, evidence, row + 1, firsts, counts)
+
+
+@register_jitable
 def addition_decay(state: Any, j: int, i: int, m: float) -> None:
     """Multiply old p_E and p_O by m before integration (§2.1)."""
     state[0, j, i] *= m
@@ -131,6 +151,7 @@ class Integrator:
     evidence: Callable[[float, float, float], tuple[float, float]]
     evidence32: Callable[[Float32, Float32, Float32], tuple[Float32, Float32]]
     update: Callable[..., None]
+    update_lanes: Callable[..., None]
     decay: Callable[..., None]
     occupancy: Callable[[State], npt.NDArray[np.float64]]
     long_evidence: bool
@@ -161,11 +182,11 @@ class Integrator:
 INTEGRATORS: dict[IntegratorName, Integrator] = {
     IntegratorName.BAYES: Integrator(
         ("log_odds",), (0.0,), bayes_log_evidence, bayes_log_evidence32, bayes_update,
-        bayes_decay, bayes_occupancy, long_evidence=True, zero_evidence_is_identity=True,
+        bayes_update_lanes, bayes_decay, bayes_occupancy, long_evidence=True, zero_evidence_is_identity=True,
     ),
     IntegratorName.ADDITION: Integrator(
         ("p_empty", "p_occupied"), (0.0, 0.0), addition_evidence, addition_evidence32,
-        addition_update, addition_decay, addition_occupancy, long_evidence=False,
+        addition_update, addition_update_lanes, addition_decay, addition_occupancy, long_evidence=False,
         zero_evidence_is_identity=True,
     ),
 }

@@ -39,6 +39,7 @@ from sonarmap.gap import (
 )
 from sonarmap.integrators import INTEGRATORS, Integrator
 from sonarmap.kernel_cache import cached_kernel
+from sonarmap.lanes import RUN_LANES
 from sonarmap.tiles import TILE_SHIFT
 from sonarmap.vecmath import bearing_of_half_tangent32, prefer_widest_vectors, two_quotients32
 
@@ -291,6 +292,7 @@ def compose_sweep(model: BeamModelName, integrator: Integrator, safety_circle: b
     occupancy = BEAM_MODELS[model].occupancy32
     evidence = integrator.evidence32
     update = integrator.update
+    update_lanes = integrator.update_lanes
     forget = integrator.decay
     separate = integrator.long_evidence
     inert_gap = integrator.zero_evidence_is_identity
@@ -375,11 +377,12 @@ def compose_sweep(model: BeamModelName, integrator: Integrator, safety_circle: b
                     n = max(spans[1, row] - spans[0, row] + 1, 0)
                     at = np.uint64(spans[2, row])
                     for t0, stop in ((0, cuts[0, row]), (cuts[1, row], cuts[2, row]), (cuts[3, row], n)):
-                        start = at + np.uint64(t0)
-                        for t in range(stop - t0):
-                            cell = done + np.uint64(t)
-                            update(flat, 0, start + np.uint64(t), work[5, cell], work[6, cell])
-                        done += np.uint64(stop - t0)
+                        start, m = at + np.uint64(t0), np.uint64(stop - t0)
+                        # RUN_LANES cells at a time: mostly once, a run is short
+                        for chunk in range((m + np.uint64(RUN_LANES - 1)) // np.uint64(RUN_LANES)):
+                            lane = np.uint64(chunk * RUN_LANES)
+                            update_lanes(flat, (start + lane,), work, 5, (done + lane,), (m - lane,))
+                        done += m
                 cells += count
                 continue
             for j in range(j0, j1 + 1):

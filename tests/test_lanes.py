@@ -1,0 +1,60 @@
+"""The masked run updates of sonarmap.lanes, compiled, against their plain Python loops."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from numba import njit
+
+from sonarmap.lanes import RUN_LANES, add_lanes, probabilistic_sum_lanes
+
+LANE_FUNCTIONS = (add_lanes, probabilistic_sum_lanes)
+
+
+@njit(cache=True)
+def _compiled_add(state, layer, starts, evidence, row, firsts, counts):  # type: ignore[no-untyped-def]
+    add_lanes(state, layer, starts, evidence, row, firsts, counts)
+
+
+@njit(cache=True)
+def _compiled_sum(state, layer, starts, evidence, row, firsts, counts):  # type: ignore[no-untyped-def]
+    probabilistic_sum_lanes(state, layer, starts, evidence, row, firsts, counts)
+
+
+COMPILED = {add_lanes: _compiled_add, probabilistic_sum_lanes: _compiled_sum}
+
+
+@pytest.mark.parametrize("function", LANE_FUNCTIONS)
+def test_compiled_lanes_equal_the_loops_and_touch_only_the_runs(function) -> None:  # type: ignore[no-untyped-def]
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        state = rng.uniform(0.0, 0.9, size=(2, 1, 3 * RUN_LANES)).astype(np.float32)
+        evidence = rng.uniform(0.0, 0.9, size=(3, 3 * RUN_LANES)).astype(np.float32)
+        # three disjoint runs of the state, the last one possibly ending at its very end
+        lengths = rng.integers(0, RUN_LANES + 3, size=3)
+        cuts = np.sort(rng.choice(np.arange(state.shape[2] + 1), size=6, replace=False))
+        starts = tuple(int(c) for c in cuts[0::2])
+        room = zip(lengths, cuts[0::2], cuts[1::2], strict=True)
+        counts = tuple(int(min(length, b - a)) for length, a, b in room)
+        firsts = tuple(int(k) for k in rng.integers(0, 2 * RUN_LANES, size=3))
+        layer, row = int(rng.integers(0, 2)), int(rng.integers(0, 3))
+        expected, got = state.copy(), state.copy()
+        function(expected, layer, starts, evidence, row, firsts, counts)
+        COMPILED[function](got, layer, starts, evidence, row, firsts, counts)
+        assert np.array_equal(got.view(np.uint32), expected.view(np.uint32))
+        changed = np.flatnonzero(got[layer, 0] != state[layer, 0])
+        inside = np.zeros(state.shape[2], dtype=bool)
+        for a, count in zip(starts, counts, strict=True):
+            inside[a:a + min(count, RUN_LANES)] = True
+        assert inside[changed].all()  # no cell outside a run is written
+        assert np.array_equal(got[1 - layer], state[1 - layer])
+        if sum(counts) > 0 and function is add_lanes:
+            assert changed.size > 0 or not evidence[row].any()
+
+
+def test_a_run_longer_than_the_lanes_stops_at_them() -> None:
+    state = np.zeros((1, 1, 2 * RUN_LANES), dtype=np.float32)
+    evidence = np.ones((1, 2 * RUN_LANES), dtype=np.float32)
+    _compiled_add(state, 0, (0,), evidence, 0, (0,), (2 * RUN_LANES,))
+    assert state[0, 0, :RUN_LANES].tolist() == [1.0] * RUN_LANES
+    assert not state[0, 0, RUN_LANES:].any()
