@@ -238,6 +238,16 @@ def fill_geometry(geometry: Any, spans: Any, cuts: Any, j0: int, j1: int, sx: fl
     return q
 
 
+@register_jitable(inline='always')
+def rest_of_run(update_lanes: Any, state: Any, start: Any, work: Any, first: Any, cells: Any) -> None:
+    """``update_lanes`` of a run's cells past its first RUN_LANES, RUN_LANES at a time (unsigned
+    offsets ``start`` into the state, ``first`` into the flat run of evidence, of ``cells`` cells)."""
+    lanes = np.uint64(RUN_LANES)
+    for chunk in range(np.uint64(1), (cells + lanes - np.uint64(1)) // lanes):
+        offset = np.uint64(chunk) * lanes
+        update_lanes(state, (start + offset,), work, 5, (first + offset,), (cells - offset,))
+
+
 Sweep = Callable[..., int]
 
 
@@ -378,10 +388,11 @@ def compose_sweep(model: BeamModelName, integrator: Integrator, safety_circle: b
                     at = np.uint64(spans[2, row])
                     for t0, stop in ((0, cuts[0, row]), (cuts[1, row], cuts[2, row]), (cuts[3, row], n)):
                         start, m = at + np.uint64(t0), np.uint64(stop - t0)
-                        # RUN_LANES cells at a time: mostly once, a run is short
-                        for chunk in range((m + np.uint64(RUN_LANES - 1)) // np.uint64(RUN_LANES)):
-                            lane = np.uint64(chunk * RUN_LANES)
-                            update_lanes(flat, (start + lane,), work, 5, (done + lane,), (m - lane,))
+                        # a masked vector of RUN_LANES cells, mostly all a run needs; none for an
+                        # empty run, where it costs as much as for a full one (1.10-1.15x slower)
+                        if m > np.uint64(0):
+                            update_lanes(flat, (start,), work, 5, (done,), (m,))
+                            rest_of_run(update_lanes, flat, start, work, done, m)
                         done += m
                 cells += count
                 continue
