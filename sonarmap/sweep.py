@@ -410,9 +410,12 @@ def compose_sweep(model: BeamModelName, integrator: Integrator, safety_circle: b
                         ddx = x0 + t * resolution_m
                         forget(flat, 0, at + np.uint64(t), decay_multiplier(
                             ddx * ddx + ddy * ddy, decay_amplitude, decay_inv_two_sigma_sq))
-                for t in range(n):
-                    cell = done + np.uint64(t)
-                    update(flat, 0, at + np.uint64(t), work[5, cell], work[6, cell])
+                    for t in range(n):
+                        cell = done + np.uint64(t)
+                        update(flat, 0, at + np.uint64(t), work[5, cell], work[6, cell])
+                elif n > 0:  # no remainder one cell at a time: masked vectors, as the gap's runs
+                    update_lanes(flat, (at,), work, 5, (done,), (np.uint64(n),))
+                    rest_of_run(update_lanes, flat, at, work, done, np.uint64(n))
                 done += np.uint64(n)
             cells += count
         return cells
