@@ -21,10 +21,11 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
 from llvmlite import ir
 from numba.core import cgutils as _cgutils
 from numba.core import types
-from numba.extending import intrinsic, overload
+from numba.extending import intrinsic, overload, register_jitable
 
 cgutils: Any = _cgutils  # numba's helpers carry no annotations
 
@@ -51,6 +52,20 @@ def probabilistic_sum_lanes(state: Any, layer: int, starts: Any, evidence: Any, 
         for t in range(min(count, RUN_LANES)):
             p = state[layer, 0, i + t]
             state[layer, 0, i + t] = p + evidence[row, k + t] * (type(p)(1.0) - p)
+
+
+@register_jitable(inline='always')
+def update_run(update_lanes: Any, state: Any, start: Any, evidence: Any, row: int, first: Any,
+               cells: Any) -> None:
+    """An integrator's ``update_lanes`` (:mod:`sonarmap.integrators`) of a whole run of ``cells`` > 0
+    cells, from ``start`` in the state and ``first`` in rows ``row``, ``row + 1`` of ``evidence``:
+    :data:`RUN_LANES` at a time, once for most runs.  Offsets unsigned (numba wraps negative
+    signed indices, so the compiler knows none is)."""
+    update_lanes(state, (start,), evidence, row, (first,), (cells,))
+    lanes = np.uint64(RUN_LANES)
+    for chunk in range(np.uint64(1), (cells + lanes - np.uint64(1)) // lanes):
+        offset = np.uint64(chunk) * lanes
+        update_lanes(state, (start + offset,), evidence, row, (first + offset,), (cells - offset,))
 
 
 def _masked_lanes(combine: Any) -> Any:

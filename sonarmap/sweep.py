@@ -39,7 +39,7 @@ from sonarmap.gap import (
 )
 from sonarmap.integrators import INTEGRATORS, Integrator
 from sonarmap.kernel_cache import cached_kernel
-from sonarmap.lanes import RUN_LANES
+from sonarmap.lanes import update_run
 from sonarmap.tiles import TILE_SHIFT
 from sonarmap.vecmath import bearing_of_half_tangent32, prefer_widest_vectors, two_quotients32
 
@@ -238,16 +238,6 @@ def fill_geometry(geometry: Any, spans: Any, cuts: Any, j0: int, j1: int, sx: fl
     return q
 
 
-@register_jitable(inline='always')
-def rest_of_run(update_lanes: Any, state: Any, start: Any, work: Any, first: Any, cells: Any) -> None:
-    """``update_lanes`` of a run's cells past its first RUN_LANES, RUN_LANES at a time (unsigned
-    offsets ``start`` into the state, ``first`` into the flat run of evidence, of ``cells`` cells)."""
-    lanes = np.uint64(RUN_LANES)
-    for chunk in range(np.uint64(1), (cells + lanes - np.uint64(1)) // lanes):
-        offset = np.uint64(chunk) * lanes
-        update_lanes(state, (start + offset,), work, 5, (first + offset,), (cells - offset,))
-
-
 Sweep = Callable[..., int]
 
 
@@ -290,8 +280,10 @@ def compose_sweep(model: BeamModelName, integrator: Integrator, safety_circle: b
     (:func:`sector_spans`), evaluates the beam model's f_E, f_O of all of them
     in one flat loop the compiler vectorises, with the integrator's evidence (in a second
     loop if the integrator's ``long_evidence``), then updates the cells row by row
-    (vectorised too); decay (see :mod:`sonarmap.decay`) is applied to each cell just
-    before its update when ``decay_amplitude > 0``.  A beam's gap (:mod:`sonarmap.gap`), where
+    (vectorised too; without decay each row, or each run of a row outside the gap, in masked
+    vectors of :mod:`sonarmap.lanes`, with no remainder one cell at a time); decay (see
+    :mod:`sonarmap.decay`) is applied to each cell just before its update when
+    ``decay_amplitude > 0``.  A beam's gap (:mod:`sonarmap.gap`), where
     f_E = f_O = 0, gets no geometry or evidence where skipping it pays, and with no decay and
     an integrator whose ``zero_evidence_is_identity`` no update either: its cells are left as
     they are, which is what updating them would give, bit for bit.  With ``safety_circle``
@@ -391,8 +383,7 @@ def compose_sweep(model: BeamModelName, integrator: Integrator, safety_circle: b
                         # a masked vector of RUN_LANES cells, mostly all a run needs; none for an
                         # empty run, where it costs as much as for a full one (1.10-1.15x slower)
                         if m > np.uint64(0):
-                            update_lanes(flat, (start,), work, 5, (done,), (m,))
-                            rest_of_run(update_lanes, flat, start, work, done, m)
+                            update_run(update_lanes, flat, start, work, 5, done, m)
                         done += m
                 cells += count
                 continue
@@ -414,8 +405,7 @@ def compose_sweep(model: BeamModelName, integrator: Integrator, safety_circle: b
                         cell = done + np.uint64(t)
                         update(flat, 0, at + np.uint64(t), work[5, cell], work[6, cell])
                 elif n > 0:  # no remainder one cell at a time: masked vectors, as the gap's runs
-                    update_lanes(flat, (at,), work, 5, (done,), (np.uint64(n),))
-                    rest_of_run(update_lanes, flat, at, work, done, np.uint64(n))
+                    update_run(update_lanes, flat, at, work, 5, done, np.uint64(n))
                 done += np.uint64(n)
             cells += count
         return cells

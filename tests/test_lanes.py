@@ -1,4 +1,5 @@
-"""The masked run updates of sonarmap.lanes, compiled, against their plain Python loops."""
+"""The masked run updates of sonarmap.lanes, compiled, against their plain Python loops and against
+the integrators' own update of one cell at a time."""
 
 from __future__ import annotations
 
@@ -6,7 +7,10 @@ import numpy as np
 import pytest
 from numba import njit
 
-from sonarmap.lanes import RUN_LANES, add_lanes, probabilistic_sum_lanes
+from sonarmap.config import IntegratorName
+from sonarmap.integrators import INTEGRATORS
+from sonarmap.lanes import RUN_LANES, add_lanes, probabilistic_sum_lanes, update_run
+from sonarmap.sweep import _FASTMATH
 
 LANE_FUNCTIONS = (add_lanes, probabilistic_sum_lanes)
 
@@ -58,3 +62,34 @@ def test_a_run_longer_than_the_lanes_stops_at_them() -> None:
     _compiled_add(state, 0, (0,), evidence, 0, (0,), (2 * RUN_LANES,))
     assert state[0, 0, :RUN_LANES].tolist() == [1.0] * RUN_LANES
     assert not state[0, 0, RUN_LANES:].any()
+
+
+def _run_kernels(integrator):  # type: ignore[no-untyped-def]
+    update, update_lanes = integrator.update, integrator.update_lanes
+
+    @njit(fastmath=_FASTMATH)
+    def by_lanes(state, start, evidence, first, cells):  # type: ignore[no-untyped-def]
+        update_run(update_lanes, state, np.uint64(start), evidence, 1, np.uint64(first), np.uint64(cells))
+
+    @njit(fastmath=_FASTMATH)
+    def by_cells(state, start, evidence, first, cells):  # type: ignore[no-untyped-def]
+        for t in range(cells):
+            update(state, 0, start + t, evidence[1, first + t], evidence[2, first + t])
+
+    return by_lanes, by_cells
+
+
+@pytest.mark.parametrize("method", list(IntegratorName))
+def test_a_run_in_lanes_is_the_integrators_update_of_each_cell(method) -> None:  # type: ignore[no-untyped-def]
+    integrator = INTEGRATORS[method]
+    by_lanes, by_cells = _run_kernels(integrator)
+    rng = np.random.default_rng(3)
+    for cells in (1, 5, RUN_LANES - 1, RUN_LANES, RUN_LANES + 1, 3 * RUN_LANES + 7):
+        state = rng.uniform(-2.0, 0.9, size=(len(integrator.layers), 1, 4 * RUN_LANES)).astype(np.float32)
+        evidence = rng.uniform(-1.0, 0.9, size=(3, 5 * RUN_LANES)).astype(np.float32)
+        start, first = int(rng.integers(0, 4 * RUN_LANES - cells + 1)), int(rng.integers(0, RUN_LANES))
+        expected, got = state.copy(), state.copy()
+        by_cells(expected, start, evidence, first, cells)
+        by_lanes(got, start, evidence, first, cells)
+        assert np.array_equal(got.view(np.uint32), expected.view(np.uint32))
+        assert not np.array_equal(got, state)
