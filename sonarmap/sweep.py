@@ -39,6 +39,7 @@ from sonarmap.gap import (
 )
 from sonarmap.integrators import INTEGRATORS, Integrator
 from sonarmap.kernel_cache import cached_kernel
+from sonarmap.lanes import update_run
 from sonarmap.tiles import TILE_SHIFT
 from sonarmap.vecmath import bearing_of_half_tangent32, prefer_widest_vectors, two_quotients32
 
@@ -277,8 +278,10 @@ def compose_sweep(model: BeamModelName, integrator: Integrator, safety_circle: b
     (:func:`sector_spans`), evaluates the beam model's f_E, f_O of all of them
     in one flat loop the compiler vectorises, with the integrator's evidence (in a second
     loop if the integrator's ``long_evidence``), then updates the cells row by row
-    (vectorised too); decay (see :mod:`sonarmap.decay`) is applied to each cell just
-    before its update when ``decay_amplitude > 0``.  A beam's gap (:mod:`sonarmap.gap`), where
+    (vectorised too; without decay each row, or each run of a row outside the gap, in masked
+    vectors of :mod:`sonarmap.lanes`, with no remainder one cell at a time); decay (see
+    :mod:`sonarmap.decay`) is applied to each cell just before its update when
+    ``decay_amplitude > 0``.  A beam's gap (:mod:`sonarmap.gap`), where
     f_E = f_O = 0, gets no geometry or evidence where skipping it pays, and with no decay and
     an integrator whose ``zero_evidence_is_identity`` no update either: its cells are left as
     they are, which is what updating them would give, bit for bit.  With ``safety_circle``
@@ -289,6 +292,7 @@ def compose_sweep(model: BeamModelName, integrator: Integrator, safety_circle: b
     occupancy = BEAM_MODELS[model].occupancy32
     evidence = integrator.evidence32
     update = integrator.update
+    update_lanes = integrator.update_lanes
     forget = integrator.decay
     separate = integrator.long_evidence
     inert_gap = integrator.zero_evidence_is_identity
@@ -378,11 +382,12 @@ def compose_sweep(model: BeamModelName, integrator: Integrator, safety_circle: b
                     n = max(spans[1, row] - spans[0, row] + 1, 0)
                     at = np.uint64(spans[2, row])
                     for t0, stop in ((0, cuts[0, row]), (cuts[1, row], cuts[2, row]), (cuts[3, row], n)):
-                        start = at + np.uint64(t0)
-                        for t in range(stop - t0):
-                            cell = done + np.uint64(t)
-                            update(flat, 0, start + np.uint64(t), work[5, cell], work[6, cell])
-                        done += np.uint64(stop - t0)
+                        start, m = at + np.uint64(t0), np.uint64(stop - t0)
+                        # a masked vector of RUN_LANES cells, mostly all a run needs; none for an
+                        # empty run, where it costs as much as for a full one (1.10-1.15x slower)
+                        if m > np.uint64(0):
+                            update_run(update_lanes, flat, start, work, 5, done, m)
+                        done += m
                 cells += count
                 continue
             for j in range(j0, j1 + 1):
@@ -399,9 +404,11 @@ def compose_sweep(model: BeamModelName, integrator: Integrator, safety_circle: b
                         ddx = x0 + t * resolution_m
                         forget(flat, 0, at + np.uint64(t), decay_multiplier(
                             ddx * ddx + ddy * ddy, decay_amplitude, decay_inv_two_sigma_sq))
-                for t in range(n):
-                    cell = done + np.uint64(t)
-                    update(flat, 0, at + np.uint64(t), work[5, cell], work[6, cell])
+                    for t in range(n):
+                        cell = done + np.uint64(t)
+                        update(flat, 0, at + np.uint64(t), work[5, cell], work[6, cell])
+                elif n > 0:  # no remainder one cell at a time: masked vectors, as the gap's runs
+                    update_run(update_lanes, flat, at, work, 5, done, np.uint64(n))
                 done += np.uint64(n)
             cells += count
         return cells
