@@ -102,13 +102,21 @@ def _masked_lanes(combine: Any) -> Any:
             vector = ir.VectorType(ir.FloatType(), RUN_LANES)
             mask_type = ir.VectorType(ir.IntType(1), RUN_LANES)
             align = ir.Constant(int32, 4)
-            pointer_type = ir.PointerType(ir.FloatType())
+            # a pointer to the vector: "ptr" (mangled p0) where llvmlite's pointers are opaque
+            # (llvmlite >= 0.45), "<16 x float>*" (p0v16f32) where they are typed (LLVM 14's)
+            pointer_type = ir.PointerType(vector)
+            opaque = str(pointer_type) == "ptr"
+            mangled = f"v{RUN_LANES}f32.p0" + ("" if opaque else f"v{RUN_LANES}f32")
             load = cgutils.get_or_insert_function(
                 builder.module, ir.FunctionType(vector, [pointer_type, int32, mask_type, vector]),
-                f"llvm.masked.load.v{RUN_LANES}f32.p0")
+                f"llvm.masked.load.{mangled}")
             store = cgutils.get_or_insert_function(
                 builder.module, ir.FunctionType(ir.VoidType(), [vector, pointer_type, int32, mask_type]),
-                f"llvm.masked.store.v{RUN_LANES}f32.p0")
+                f"llvm.masked.store.{mangled}")
+
+            def as_vector(element: Any) -> Any:
+                return element if element.type == pointer_type else builder.bitcast(element, pointer_type)
+
             iota = ir.Constant(ir.VectorType(int32, RUN_LANES), list(range(RUN_LANES)))
             nothing = ir.Constant(vector, [0.0] * RUN_LANES)
             zero = ir.Constant(intp, 0)
@@ -116,9 +124,10 @@ def _masked_lanes(combine: Any) -> Any:
             loaded = []
             unpacked = [cgutils.unpack_tuple(builder, args[at]) for at in (2, 5, 6)]
             for i, k, count in zip(*unpacked, strict=True):
-                cells = pointer(state_type, args[0], [(args[1], layer_type), (zero, types.intp),
-                                                      (i, starts_type.dtype)])
-                values = pointer(evidence_type, args[3], [(args[4], row_type), (k, firsts_type.dtype)])
+                cells = as_vector(pointer(state_type, args[0], [(args[1], layer_type), (zero, types.intp),
+                                                                (i, starts_type.dtype)]))
+                values = as_vector(pointer(evidence_type, args[3], [(args[4], row_type),
+                                                                    (k, firsts_type.dtype)]))
                 # the count, at most RUN_LANES, in every lane: the mask is the lanes below it
                 count = context.cast(builder, count, counts_type.dtype, types.intp)
                 below = builder.icmp_signed("<", count, lanes)
