@@ -80,7 +80,9 @@ from sonarmap.sweep import Sweep, build_sweep, sector_bounds, whole_grid
 ROOM_M = 10.0
 WALL_CLEARANCE_M = 0.5  # robot centres stay this far from the walls, so the ring is inside
 TARGET_READINGS_PER_S = {0.1: 700e3, 0.05: 340e3, 0.02: 50e3}
-"""MRPT's readings/s on this workload and this class of machine, per cell size (issue 7)."""
+"""The readings/s issue 7 quotes for MRPT on this workload and this class of machine, per cell size
+(``make bench-peers`` times MRPT itself in one run with sonarmap, which is the comparison that
+counts: on the development machine MRPT 2.5.8 runs faster than these, see README, Peers)."""
 TARGET_RATIO = 50.0
 REPEATS = 3
 
@@ -211,14 +213,14 @@ def measure(model: BeamModelName, method: IntegratorName, safety_circle: bool,
 def report(rows: list[Row], default: tuple[BeamModelName, IntegratorName, bool]) -> None:
     """Print the table, each row marked against both targets, and the default model's verdict."""
     print(f"{'model':<23} {'integrator':<9} {'circle':<6} {'res m':>5} {'cells/rd':>8} "
-          f"{'kernel rd/s':>12} {'M cells/s':>9} {'numpy rd/s':>10} {'ratio':>6}  >MRPT   >=50x")
+          f"{'kernel rd/s':>12} {'M cells/s':>9} {'numpy rd/s':>10} {'ratio':>6}  >quoted >=50x")
     for row in rows:
         print(f"{row.model.value:<23} {row.method.value:<9} {'yes' if row.safety_circle else 'no':<6} "
               f"{row.resolution_m:>5.2f} "
               f"{row.kernel_cells / row.kernel_readings:>8.0f} "
               f"{row.kernel_readings / row.kernel_s:>12,.0f} {row.cells_per_s / 1e6:>9.1f} "
               f"{row.numpy_readings / row.numpy_s:>10,.0f} {row.ratio:>6.1f}  "
-              f"{_mark(_beats_mrpt(row)):<6}  "
+              f"{_mark(_beats_quoted(row)):<6}  "
               f"{_mark(row.ratio >= TARGET_RATIO)}")
     print("cells: every cell of each beam, as summary.json's cells_updated; with the confined safety "
           "circle and no decay, those of a beam's gap (about two thirds) need no update and get none")
@@ -229,17 +231,17 @@ def report(rows: list[Row], default: tuple[BeamModelName, IntegratorName, bool])
           f"{numpy_counts[0]:,}-{numpy_counts[-1]:,}")
     circle = " + safety circle" if default[2] else ""
     print(f"\ntargets for the default model ({default[0].value} + {default[1].value}{circle}): "
-          f"more readings/s on one core than MRPT ("
+          f"more readings/s on one core than the figures issue 7 quotes for MRPT ("
           f"{', '.join(f'{rate:,.0f} at {res} m' for res, rate in TARGET_READINGS_PER_S.items())}), "
-          f">= {TARGET_RATIO:.0f}x the numpy baseline")
+          f">= {TARGET_RATIO:.0f}x the numpy baseline; `make bench-peers` times MRPT itself")
     for row in rows:
         if (row.model, row.method, row.safety_circle) == default:
             print(f"  {row.resolution_m:.2f} m: {row.kernel_readings / row.kernel_s:,.0f} readings/s "
-                  f"({_mark(_beats_mrpt(row))}), {row.ratio:.1f}x numpy "
+                  f"({_mark(_beats_quoted(row))}), {row.ratio:.1f}x numpy "
                   f"({_mark(row.ratio >= TARGET_RATIO)})")
 
 
-def _beats_mrpt(row: Row) -> bool:
+def _beats_quoted(row: Row) -> bool:
     return row.kernel_readings / row.kernel_s > TARGET_READINGS_PER_S[row.resolution_m]
 
 
