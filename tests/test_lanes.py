@@ -3,6 +3,11 @@ the integrators' own update of one cell at a time."""
 
 from __future__ import annotations
 
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 from numba import njit
@@ -93,3 +98,64 @@ def test_a_run_in_lanes_is_the_integrators_update_of_each_cell(method) -> None: 
         by_lanes(got, start, evidence, first, cells)
         assert np.array_equal(got.view(np.uint32), expected.view(np.uint32))
         assert not np.array_equal(got, state)
+
+
+GUARDED_CHILD = """
+import ctypes, math, mmap, sys
+import numpy as np
+sys.path.insert(0, {tests!r})
+from test_sweep import EPS, OMEGA, C, batch_of
+from sonarmap.batch import BeamBatch
+from sonarmap.config import BeamModelName, IntegratorName
+from sonarmap.integrators import INTEGRATORS
+from sonarmap.sweep import build_sweep, whole_grid
+
+method, safety, mode = IntegratorName({method!r}), {safety!r}, {mode!r}
+integrator, shape, res = INTEGRATORS[method], (50, 50), 0.02
+size = len(integrator.layers) * shape[0] * shape[1] * 4
+pages = -(-size // mmap.PAGESIZE)
+memory = mmap.mmap(-1, (pages + 1) * mmap.PAGESIZE)
+address = ctypes.addressof(ctypes.c_char.from_buffer(memory))
+end = address + pages * mmap.PAGESIZE  # the first byte of the unreadable page
+libc = ctypes.CDLL(None)
+libc.mprotect.argtypes = [ctypes.c_void_p, ctypes.c_size_t, ctypes.c_int]
+assert libc.mprotect(end, mmap.PAGESIZE, 0) == 0
+if mode == "overrun":  # the guard works: reading past the state faults
+    print(ctypes.c_float.from_address(end).value)
+    sys.exit(0)
+guarded = np.frombuffer(memory, np.float32, size // 4, pages * mmap.PAGESIZE - size)
+guarded = guarded.reshape(len(integrator.layers), *shape)
+guarded[...] = integrator.create(*shape)
+# a beam towards the grid's far corner, whose cell (49, 49), the state's last, it covers
+reading = dict(sx=0.25, sy=0.25, yaw=math.pi / 4, r=1.0, we=1.0, wo=1.0, rx=0.25, ry=0.25,
+               m=0.2 if safety else math.inf)
+batch = batch_of([reading])
+arrays = [getattr(batch, name) for name in BeamBatch.__dataclass_fields__]
+sweep = build_sweep(BeamModelName.EXPONENTIAL, method, safety)
+plain = integrator.create(*shape)
+for state in (guarded, plain):
+    sweep(state, 0.0, 0.0, res, *arrays, OMEGA, EPS, C, 0.0, 0.0, float(safety), 0, shape[0],
+          *whole_grid(state))
+assert plain[-1, -1, -1] != integrator.create(1, 1)[-1, 0, 0], "the beam misses the last cell"
+assert np.array_equal(guarded.view(np.uint32), plain.view(np.uint32))
+print("ok")
+"""
+
+
+def _guarded(method: IntegratorName, safety: bool, mode: str) -> subprocess.CompletedProcess[str]:
+    code = GUARDED_CHILD.format(tests=str(Path(__file__).resolve().parent), method=method.value,
+                                safety=safety, mode=mode)
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+
+
+@pytest.mark.skipif(sys.platform != "linux", reason="mprotect through ctypes")
+@pytest.mark.parametrize("method", list(IntegratorName))
+@pytest.mark.parametrize("safety", [False, True])  # the row's one run; the last of its runs outside the gap
+def test_a_run_ending_at_the_states_very_end_reads_and_writes_nothing_past_it(method, safety) -> None:  # type: ignore[no-untyped-def]
+    """The walker on a state whose last cell ends where an unreadable page begins: a masked lane's
+    address lies past the state, so a lane read or written there would fault (as the control
+    shows); the map is that of the same state in ordinary memory, bit for bit."""
+    control = _guarded(method, safety, "overrun")
+    assert control.returncode == -signal.SIGSEGV, control
+    run = _guarded(method, safety, "kernel")
+    assert run.returncode == 0 and run.stdout.strip() == "ok", run.stderr
