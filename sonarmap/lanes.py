@@ -74,12 +74,14 @@ def _masked_lanes(combine: Any) -> Any:
     state[layer, 0, i:] and evidence[row, k:]: masked loads and stores of :data:`RUN_LANES`
     float32, every run's loads before any store (a load that overlaps an earlier masked store's
     vector, in bytes if not in lanes, waits for the store to complete: rows' runs are closer
-    than a vector)."""
+    than a vector).  C-contiguous arrays only: a vector's lanes are consecutive in memory."""
     def typer(typingctx: Any, state: Any, layer: Any, starts: Any, evidence: Any, row: Any,
               firsts: Any, counts: Any) -> Any:
         runs = [tuple_type for tuple_type in (starts, firsts, counts)
                 if isinstance(tuple_type, types.UniTuple) and isinstance(tuple_type.dtype, types.Integer)]
+        # C-contiguous only: a masked vector is consecutive memory, which a strided view's cells are not
         if not (isinstance(state, types.Array) and isinstance(evidence, types.Array)
+                and state.layout == evidence.layout == "C"
                 and state.dtype == types.float32 and evidence.dtype == types.float32
                 and state.ndim == 3 and evidence.ndim == 2 and len(runs) == 3
                 and starts.count == firsts.count == counts.count):

@@ -8,24 +8,27 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numba
 import numpy as np
 import pytest
 from numba import njit
 
 from sonarmap.config import IntegratorName
 from sonarmap.integrators import INTEGRATORS
+from sonarmap.kernel_cache import cached_kernel
 from sonarmap.lanes import RUN_LANES, add_lanes, probabilistic_sum_lanes, update_run
 from sonarmap.sweep import _FASTMATH
 
 LANE_FUNCTIONS = (add_lanes, probabilistic_sum_lanes)
 
 
-@njit(cache=True)
+# cached under the package's sources (not numba's own cache, blind to edits of sonarmap.lanes)
+@cached_kernel()
 def _compiled_add(state, layer, starts, evidence, row, firsts, counts):  # type: ignore[no-untyped-def]
     add_lanes(state, layer, starts, evidence, row, firsts, counts)
 
 
-@njit(cache=True)
+@cached_kernel()
 def _compiled_sum(state, layer, starts, evidence, row, firsts, counts):  # type: ignore[no-untyped-def]
     probabilistic_sum_lanes(state, layer, starts, evidence, row, firsts, counts)
 
@@ -159,3 +162,21 @@ def test_a_run_ending_at_the_states_very_end_reads_and_writes_nothing_past_it(me
     assert control.returncode == -signal.SIGSEGV, control
     run = _guarded(method, safety, "kernel")
     assert run.returncode == 0 and run.stdout.strip() == "ok", run.stderr
+
+
+@pytest.mark.parametrize("function", LANE_FUNCTIONS)
+@pytest.mark.parametrize("strided", ["state", "evidence"])
+def test_the_compiled_lanes_refuse_arrays_whose_cells_are_not_consecutive(function, strided) -> None:  # type: ignore[no-untyped-def]
+    """A masked vector is consecutive memory: given a strided view, the compiled form would update
+    cells outside it from the wrong evidence, so it refuses to compile (the loop takes any view)."""
+    state = np.zeros((1, 1, 2 * RUN_LANES), dtype=np.float32)
+    evidence = np.arange(1, 2 * RUN_LANES + 1, dtype=np.float32).reshape(1, -1)
+    if strided == "state":
+        state = state[:, :, ::2]
+    else:
+        evidence = evidence[:, ::2]
+    expected = state.copy()
+    function(expected, 0, (0,), evidence, 0, (0,), (5,))
+    assert np.count_nonzero(expected) == 5
+    with pytest.raises(numba.core.errors.TypingError):
+        COMPILED[function](state, 0, (0,), evidence, 0, (0,), (5,))
