@@ -8,8 +8,10 @@ one vector of that many lanes, the lanes beyond the run masked off (AVX-512's ma
 stores, which neither read nor write a masked lane's memory: a run at the very end of a row or
 of the state's window is updated just as one in its middle).  Each is a plain Python loop too,
 the reference the compiled form is tested against (tests/test_lanes.py); compiled, it is
-LLVM's ``llvm.masked.load`` / ``llvm.masked.store`` intrinsics, which compilers lower to
-blends or to one lane at a time where the CPU has no masked moves.
+LLVM's ``llvm.masked.load`` / ``llvm.masked.store`` intrinsics, which LLVM lowers to AVX's
+``vmaskmovps`` without AVX-512 and to one lane at a time, behind a branch each, without AVX:
+neither touches a masked lane's memory either (numba's ``NUMBA_CPU_NAME`` haswell and generic,
+with their ``NUMBA_CPU_FEATURES``, ran tests/test_lanes.py's state ending at an unreadable page).
 
 The arithmetic of a lane is the integrator's own (:mod:`sonarmap.integrators`), in float32,
 its instructions given the fast-math flags of the function they are compiled into (numba's
