@@ -8,8 +8,10 @@ one vector of that many lanes, the lanes beyond the run masked off (AVX-512's ma
 stores, which neither read nor write a masked lane's memory: a run at the very end of a row or
 of the state's window is updated just as one in its middle).  Each is a plain Python loop too,
 the reference the compiled form is tested against (tests/test_lanes.py); compiled, it is
-LLVM's ``llvm.masked.load`` / ``llvm.masked.store`` intrinsics, which compilers lower to
-blends or to one lane at a time where the CPU has no masked moves.
+LLVM's ``llvm.masked.load`` / ``llvm.masked.store`` intrinsics, which LLVM lowers to AVX's
+``vmaskmovps`` without AVX-512 and to one lane at a time, behind a branch each, without AVX:
+neither touches a masked lane's memory either (numba's ``NUMBA_CPU_NAME`` haswell and generic,
+with their ``NUMBA_CPU_FEATURES``, ran tests/test_lanes.py's state ending at an unreadable page).
 
 The arithmetic of a lane is the integrator's own (:mod:`sonarmap.integrators`), in float32,
 its instructions given the fast-math flags of the function they are compiled into (numba's
@@ -74,12 +76,14 @@ def _masked_lanes(combine: Any) -> Any:
     state[layer, 0, i:] and evidence[row, k:]: masked loads and stores of :data:`RUN_LANES`
     float32, every run's loads before any store (a load that overlaps an earlier masked store's
     vector, in bytes if not in lanes, waits for the store to complete: rows' runs are closer
-    than a vector)."""
+    than a vector).  C-contiguous arrays only: a vector's lanes are consecutive in memory."""
     def typer(typingctx: Any, state: Any, layer: Any, starts: Any, evidence: Any, row: Any,
               firsts: Any, counts: Any) -> Any:
         runs = [tuple_type for tuple_type in (starts, firsts, counts)
                 if isinstance(tuple_type, types.UniTuple) and isinstance(tuple_type.dtype, types.Integer)]
+        # C-contiguous only: a masked vector is consecutive memory, which a strided view's cells are not
         if not (isinstance(state, types.Array) and isinstance(evidence, types.Array)
+                and state.layout == evidence.layout == "C"
                 and state.dtype == types.float32 and evidence.dtype == types.float32
                 and state.ndim == 3 and evidence.ndim == 2 and len(runs) == 3
                 and starts.count == firsts.count == counts.count):
