@@ -111,6 +111,15 @@ def sector_y_range(sy: float, r_max: float, uy: float, ly: float, ry: float, cos
 
 
 @register_jitable
+def sector_rows(sy: float, r_max: float, uy: float, ly: float, ry: float, cos_half: float,
+                origin_y_m: float, resolution_m: float, height: int) -> tuple[int, int]:
+    """The grid rows first..last whose centres lie between the sector's lowest and highest y
+    (:func:`sector_y_range`), clipped to the grid's ``height`` rows: every row it can have cells in."""
+    y_lo, y_hi = sector_y_range(sy, r_max, uy, ly, ry, cos_half)
+    return centre_span(y_lo, y_hi, origin_y_m, resolution_m, height)
+
+
+@register_jitable
 def max_sector_cells(r_max_m: float, beam_width_rad: float, resolution_m: float) -> int:
     """An upper bound on the number of cell centres inside a sector of radius r_max.
 
@@ -125,15 +134,16 @@ def max_sector_cells(r_max_m: float, beam_width_rad: float, resolution_m: float)
 
 
 @register_jitable
-def sector_spans(spans: Any, touched: Any, sx: float, sy: float, r_max: float, uy: float, lx: float,
-                 ly: float, rx: float, ry: float, cos_half: float, origin_x_m: float,
-                 origin_y_m: float, resolution_m: float, width: int, height: int, row_lo: int,
+def sector_spans(spans: Any, touched: Any, sx: float, sy: float, r_max: float, lx: float,
+                 ly: float, rx: float, ry: float, sector_first_row: int, sector_last_row: int,
+                 origin_x_m: float, origin_y_m: float, resolution_m: float, width: int, row_lo: int,
                  row_hi: int, tile_shift: int, row_offset: int, col_offset: int, rows: int,
                  cols: int) -> tuple[int, int, int]:
     """Scan-line arc filling (§6): per grid row j, the columns first..last = spans[0:2, j].
 
-    ``cos_half`` is cos(ω/2); only rows row_lo <= j < row_hi are taken (a band of the
-    grid, see :func:`build_sweep`).  ``touched[tj, ti]`` is set for every tile
+    ``sector_first_row``..``sector_last_row`` are the sector's rows (:func:`sector_rows`);
+    only rows row_lo <= j < row_hi of them are taken (a band of the grid, see
+    :func:`build_sweep`).  ``touched[tj, ti]`` is set for every tile
     (2^tile_shift cells a side, of the whole grid) holding a cell of those rows' spans:
     it tells exactly which tiles the beam reaches, and whether any lies outside the
     window of ``rows`` x ``cols`` cells whose corner is cell (row_offset, col_offset).
@@ -147,9 +157,7 @@ def sector_spans(spans: Any, touched: Any, sx: float, sy: float, r_max: float, u
     """
     if r_max <= 0.0:  # a no-echo reading shorter than ε: no empty region, no cells
         return 0, -1, 0
-    y_lo, y_hi = sector_y_range(sy, r_max, uy, ly, ry, cos_half)
-    j0, j1 = centre_span(y_lo, y_hi, origin_y_m, resolution_m, height)
-    j0, j1 = max(j0, row_lo), min(j1, row_hi - 1)
+    j0, j1 = max(sector_first_row, row_lo), min(sector_last_row, row_hi - 1)
     k0, k1 = max(j0, row_offset), min(j1, row_offset + rows - 1)
     right = col_offset + cols - 1
     for j in range(j0, j1 + 1):
@@ -332,14 +340,13 @@ def compose_sweep(model: BeamModelName, integrator: Integrator, safety_circle: b
             ux, uy = math.cos(yaw), math.sin(yaw)
             lx, ly = ux * cos_half - uy * sin_half, uy * cos_half + ux * sin_half
             rx, ry = ux * cos_half + uy * sin_half, uy * cos_half - ux * sin_half
-            # the grid rows of the whole sector, as sector_spans finds them before it takes the band's
-            b0, b1 = centre_span(*sector_y_range(sy, r_max, uy, ly, ry, cos_half), origin_y_m,
-                                 resolution_m, height)
+            # the grid rows of the whole sector, of which sector_spans takes the band's
+            b0, b1 = sector_rows(sy, r_max, uy, ly, ry, cos_half, origin_y_m, resolution_m, height)
             if b1 < row_lo or b0 >= row_hi:
                 continue  # a beam that misses the band: none of the rest of its setup
-            j0, j1, count = sector_spans(spans, touched, sx, sy, r_max,
-                                         uy, lx, ly, rx, ry, cos_half, origin_x_m, origin_y_m,
-                                         resolution_m, width, height, row_lo, row_hi, tile_shift,
+            j0, j1, count = sector_spans(spans, touched, sx, sy, r_max, lx, ly, rx, ry, b0, b1,
+                                         origin_x_m, origin_y_m, resolution_m, width, row_lo,
+                                         row_hi, tile_shift,
                                          row_offset, col_offset, state.shape[1], state.shape[2])
             end = empty_region_end_m(r, max_error_m, safe_radius_m[k],
                                      safety_circle and confine_to_safety_circle != 0.0)

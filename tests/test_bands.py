@@ -17,7 +17,7 @@ from sonarmap.grid import GridGeometry
 from sonarmap.integrate import Integration, beam_tiles, call_tiles, row_bands, row_work
 from sonarmap.integrators import INTEGRATORS
 from sonarmap.io import LogOptions, read_log
-from sonarmap.sweep import reach_m, sector_spans
+from sonarmap.sweep import reach_m, sector_rows, sector_spans
 from sonarmap.tiles import TiledState, unknown_state
 
 LAB = Path(__file__).resolve().parents[1] / "samples" / "laboratory.csv"
@@ -96,9 +96,11 @@ def test_row_work_spreads_each_sector_over_the_rows_the_kernel_walks() -> None:
         yaw, r_max = beam.sensor_yaw_rad[0], max(0.0, reach_m(beam.range_m[0], eps, beam.occ_weight[0]))
         ux, uy = math.cos(yaw), math.sin(yaw)
         c, s = math.cos(width / 2), math.sin(width / 2)
-        j0, j1, _ = sector_spans(spans, touched, sx[k], sy[k], r_max, uy, ux * c - uy * s,
-                                 uy * c + ux * s, ux * c + uy * s, uy * c - ux * s, c, grid.origin_x_m,
-                                 grid.origin_y_m, grid.resolution_m, grid.width, grid.height, 0,
+        lx, ly, rx, ry = ux * c - uy * s, uy * c + ux * s, ux * c + uy * s, uy * c - ux * s
+        first, last = sector_rows(sy[k], r_max, uy, ly, ry, c, grid.origin_y_m, grid.resolution_m,
+                                  grid.height)
+        j0, j1, _ = sector_spans(spans, touched, sx[k], sy[k], r_max, lx, ly, rx, ry, first, last,
+                                 grid.origin_x_m, grid.origin_y_m, grid.resolution_m, grid.width, 0,
                                  grid.height, 6, 0, 0, grid.height, grid.width)
         shared = set(np.flatnonzero(work > 1e-9).tolist())
         assert set(range(j0 + 1, j1)) <= shared <= set(range(j0, j1 + 1))
