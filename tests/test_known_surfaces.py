@@ -114,7 +114,7 @@ def fast_and_plain(x: np.ndarray, y: np.ndarray, yaw: np.ndarray, ranges: np.nda
     return fast, plain
 
 
-@pytest.mark.parametrize("density", [0.03, 0.3])
+@pytest.mark.parametrize("density", [0.03, 0.3, 0.7])
 def test_the_search_equals_the_plain_definition_on_random_maps(density: float) -> None:
     rng = np.random.default_rng(7)
     occupied = rng.random((50, 70)) < density

@@ -53,17 +53,23 @@ BoolGrid = npt.NDArray[np.bool_]
 IndexArray = npt.NDArray[np.int64]
 
 @register_jitable
-def _row_span(dy: float, sx: float, yaw: float, half_width: float, radius: float, pad: float
-              ) -> tuple[float, float]:
+def _edge_normals(yaw: float, half_width: float) -> tuple[float, float, float, float]:
+    """The outward normals (x, y) of the wedge yaw ± half_width's two edges, a right angle beyond each."""
+    low, high = yaw - (half_width + 0.5 * math.pi), yaw + (half_width + 0.5 * math.pi)
+    return math.cos(low), math.sin(low), math.cos(high), math.sin(high)
+
+
+@register_jitable
+def _row_span(dy: float, sx: float, normals: tuple[float, float, float, float], radius: float,
+              pad: float) -> tuple[float, float]:
     """[x0, x1] of the line y = sy + dy within ``radius`` + pad of s and within pad of the
-    wedge yaw ± half_width (ω < 180°: the two half-planes of its edges); x0 > x1: none."""
+    wedge whose edges' outward ``normals`` :func:`_edge_normals` gives (ω < 180°: the two
+    half-planes of its edges); x0 > x1: none."""
     if abs(dy) > radius + pad:
         return 1.0, 0.0
     w = math.sqrt((radius + pad) ** 2 - dy * dy)
     x0, x1 = sx - w, sx + w
-    for side in (-1.0, 1.0):  # each edge's outward normal, a right angle beyond it
-        normal = yaw + side * (half_width + 0.5 * math.pi)
-        nx, ny = math.cos(normal), math.sin(normal)
+    for nx, ny in ((normals[0], normals[1]), (normals[2], normals[3])):
         limit = pad - ny * dy  # nx (x - sx) <= limit
         if abs(nx) < 1e-12:
             if limit < 0.0:
@@ -86,6 +92,132 @@ _SPAN_MARGIN = 1e-9
 
 
 @register_jitable
+def _column_bounds(x0: float, x1: float, origin_x: float, resolution: float, width: int) -> tuple[int, int]:
+    """The columns whose centres lie in [x0, x1] (as far as rounding goes), within the grid."""
+    i0 = max(int(math.ceil((x0 - origin_x) / resolution - 0.5)), 0)
+    i1 = min(int(math.floor((x1 - origin_x) / resolution - 0.5)), width - 1)
+    return i0, i1
+
+
+@register_jitable
+def _outside_lobe(dx: float, dy: float, delta: float, ux: float, uy: float, half_width: float,
+                  surely_inside: float, r: float) -> bool:
+    """Whether a cell, its centre (dx, dy) from the transducer, δ away, lies wholly outside the lobe."""
+    dot = ux * dx + uy * dy
+    return dot < delta * surely_inside and delta > r and dot < delta * math.cos(
+        min(half_width + math.asin(r / delta), math.pi))
+
+
+@register_jitable
+def _corroborated(sx: float, sy: float, yaw: float, range_m: float, half_width: float, max_error: float,
+                  row_start: IndexArray, columns: IndexArray, row_offset: int, width: int,
+                  origin_x: float, origin_y: float, resolution: float) -> bool:
+    """Whether a cell in the lobe meets the echo arc: [δ - r, δ + r] meets [R - ε/2, R + ε/2].
+
+    Only the annulus of centres within [R - ε/2 - r, R + ε/2 + r] can: each row's span of the
+    sector less the cells whose centres lie surely inside the annulus's hole."""
+    r = resolution / math.sqrt(2.0)
+    ux, uy = math.cos(yaw), math.sin(yaw)
+    surely_inside = math.cos(half_width) + _INSIDE_MARGIN
+    normals = _edge_normals(yaw, half_width)
+    radius = range_m + 0.5 * max_error
+    hole = range_m - 0.5 * max_error - r - _SPAN_MARGIN
+    pad = r + _SPAN_MARGIN
+    rows = row_start.size - 1
+    j0 = max(int(math.floor((sy - radius - pad - origin_y) / resolution)), row_offset)
+    j1 = min(int(math.floor((sy + radius + pad - origin_y) / resolution)), row_offset + rows - 1)
+    # rows from the arc's middle's outwards: an echo is corroborated mostly near its axis
+    middle = min(max(int(math.floor((sy + range_m * uy - origin_y) / resolution)), j0), j1)
+    for k in range(2 * max(middle - j0, j1 - middle) + 1):
+        j = middle + (k + 1) // 2 if k % 2 else middle - k // 2
+        if not j0 <= j <= j1:
+            continue
+        first, last = row_start[j - row_offset], row_start[j - row_offset + 1]
+        if first == last:
+            continue
+        dy = origin_y + (j + 0.5) * resolution - sy
+        x0, x1 = _row_span(dy, sx, normals, radius, pad)
+        i0, i1 = _column_bounds(x0, x1, origin_x, resolution, width)
+        h0, h1 = i1 + 1, i1  # the hole's columns, none by default
+        if abs(dy) < hole:
+            w = math.sqrt(hole * hole - dy * dy)
+            h0, h1 = _column_bounds(sx - w, sx + w, origin_x, resolution, width)
+            h0, h1 = h0 + 1, h1 - 1  # rounding: the hole keeps only the columns surely in it
+        p = first + np.searchsorted(columns[first:last], i0)
+        while p < last and columns[p] <= i1:
+            i = columns[p]
+            p += 1
+            if h0 <= i <= h1:
+                p = first + np.searchsorted(columns[first:last], h1 + 1)
+                continue
+            dx = origin_x + (i + 0.5) * resolution - sx
+            delta = math.sqrt(dx * dx + dy * dy)
+            near = max(delta - r, 0.0)
+            if (near <= range_m + 0.5 * max_error and delta + r >= range_m - 0.5 * max_error
+                    and not _outside_lobe(dx, dy, delta, ux, uy, half_width, surely_inside, r)):
+                return True
+    return False
+
+
+@register_jitable
+def _nearest_surface(sx: float, sy: float, yaw: float, range_m: float, half_width: float,
+                     max_error: float, row_start: IndexArray, columns: IndexArray, row_offset: int,
+                     width: int, origin_x: float, origin_y: float, resolution: float) -> float:
+    """min(R, δ - r of the nearest cell in the lobe outside the echo's own band, δ < R - ε - r).
+
+    Rows from the transducer's outwards, each row's span shrunk to the cells nearer than the
+    reach so far: a near surface found early spares the rows beyond it."""
+    r = resolution / math.sqrt(2.0)
+    own_band = range_m - max_error - r
+    ux, uy = math.cos(yaw), math.sin(yaw)
+    surely_inside = math.cos(half_width) + _INSIDE_MARGIN
+    normals = _edge_normals(yaw, half_width)
+    pad = r + _SPAN_MARGIN
+    rows = row_start.size - 1
+    centre = int(math.floor((sy - origin_y) / resolution))
+    reach = range_m
+    step = 0
+    while True:
+        span = min(own_band, reach + r) - r  # centres within span + pad can end the emptiness
+        ahead = False
+        for side in range(2 if step else 1):
+            j = centre + step if side == 0 else centre - step
+            dy = origin_y + (j + 0.5) * resolution - sy
+            if abs(dy) > span + pad:
+                continue
+            ahead = True
+            if not row_offset <= j < row_offset + rows:
+                continue
+            first, last = row_start[j - row_offset], row_start[j - row_offset + 1]
+            if first == last:
+                continue
+            x0, x1 = _row_span(dy, sx, normals, span, pad)
+            i0, i1 = _column_bounds(x0, x1, origin_x, resolution, width)
+            if i0 > i1:
+                continue
+            row = columns[first:last]
+            # the row's cells from the transducer's column outwards, each way until one is too far
+            # (δ grows with |dx|, as rounded too: the walk stops only where dx has its sign)
+            split = min(max(int(math.floor((sx - origin_x) / resolution)), i0), i1 + 1)
+            middle = np.searchsorted(row, split)
+            for way in (1, -1):
+                p = middle if way == 1 else middle - 1
+                while 0 <= p < row.size and i0 <= row[p] <= i1:
+                    dx = origin_x + (row[p] + 0.5) * resolution - sx
+                    p += way
+                    delta = math.sqrt(dx * dx + dy * dy)
+                    near = max(delta - r, 0.0)
+                    if delta < own_band and near < reach:
+                        if not _outside_lobe(dx, dy, delta, ux, uy, half_width, surely_inside, r):
+                            reach = near
+                    elif dx * way >= 0.0:
+                        break
+        if not ahead:
+            return reach
+        step += 1
+
+
+@register_jitable
 def known_surface_reach(sx: float, sy: float, yaw: float, range_m: float, half_width: float,
                         max_error: float, row_start: IndexArray, columns: IndexArray, row_offset: int,
                         width: int, origin_x: float, origin_y: float, resolution: float) -> float:
@@ -98,52 +230,19 @@ def known_surface_reach(sx: float, sy: float, yaw: float, range_m: float, half_w
     cell is taken as its centre ± half its diagonal r: in the lobe if its centre is within
     ω/2 + asin(r/δ) of the axis, on the echo arc if [δ - r, δ + r] meets [R - ε/2, R + ε/2],
     and it ends the emptiness at δ - r, its nearest possible point (δ its centre's distance).
-    Only the cells that could change the answer (on the arc while none has corroborated it,
-    or nearer than the reach so far) are tested against the lobe, and once corroborated each
-    row's span shrinks to the cells nearer than the reach so far (R's cap on it included);
-    :func:`known_surface_reach_reference` is the plain definition, which it equals bit for bit.
+    Two searches, each over the rows' spans of the cells that could change its answer
+    (widened by a margin that rounding never closes; the cells on their edges decided by the
+    tests of the plain definition): whether a cell on the arc corroborates the echo
+    (:func:`_corroborated`), then, only if one does, the nearest cell ending the emptiness
+    (:func:`_nearest_surface`).  :func:`known_surface_reach_reference` is the plain
+    definition, which it equals bit for bit (a minimum and an "any" do not depend on the
+    order the cells are visited in).
     """
-    r = resolution / math.sqrt(2.0)
-    own_band = range_m - max_error - r
-    ux, uy = math.cos(yaw), math.sin(yaw)
-    surely_inside = math.cos(half_width) + _INSIDE_MARGIN
-    radius = range_m + 0.5 * max_error
-    rows = row_start.size - 1
-    pad = r + _SPAN_MARGIN
-    j0 = max(int(math.floor((sy - radius - pad - origin_y) / resolution)), row_offset)
-    j1 = min(int(math.floor((sy + radius + pad - origin_y) / resolution)), row_offset + rows - 1)
-    corroborated = False
-    reach = range_m
-    for j in range(j0, j1 + 1):
-        first, last = row_start[j - row_offset], row_start[j - row_offset + 1]
-        if first == last:
-            continue
-        dy = origin_y + (j + 0.5) * resolution - sy
-        # cells whose centres lie within a half diagonal of the sector; once corroborated,
-        # only those nearer than both the echo's own band and the reach so far
-        span = min(own_band, reach + r) - r if corroborated else radius
-        x0, x1 = _row_span(dy, sx, yaw, half_width, span, pad)
-        i0 = max(int(math.ceil((x0 - origin_x) / resolution - 0.5)), 0)
-        i1 = min(int(math.floor((x1 - origin_x) / resolution - 0.5)), width - 1)
-        p = first + np.searchsorted(columns[first:last], i0)
-        while p < last and columns[p] <= i1:
-            i = columns[p]
-            p += 1
-            dx = origin_x + (i + 0.5) * resolution - sx
-            delta = math.sqrt(dx * dx + dy * dy)
-            near = max(delta - r, 0.0)
-            on_arc = near <= range_m + 0.5 * max_error and delta + r >= range_m - 0.5 * max_error
-            ends = delta < own_band and near < reach
-            if not ends and (corroborated or not on_arc):
-                continue  # changes neither answer, in the lobe or not
-            dot = ux * dx + uy * dy
-            if dot < delta * surely_inside and delta > r and dot < delta * math.cos(
-                    min(half_width + math.asin(r / delta), math.pi)):
-                continue  # wholly outside the lobe
-            corroborated |= on_arc
-            if ends:
-                reach = near
-    return reach if corroborated else 0.0
+    if not _corroborated(sx, sy, yaw, range_m, half_width, max_error, row_start, columns, row_offset,
+                         width, origin_x, origin_y, resolution):
+        return 0.0
+    return _nearest_surface(sx, sy, yaw, range_m, half_width, max_error, row_start, columns, row_offset,
+                            width, origin_x, origin_y, resolution)
 
 
 def known_surface_reach_reference(sx: float, sy: float, yaw: float, range_m: float, half_width: float,
