@@ -1,11 +1,12 @@
-"""The CSV log reader's fast path: a block of whole lines parsed at once with numpy.
+"""The CSV log reader's fast path: a block of whole lines parsed at once.
 
 :func:`parse_block` takes a few hundred kilobytes of rows (cut at a line end,
-ending in ``\\n``) and splits, converts and checks every field with vectorised
-operations.  It only answers when its answer is certainly the per-row
-reference's (:class:`sonarmap.io.csv_log._RowParser`); for anything else it
-returns ``None`` and the caller parses the block row by row, so errors, skips
-and values stay the reference's.  It declines a block with
+ending in ``\\n``), splits them into fields and reads their digits in one
+compiled pass, and converts and checks every field with vectorised operations.
+It only answers when its answer is certainly the per-row reference's
+(:class:`sonarmap.io.csv_log._RowParser`); for anything else it returns
+``None`` and the caller parses the block row by row, so errors, skips and
+values stay the reference's.  It declines a block with
 
 - a byte outside ``0-9 . - + , \\n`` and ASCII letters (whitespace, ``\\r``,
   ``#`` comments, ``_``, quotes, non-ASCII or undecodable bytes), or a line
@@ -34,6 +35,8 @@ as such; every other field (exponents, ``+1``, ``Infinity``) goes through
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numba
 import numpy as np
 import numpy.typing as npt
@@ -48,7 +51,6 @@ _WIDEST = 24  # a longer field is not plain (float() reads it)
 
 _ALLOWED = b"0123456789.-+,\n" + bytes(range(ord("a"), ord("z") + 1)) \
     + bytes(range(ord("A"), ord("Z") + 1))  # the bytes a block may hold; any other: the reference
-_COMMA_TO_LINE_END = bytes.maketrans(b",", b"\n")
 _WORDS = ((b"inf", np.inf), (b"-inf", -np.inf), (b"nan", np.nan))  # float() of each
 _POW10 = 10.0 ** np.arange(_MAX_DIGITS + 1)  # exact: 10**k is 5**k * 2**k and 5**18 < 2**53
 _POW10_EXTENDED = (10 ** np.arange(_MAX_DIGITS + 1)).astype(np.longdouble)  # from exact int64s
@@ -58,19 +60,22 @@ _EXTENDED = np.finfo(np.longdouble).nmant in (63, 112)
 
 
 class _Column:
-    """One column's fields in a block, read digit by digit across all rows at once."""
+    """One column's fields in a block (:func:`_fields` scanned them), converted across all rows at once."""
 
-    def __init__(self, block: bytes, data: npt.NDArray[np.uint8], starts: Ints, ends: Ints) -> None:
-        self.block, self.data, self.starts = block, data, starts
-        self.lengths = lengths = ends - starts
+    def __init__(self, block: bytes, data: npt.NDArray[np.uint8], fields: _Fields, position: int) -> None:
+        self.block, self.data = block, data
+        self.starts: Ints = fields.starts[position]
+        self.lengths: Ints = fields.lengths[position]
+        starts, lengths = self.starts, self.lengths
         self.blank = lengths == 0
         self.negative = data[starts] == ord("-")  # a blank field's start is its separator
-        mantissa, digits, points, fraction = _scan_fields(data, starts, lengths, _WIDEST)
-        self.mantissa, self.point = mantissa, points > 0
+        self.mantissa: Ints = fields.mantissa[position]
+        digits, points = fields.digits[position], fields.points[position]
+        self.point = points > 0
         # [-]digits[.digits], at least one digit and at most _MAX_DIGITS
         self.decimal = ((digits + points + self.negative == lengths) & (points <= 1) & (digits >= 1)
                         & (digits <= _MAX_DIGITS))
-        self.fraction = np.where(self.decimal, fraction, 0)
+        self.fraction = np.where(self.decimal, fields.fraction[position], 0)
 
     def floats(self, empty: float | None) -> Floats | None:
         """The fields as ``float()`` reads them (module doc); ``None`` if one is not a number.
@@ -112,28 +117,66 @@ class _Column:
         return self.mantissa.astype(np.float64)
 
 
+class _Fields(NamedTuple):
+    """Every field of a block, (columns, rows) each: where it starts and how long it is, and its
+    first ``widest`` bytes read: the digits as one integer (wrapping as int64 does), how many
+    digits, points and digits after the first point."""
+
+    starts: Ints
+    lengths: Ints
+    mantissa: Ints
+    digits: npt.NDArray[np.uint8]
+    points: npt.NDArray[np.uint8]
+    fraction: npt.NDArray[np.uint8]
+
+
+_ALLOWED_BYTES = np.zeros(256, dtype=np.bool_)
+_ALLOWED_BYTES[np.frombuffer(_ALLOWED, np.uint8)] = True
+
+
+def _fields(data: npt.NDArray[np.uint8], width: int) -> _Fields | None:
+    """The fields of the block ``data`` (whole lines), ``None`` unless every byte is allowed
+    (:data:`_ALLOWED`) and every line has ``width`` fields."""
+    scanned = _scan_fields(data, _ALLOWED_BYTES, width, _WIDEST)
+    return None if scanned is None else _Fields(*scanned)
+
+
 @numba.njit(cache=True, nogil=True)
-def _scan_fields(data: npt.NDArray[np.uint8], starts: Ints, lengths: Ints, widest: int
-                 ) -> tuple[Ints, npt.NDArray[np.uint8], npt.NDArray[np.uint8], npt.NDArray[np.uint8]]:
-    """Per field, its first ``widest`` bytes read: the digits as one integer (wrapping as int64
-    does), how many digits, points and digits after the first point."""
-    n = starts.size
-    mantissa = np.zeros(n, dtype=np.int64)
-    digits = np.zeros(n, dtype=np.uint8)
-    points = np.zeros(n, dtype=np.uint8)
-    fraction = np.zeros(n, dtype=np.uint8)
-    for k in range(n):
-        m, count, point, after = np.int64(0), 0, 0, 0
-        for at in range(starts[k], starts[k] + min(lengths[k], widest)):
-            digit = np.int64(data[at]) - 48
-            if 0 <= digit < 10:
-                m = m * 10 + digit
-                count += 1
-                after += point > 0
-            elif data[at] == 46:  # "."
-                point += 1
-        mantissa[k], digits[k], points[k], fraction[k] = m, count, point, after
-    return mantissa, digits, points, fraction
+def _scan_fields(data, allowed, width, widest):  # type: ignore[no-untyped-def]
+    """:func:`_fields`' loop: its six arrays, or ``None``."""
+    rows = 0
+    for at in range(data.size):
+        if not allowed[data[at]]:
+            return None
+        rows += data[at] == 10
+    starts = np.empty((width, rows), dtype=np.int64)
+    lengths = np.empty((width, rows), dtype=np.int64)
+    mantissa = np.zeros((width, rows), dtype=np.int64)
+    digits = np.zeros((width, rows), dtype=np.uint8)
+    points = np.zeros((width, rows), dtype=np.uint8)
+    fraction = np.zeros((width, rows), dtype=np.uint8)
+    at = 0
+    for row in range(rows):
+        for column in range(width):
+            start = at
+            m, count, point, after = np.int64(0), 0, 0, 0
+            while data[at] != 44 and data[at] != 10:  # "," and a line end end a field
+                if at - start < widest:
+                    digit = np.int64(data[at]) - 48
+                    if 0 <= digit < 10:
+                        m = m * 10 + digit
+                        count += 1
+                        after += point > 0
+                    elif data[at] == 46:  # "."
+                        point += 1
+                at += 1
+            if (data[at] == 10) != (column == width - 1):
+                return None  # a line of another number of fields
+            starts[column, row], lengths[column, row] = start, at - start
+            mantissa[column, row], digits[column, row] = m, count
+            points[column, row], fraction[column, row] = point, after
+            at += 1
+    return starts, lengths, mantissa, digits, points, fraction
 
 
 def _rounded(mantissa: Ints, fraction: npt.NDArray[np.uint8]) -> tuple[Floats, npt.NDArray[np.bool_]]:
@@ -162,36 +205,27 @@ def parse_block(block: bytes, columns: list[str | None], sensor_limit: int, inde
     one past the largest scan number; ``last_time`` and ``last_scan`` are the
     previous row's (``-inf`` before the first).
     """
-    if block.translate(None, _ALLOWED):
+    data = np.frombuffer(block, dtype=np.uint8)
+    if not block or data[-1] != ord("\n"):
         return None
-    data = np.frombuffer(block + b"\n" * _WIDEST, dtype=np.uint8)
-    separators = np.flatnonzero(np.frombuffer(block.translate(_COMMA_TO_LINE_END), np.uint8)
-                                == ord("\n"))
-    rows = block.count(b"\n")
-    width = len(columns)
-    if not rows or len(separators) != rows * width:
+    fields = _fields(data, len(columns))
+    if fields is None or not fields.starts.shape[1]:
         return None
-    ends = separators.reshape(rows, width)
-    if not (data[ends[:, -1]] == ord("\n")).all():
-        return None  # then every row has width - 1 commas and ends at its own line end
-    starts = np.empty_like(ends)
-    starts[:, 0] = np.concatenate(([0], ends[:-1, -1] + 1))
-    starts[:, 1:] = ends[:, :-1] + 1
     values: dict[str, Floats] = {}
     for position, name in enumerate(columns):
         if name is None:
             continue
-        fields = _Column(block, data, starts[:, position], ends[:, position])
+        column_fields = _Column(block, data, fields, position)
         if name == "sensor":
-            column = fields.indices(sensor_limit)
+            column = column_fields.indices(sensor_limit)
         elif name == "scan":
-            column = fields.indices(index_limit)
+            column = column_fields.indices(index_limit)
         elif name == "range":
-            column = fields.floats(np.inf)
+            column = column_fields.floats(np.inf)
             if column is not None and ((column < 0) & (column != -np.inf)).any():
                 return None
         else:
-            column = fields.floats(None)
+            column = column_fields.floats(None)
             if column is not None and not np.isfinite(column).all():
                 return None
         if column is None:
