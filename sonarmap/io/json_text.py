@@ -111,9 +111,9 @@ def _fill(constants, constant_bounds, kinds, which, integers, decimals, choices,
     at = 0
     for r in range(rows):
         for h in range(holes + 1):
-            for b in range(constant_bounds[h], constant_bounds[h + 1]):
-                out[at] = constants[b]
-                at += 1
+            lo, hi = constant_bounds[h], constant_bounds[h + 1]
+            out[at:at + hi - lo] = constants[lo:hi]
+            at += hi - lo
             if h == holes:
                 break
             kind, column = kinds[h], which[h]
@@ -139,9 +139,9 @@ def _fill(constants, constant_bounds, kinds, which, integers, decimals, choices,
                 at += kept
             else:
                 text = first_choice[column] + choices[r, column]
-                for b in range(choice_bounds[text], choice_bounds[text + 1]):
-                    out[at] = choice_text[b]
-                    at += 1
+                lo, hi = choice_bounds[text], choice_bounds[text + 1]
+                out[at:at + hi - lo] = choice_text[lo:hi]
+                at += hi - lo
         ends[r] = at
     return out[:at], ends
 
