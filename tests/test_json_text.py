@@ -10,8 +10,8 @@ import pytest
 from sonarmap.io import json_text
 
 
-def split(text: bytes, ends: np.ndarray) -> list[str]:
-    return [text[a:b].decode() for a, b in zip([0, *ends[:-1].tolist()], ends.tolist(), strict=True)]
+def split(text: memoryview, ends: np.ndarray) -> list[str]:
+    return [bytes(text[a:b]).decode() for a, b in zip([0, *ends[:-1].tolist()], ends.tolist(), strict=True)]
 
 
 @pytest.mark.parametrize("scale", [1e-3, 1.0, 30.0, 1e4, 9e8])
@@ -39,7 +39,7 @@ def test_records_fill_the_holes_of_their_template_in_order() -> None:
     assert [json.loads(p) for p in split(text, ends)] == [
         {"a": 5, "b": 0.5, "c": True, "a2": 5}, {"a": 50, "b": -1.25, "c": False, "a2": 50},
         {"a": 500, "b": 3.0, "c": True, "a2": 500}]
-    assert text.decode() == ('{"a":5,"b":0.5,"c":true,"a2":5}{"a":50,"b":-1.25,"c":false,"a2":50}'
+    assert bytes(text).decode() == ('{"a":5,"b":0.5,"c":true,"a2":5}{"a":50,"b":-1.25,"c":false,"a2":50}'
                              '{"a":500,"b":3.0,"c":true,"a2":500}')
 
 
@@ -48,3 +48,12 @@ def test_fits_refuses_non_finite_and_huge_values() -> None:
     assert not json_text.fits(np.array([1.0, np.nan]), 10.0)
     assert not json_text.fits(np.array([np.inf]), 10.0)
     assert not json_text.fits(np.array([11.0]), 10.0)
+
+
+def test_groups_of_records_are_written_between_a_head_and_a_tail() -> None:
+    values = np.array([1, 2, 3, 4, 5, 6])
+    text, ends = json_text.records(["{\"n\":", "}"], ["n"], integers={"n": values}, decimals={},
+                                   choices={}, places=3, groups=np.array([1, 4, 6]), head="[",
+                                   separator=",", tail="]")
+    assert split(text, ends) == [json.dumps(group, separators=(",", ":")) for group in
+                                 ([{"n": 1}], [{"n": 2}, {"n": 3}, {"n": 4}], [{"n": 5}, {"n": 6}])]

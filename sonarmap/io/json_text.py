@@ -41,14 +41,19 @@ def records(constants: Sequence[str], holes: Sequence[str], *,
             integers: Mapping[str, npt.NDArray[np.int64]],
             decimals: Mapping[str, npt.NDArray[np.float64]],
             choices: Mapping[str, tuple[Sequence[str], npt.NDArray[np.intp]]],
-            places: int) -> tuple[bytes, Ints]:
+            places: int, groups: Ints | None = None, head: str = "", separator: str = "",
+            tail: str = "") -> tuple[memoryview, Ints]:
     """Every record's text (``constants[0]``, hole 0's value, ``constants[1]``, ...), one after
-    another, and where each ends in them.
+    another (a view of the bytes, not a copy), and where each ends in them.
 
     Each of ``holes`` names a column of ``integers`` (non-negative, below :data:`MAX_INTEGER`,
     as ``json`` writes them), ``decimals`` (multiples of 10**-``places``, finite and below
     :data:`MAX_DECIMAL`, as ``repr`` writes them) or ``choices`` (the texts, and which of them
     each record takes); every column has one value a record.
+
+    With ``groups`` (where each group of consecutive records ends, ascending, the last one the
+    number of records), each group is written as ``head``, its records with ``separator``
+    between them, and ``tail`` (a JSON array's members, say), and the ends are the groups'.
     """
     assert len(constants) == len(holes) + 1, "a constant before, between and after the holes"
     names = {kind: list(columns) for kind, columns in
@@ -62,14 +67,17 @@ def records(constants: Sequence[str], holes: Sequence[str], *,
     choice_bounds = np.cumsum([0, *(len(text) for options in texts for text in options)])
     first_choice = np.cumsum([0, *(len(options) for options in texts)])
     encoded = [text.encode() for text in constants]
+    joints = [text.encode() for text in (head, separator, tail)]
     out, ends = _fill(
         np.frombuffer(b"".join(encoded), dtype=np.uint8), np.cumsum([0, *map(len, encoded)]),
         kinds, which, _columns(integers.values(), count, np.int64),
         _columns(decimals.values(), count, np.float64),
         _columns([which_text for _, which_text in choices.values()], count, np.int64),
         np.frombuffer(b"".join(text for options in texts for text in options) or b" ", np.uint8),
-        choice_bounds, first_choice, places)
-    return out.tobytes(), ends
+        choice_bounds, first_choice, places,
+        np.arange(1, count + 1, dtype=np.int64) if groups is None else np.asarray(groups, dtype=np.int64),
+        np.frombuffer(b"".join(joints) or b" ", np.uint8), np.cumsum([0, *map(len, joints)]))
+    return memoryview(out), ends
 
 
 def _columns(columns: Iterable[npt.NDArray[Any]], count: int, dtype: type) -> npt.NDArray[Any]:
@@ -80,70 +88,89 @@ def _columns(columns: Iterable[npt.NDArray[Any]], count: int, dtype: type) -> np
 
 
 @numba.njit(cache=True, nogil=True)
-def _write_integer(out, at, value, scratch):  # type: ignore[no-untyped-def]
-    """``value`` >= 0 in decimal into out[at:]; the end."""
-    digits = 0
-    while True:
-        scratch[digits] = 48 + value % 10
-        value //= 10
-        digits += 1
-        if value == 0:
-            break
-    for k in range(digits):
-        out[at + k] = scratch[digits - 1 - k]
+def _write_digits(out, at, value, digits):  # type: ignore[no-untyped-def]
+    """The last ``digits`` decimal digits of ``value`` >= 0 (leading zeros too) into out[at:];
+    the end.  Unsigned: no wraparound on the indices, and % 10 and // 10 as multiplications."""
+    number, end = np.uint64(value), np.uint64(at + digits)
+    for k in range(np.uint64(digits)):
+        out[end - np.uint64(1) - np.uint64(k)] = np.uint64(48) + number % np.uint64(10)
+        number //= np.uint64(10)
     return at + digits
 
 
 @numba.njit(cache=True, nogil=True)
+def _write_integer(out, at, value):  # type: ignore[no-untyped-def]
+    """``value`` >= 0 in decimal into out[at:]; the end."""
+    digits, rest = 1, np.uint64(value) // np.uint64(10)
+    while rest:
+        digits += 1
+        rest //= np.uint64(10)
+    return _write_digits(out, at, value, digits)
+
+
+@numba.njit(cache=True, nogil=True)
+def _copy(out, at, text, lo, hi):  # type: ignore[no-untyped-def]
+    """text[lo:hi] into out[at:]; the end.  Unsigned indices: numba adds no wraparound to them,
+    and the loop compiles to a block copy (10x faster than with signed ones)."""
+    start, first, count = np.uint64(at), np.uint64(lo), np.uint64(hi - lo)
+    for k in range(count):
+        out[start + np.uint64(k)] = text[first + np.uint64(k)]
+    return at + (hi - lo)
+
+
+@numba.njit(cache=True, nogil=True)
 def _fill(constants, constant_bounds, kinds, which, integers, decimals, choices,  # type: ignore[no-untyped-def]
-          choice_text, choice_bounds, first_choice, places):
-    """:func:`records`' loop: (the texts as bytes, each record's end)."""
+          choice_text, choice_bounds, first_choice, places, groups, joints, joint_bounds):
+    """:func:`records`' loop: (the texts as bytes, each group's end); ``joints`` holds the
+    head, the separator and the tail, ``joint_bounds`` where each begins and ends."""
     rows, holes = integers.shape[0], kinds.size
     widest = 0
     for k in range(choice_bounds.size - 1):
         widest = max(widest, choice_bounds[k + 1] - choice_bounds[k])
-    width = constants.size + holes * max(_WIDEST_NUMBER + places + 1, widest)
-    out = np.empty(rows * width, dtype=np.uint8)
-    ends = np.empty(rows, dtype=np.int64)
-    scratch = np.empty(_WIDEST_NUMBER + places, dtype=np.uint8)
+    width = constants.size + holes * max(_WIDEST_NUMBER + places + 1, widest) + joint_bounds[2]
+    out = np.empty(rows * width + groups.size * joint_bounds[3], dtype=np.uint8)
+    ends = np.empty(groups.size, dtype=np.int64)
     scale = 10**places
     scale_f = float(scale)
-    at = 0
+    at, group, first = 0, 0, True
     for r in range(rows):
+        at = _copy(out, at, joints, joint_bounds[0 if first else 1], joint_bounds[1 if first else 2])
         for h in range(holes + 1):
-            lo, hi = constant_bounds[h], constant_bounds[h + 1]
-            out[at:at + hi - lo] = constants[lo:hi]
-            at += hi - lo
+            at = _copy(out, at, constants, constant_bounds[h], constant_bounds[h + 1])
             if h == holes:
                 break
             kind, column = kinds[h], which[h]
             if kind == _INTEGER:
-                at = _write_integer(out, at, integers[r, column], scratch)
+                at = _write_integer(out, at, integers[r, column])
             elif kind == _DECIMAL:
-                value = decimals[r, column]
-                if math.copysign(1.0, value) < 0.0:  # -0.0 too, as repr writes it
-                    out[at] = 45  # "-"
-                    at += 1
-                units = np.int64(np.rint(abs(value) * scale_f))
-                at = _write_integer(out, at, units // scale, scratch)
-                out[at] = 46  # "."
-                at += 1
-                fraction, kept = units % scale, places
-                for p in range(places - 1, -1, -1):
-                    scratch[p] = 48 + fraction % 10
-                    fraction //= 10
-                while kept > 1 and scratch[kept - 1] == 48:  # trailing zeros, keeping one digit
-                    kept -= 1
-                for p in range(kept):
-                    out[at + p] = scratch[p]
-                at += kept
+                at = _write_decimal(out, at, decimals[r, column], scale, scale_f, places)
             else:
                 text = first_choice[column] + choices[r, column]
-                lo, hi = choice_bounds[text], choice_bounds[text + 1]
-                out[at:at + hi - lo] = choice_text[lo:hi]
-                at += hi - lo
-        ends[r] = at
+                at = _copy(out, at, choice_text, choice_bounds[text], choice_bounds[text + 1])
+        first = r + 1 == groups[group]
+        if first:
+            at = _copy(out, at, joints, joint_bounds[2], joint_bounds[3])
+            ends[group] = at
+            group += 1
     return out[:at], ends
+
+
+@numba.njit(cache=True, nogil=True)
+def _write_decimal(out, at, value, scale, scale_f, places):  # type: ignore[no-untyped-def]
+    """``value``, a multiple of 1/``scale`` = 10**-``places``, as ``repr`` writes it, into out[at:];
+    the end."""
+    if math.copysign(1.0, value) < 0.0:  # -0.0 too, as repr writes it
+        out[np.uint64(at)] = 45  # "-"
+        at += 1
+    units = np.uint64(np.rint(abs(value) * scale_f))
+    whole = units // np.uint64(scale)
+    at = _write_integer(out, at, whole)
+    out[np.uint64(at)] = 46  # "."
+    fraction, kept = units - whole * np.uint64(scale), places
+    while kept > 1 and fraction % np.uint64(10) == 0:  # trailing zeros, keeping one digit
+        fraction //= np.uint64(10)
+        kept -= 1
+    return _write_digits(out, at + 1, fraction, kept)
 
 
 __all__ = ["MAX_DECIMAL", "MAX_INTEGER", "fits", "records"]

@@ -203,7 +203,8 @@ class MapMcapWriter:
         beams = self._channels["beams"]
         try:
             for stamp_ns, data in beam_updates_json(chunk, self._times):
-                self._writer.add_message(beams, stamp_ns, data, stamp_ns)
+                # a view of the text, which the writer copies into its chunk (any buffer will do)
+                self._writer.add_message(beams, stamp_ns, data, stamp_ns)  # type: ignore[arg-type]
         except OSError as err:
             raise OutputError(f"{self.path}: writing failed: {err}") from err
 

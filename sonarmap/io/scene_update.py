@@ -155,12 +155,13 @@ def _beam_entity(sensor: int, stamp_ns: int, points: list[dict[str, Any]],
                    lines=[_line(_LINE_LOOP, points, ECHO_RGBA if echo else NO_ECHO_RGBA, 1.5)])
 
 
-def beam_updates_json(chunk: BeamChunk, times: McapTimes) -> Iterator[tuple[int, bytes]]:
-    """:func:`beam_updates` as the JSON map.mcap holds, byte for byte, compiled.
+def beam_updates_json(chunk: BeamChunk, times: McapTimes) -> Iterator[tuple[int, bytes | memoryview]]:
+    """:func:`beam_updates` as the JSON map.mcap holds, byte for byte, compiled (views of a block's text).
 
     ``json.dumps`` of the nested dicts costs ~165 µs an update of ten beams; here
     every beam of a block fills the template of its entity's JSON
-    (:func:`_beam_template`) in one compiled loop (:mod:`sonarmap.io.json_text`).
+    (:func:`_beam_template`) in one compiled loop (:mod:`sonarmap.io.json_text`),
+    which also writes each update's text around its beams'.
     Values that template cannot hold (non-finite or huge coordinates, which the
     dicts turn into ``json``'s ``ValueError`` or an exponent) take the dicts.
     """
@@ -183,34 +184,36 @@ def beam_updates_json(chunk: BeamChunk, times: McapTimes) -> Iterator[tuple[int,
                "sensor": sensor, "echo": (chunk.batch.occ_weight[order] > 0).astype(np.intp)}
     for i in range(1 + ARC_POINTS):
         columns[f"x{i}"], columns[f"y{i}"] = x[order, i], y[order, i]
-    head, tail = _UPDATE_JSON
-    bounds = np.r_[starts, order.size].tolist()
+    bounds = np.r_[starts, order.size]
     for first in range(0, len(starts), _UPDATES_A_BLOCK):
         block = bounds[first:first + _UPDATES_A_BLOCK + 1]
-        text, ends = _beam_rows({name: column[block[0]:block[-1]] for name, column in columns.items()})
-        ends = np.r_[0, ends].tolist()
-        for k, stamp_ns in enumerate(stamps_ns[first:first + len(block) - 1]):
-            begin, end = ends[block[k] - block[0]], ends[block[k + 1] - block[0]]
-            yield stamp_ns, head + text[begin:end - 1] + tail  # less the last entity's ","
+        text, ends = _beam_updates({name: column[block[0]:block[-1]] for name, column in columns.items()},
+                                   block[1:] - block[0])
+        for stamp_ns, begin, end in zip(stamps_ns[first:first + len(block) - 1], [0, *ends[:-1].tolist()],
+                                        ends.tolist(), strict=True):
+            yield stamp_ns, text[begin:end]
 
 
-_UPDATES_A_BLOCK = 256  # ~2,500 beams: ~2 MB of text rows at a time
+_UPDATES_A_BLOCK = 256  # ~2,500 beams: ~2 MB of text at a time
 
 
-def _beam_rows(columns: dict[str, npt.NDArray[Any]]) -> tuple[bytes, npt.NDArray[np.int64]]:
-    """Each beam's entity JSON and a "," after it, one after another, and where each ends."""
+def _beam_updates(columns: dict[str, npt.NDArray[Any]], groups: npt.NDArray[np.int64]
+                  ) -> tuple[memoryview, npt.NDArray[np.int64]]:
+    """The updates' JSON, one after another, each of the beams up to its end in ``groups``, and
+    where each ends."""
     constants, holes = _beam_template()
     integers = {name: columns[name] for name in ("sec", "nsec", "sensor")}
+    head, tail = _UPDATE_JSON
     return json_text.records(constants, holes, integers=integers,
                              decimals={hole: columns[hole] for hole in holes
                                        if hole not in integers and hole != "color"},
                              choices={"color": (_BEAM_COLORS, columns["echo"])},
-                             places=COORD_DECIMALS)
+                             places=COORD_DECIMALS, groups=groups, head=head, separator=",", tail=tail)
 
 
 @functools.cache
 def _beam_template() -> tuple[tuple[str, ...], tuple[str, ...]]:
-    """The JSON of :func:`_beam_entity` and a ",", split around its variable parts.
+    """The JSON of :func:`_beam_entity`, split around its variable parts.
 
     Returns the constant texts and, between each two, the name of what goes there:
     ``sec``, ``nsec``, ``sensor``, ``x<i>``, ``y<i>`` (outline point i) or ``color``.
@@ -220,15 +223,14 @@ def _beam_template() -> tuple[tuple[str, ...], tuple[str, ...]]:
     entity["id"] = "beam/@sensor@"
     entity["timestamp"] = {"sec": "@sec@", "nsec": "@nsec@"}
     entity["lines"][0]["color"] = "@color@"
-    parts = re.split(r'"@(\w+)@"|@(\w+)@', _JSON_ENCODER.encode(entity) + ",")
+    parts = re.split(r'"@(\w+)@"|@(\w+)@', _JSON_ENCODER.encode(entity))
     constants = tuple(parts[0::3])
     holes = tuple(quoted or bare for quoted, bare in zip(parts[1::3], parts[2::3], strict=True))
     return constants, holes
 
 
 _BEAM_COLORS = (_JSON_ENCODER.encode(_color(NO_ECHO_RGBA)), _JSON_ENCODER.encode(_color(ECHO_RGBA)))
-_UPDATE_JSON = tuple(_JSON_ENCODER.encode({"deletions": [], "entities": ["@@"]}).encode()
-                     .split(b'"@@"'))
+_UPDATE_JSON = tuple(_JSON_ENCODER.encode({"deletions": [], "entities": ["@@"]}).split('"@@"'))
 
 
 def doorway_updates(result: FuseResult, times: McapTimes) -> Iterator[tuple[int, dict[str, Any]]]:
