@@ -310,3 +310,18 @@ def test_beams_the_template_cannot_hold_take_the_dicts(result: FuseResult,
                                       beams.batch.range_m)))
     with pytest.raises(ValueError, match="not JSON compliant"):
         list(beam_updates_json(broken, times))
+
+
+def test_path_and_grid_json_are_byte_for_byte_the_json_of_their_dicts(result: FuseResult) -> None:
+    from sonarmap.io.map_mcap import foxglove_grid, foxglove_grid_json, grid_cells
+    from sonarmap.io.scene_update import encode_json, path_update, path_update_json
+
+    stamp_ns = 1_234_567_891_234
+    assert path_update_json(result, stamp_ns) == encode_json(path_update(result, stamp_ns))
+    assert (foxglove_grid_json(result, stamp_ns, base64.b64encode(grid_cells(result)))
+            == encode_json(foxglove_grid(result, stamp_ns)))
+    two = dataclasses.replace(result, path_m=[result.path_m[0], result.path_m[0][:0],
+                                              result.path_m[0][::-3] + 0.0004])  # also an empty path
+    assert path_update_json(two, stamp_ns) == encode_json(path_update(two, stamp_ns))
+    far = dataclasses.replace(result, path_m=[result.path_m[0] + 2e9])  # beyond json_text.MAX_DECIMAL
+    assert path_update_json(far, stamp_ns) == encode_json(path_update(far, stamp_ns))

@@ -80,7 +80,7 @@ from sonarmap.io.scene_update import (
     doorway_updates,
     encode_json,
     foxglove_time,
-    path_update,
+    path_update_json,
 )
 
 if TYPE_CHECKING:
@@ -218,13 +218,15 @@ class MapMcapWriter:
         assert self._times is not None
         times = self._times
         encode_grid = serialize_dynamic(OCCUPANCY_GRID_TYPE, OCCUPANCY_GRID_MSG)[OCCUPANCY_GRID_TYPE]
+        cells = base64.b64encode(grid_cells(result))
 
         def latched(stamp_ns: int) -> None:
             writer.add_message(channels["map"], stamp_ns,
                                occupancy_grid_cdr(encode_grid, result, stamp_ns, times.end_ns),
                                stamp_ns)
-            _add_json(writer, channels["grid"], stamp_ns, foxglove_grid(result, stamp_ns))
-            _add_json(writer, channels["path"], stamp_ns, path_update(result, stamp_ns))
+            writer.add_message(channels["grid"], stamp_ns, foxglove_grid_json(result, stamp_ns, cells),
+                               stamp_ns)
+            writer.add_message(channels["path"], stamp_ns, path_update_json(result, stamp_ns), stamp_ns)
 
         try:
             latched(times.start_ns)
@@ -317,12 +319,31 @@ def occupancy_grid_cdr(encode: Any, result: FuseResult, stamp_ns: int, made_ns: 
 
 def foxglove_grid(result: FuseResult, stamp_ns: int) -> dict[str, Any]:
     """``foxglove.Grid`` of the occupancy (float32) and the labels (int8), cell (0, 0) at the corner."""
+    return {**_grid_fields(result, stamp_ns), "data": base64.b64encode(grid_cells(result)).decode("ascii")}
+
+
+def foxglove_grid_json(result: FuseResult, stamp_ns: int, data: bytes) -> bytes:
+    """:func:`foxglove_grid` as JSON (:func:`encode_json`'s bytes), ``data`` the cells in base64
+    (computed once for both copies of the map).  Base64 has nothing JSON escapes, so it goes
+    in as it is, not through a str (tens of MB for a large grid)."""
+    head = encode_json({**_grid_fields(result, stamp_ns), "data": ""})
+    assert head.endswith(b'"data":""}'), "data is the message's last field"
+    return head[:-3] + b'"' + data + b'"}'
+
+
+def grid_cells(result: FuseResult) -> bytes:
+    """The grid's cells as :data:`GRID_CELL` records, row 0 the lowest y."""
     grid = result.grid
     cells = np.empty(grid.shape, dtype=GRID_CELL)
     for lo, hi in result.strips():
         occupancy = result.occupancy(lo, hi)
         cells["occupancy"][lo:hi] = occupancy
         cells["label"][lo:hi] = label_cells(occupancy, result.config.decision)
+    return cells.tobytes()
+
+
+def _grid_fields(result: FuseResult, stamp_ns: int) -> dict[str, Any]:
+    grid = result.grid
     return {
         "timestamp": foxglove_time(stamp_ns),
         "frame_id": FRAME_ID,
@@ -336,7 +357,4 @@ def foxglove_grid(result: FuseResult, stamp_ns: int) -> dict[str, Any]:
             {"name": "occupancy", "offset": 0, "type": _FLOAT32},
             {"name": "label", "offset": 4, "type": _INT8},
         ],
-        "data": base64.b64encode(cells.tobytes()).decode("ascii"),
     }
-
-

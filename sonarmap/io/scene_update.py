@@ -89,7 +89,7 @@ def _points(x_m: npt.NDArray[np.float64], y_m: npt.NDArray[np.float64]) -> list[
     return [{"x": x, "y": y, "z": 0.0} for x, y in zip(xs, ys, strict=True)]
 
 
-def _line(kind: int, points: list[dict[str, float]], rgba: tuple[float, float, float, float],
+def _line(kind: int, points: list[Any], rgba: tuple[float, float, float, float],
           thickness_px: float) -> dict[str, Any]:
     return {"type": kind, "pose": IDENTITY_POSE, "thickness": thickness_px,
             "scale_invariant": True, "points": points, "color": _color(rgba), "colors": [],
@@ -111,6 +111,29 @@ def path_update(result: FuseResult, stamp_ns: int) -> dict[str, Any]:
                         lines=[_line(_LINE_STRIP, _points(xy[:, 0], xy[:, 1]), PATH_RGBA, 3.0)])
                 for k, xy in enumerate(result.path_m)]
     return {"deletions": [], "entities": entities}
+
+
+def path_update_json(result: FuseResult, stamp_ns: int) -> bytes:
+    """:func:`path_update` as the JSON map.mcap holds, byte for byte: each path's points written
+    by :func:`sonarmap.io.json_text.records` (``json`` costs ~2 µs a point), spliced into the
+    rest.  Points the records cannot hold (see :func:`beam_updates_json`) take the dicts."""
+    texts = []
+    for xy in result.path_m:
+        x, y = np.round(xy[:, 0], COORD_DECIMALS), np.round(xy[:, 1], COORD_DECIMALS)
+        if not (json_text.fits(x, json_text.MAX_DECIMAL) and json_text.fits(y, json_text.MAX_DECIMAL)):
+            return encode_json(path_update(result, stamp_ns))
+        text, _ = json_text.records(_POINT_JSON, ("x", "y"), integers={}, decimals={"x": x, "y": y},
+                                    choices={}, places=COORD_DECIMALS, groups=np.array([x.size]),
+                                    separator=",")
+        texts.append(bytes(text) if x.size else b"")
+    entities = [_entity(f"path/{k}", stamp_ns, lines=[_line(_LINE_STRIP, [_POINTS_MARK], PATH_RGBA, 3.0)])
+                for k in range(len(texts))]
+    parts = encode_json({"deletions": [], "entities": entities}).split(f'"{_POINTS_MARK}"'.encode())
+    return parts[0] + b"".join(text + part for text, part in zip(texts, parts[1:], strict=True))
+
+
+_POINT_JSON = ('{"x":', ',"y":', ',"z":0.0}')
+_POINTS_MARK = "@points@"  # a path's points in the update's JSON, before they are spliced in
 
 
 def beam_outlines(chunk: BeamChunk) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
@@ -250,4 +273,4 @@ def doorway_updates(result: FuseResult, times: McapTimes) -> Iterator[tuple[int,
 
 
 __all__ = ["ARC_POINTS", "FRAME_ID", "McapTimes", "beam_outlines", "beam_updates", "beam_updates_json",
-           "doorway_updates", "encode_json", "foxglove_time", "path_update"]
+           "doorway_updates", "encode_json", "foxglove_time", "path_update", "path_update_json"]
