@@ -102,8 +102,10 @@ def place_on_arcs(px: FloatArray, py: FloatArray, sx: FloatArray, sy: FloatArray
 
     Point k's arc: radius ``range_m[k]`` about (sx[k], sy[k]), across yaw[k] ± half_width_rad[k].
     The wall's normal is taken facing away from the transducers; see the module docstring.
+    An iteration that moves neither point ends them (those left would repeat it).
     """
     for _ in range(ARC_ITERATIONS):
+        before = (px[i], py[i], px[j], py[j])
         nx, ny = py[i] - py[j], px[j] - px[i]  # perpendicular to the line i-j
         length = math.sqrt(nx * nx + ny * ny)
         if length < 1e-12:
@@ -116,6 +118,8 @@ def place_on_arcs(px: FloatArray, py: FloatArray, sx: FloatArray, sy: FloatArray
             bearing = yaw[k] + min(max(off, -half_width_rad[k]), half_width_rad[k])
             px[k] = sx[k] + range_m[k] * math.cos(bearing)
             py[k] = sy[k] + range_m[k] * math.sin(bearing)
+        if (px[i], py[i], px[j], py[j]) == before:
+            return
 
 
 @register_jitable
@@ -308,17 +312,20 @@ def _recognise(readings, nearest, nearest_ok, other_side, other_ok, ex, ey, sens
     """:class:`DoorwayCandidates`' ``detected`` of each reading k in ``readings`` in either window
     (``*_ok``: complete), into door[k]; where it is, out[k] = (α, β, d, t_B) and wall_yaw[k] of the
     window that recognises it (the nearest if both), as :func:`_all_features` computes them."""
+    window = np.empty((7, 5))  # a window's points, transducers, yaws, ranges and half widths
     for k in readings:
         ux, uy = math.cos(yaw[k]), math.sin(yaw[k])
         same = nearest_ok[k]  # the other window the same readings: the same features, failed
         for slot in range(5):
             same &= nearest[k, slot] == other_side[k, slot]
-        for window in range(2):
-            if not (nearest_ok[k] if window == 0 else other_ok[k] and not same):
+        for side in range(2):
+            if not (nearest_ok[k] if side == 0 else other_ok[k] and not same):
                 continue
-            r = nearest[k] if window == 0 else other_side[k]
-            px, py = ex[r], ey[r]
-            sx, sy, yaws, sr, sh = sensor_x_m[r], sensor_y_m[r], yaw[r], reach[r], half_width[r]
+            r = nearest[k] if side == 0 else other_side[k]
+            for slot in range(5):  # filled in place: no arrays allocated a window
+                for row, values in enumerate((ex, ey, sensor_x_m, sensor_y_m, yaw, reach, half_width)):
+                    window[row, slot] = values[r[slot]]
+            px, py, sx, sy, yaws, sr, sh = window
             place_on_arcs(px, py, sx, sy, yaws, sr, sh, 1, 3)
             t_b, alpha = _axis_crossing(px[1], py[1], px[3], py[3], sensor_x_m[k], sensor_y_m[k],
                                         ux, uy)
