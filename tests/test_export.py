@@ -200,3 +200,18 @@ def test_an_output_path_that_is_a_file_is_refused(tmp_path: Path) -> None:
     (tmp_path / "file").write_text("x")
     with pytest.raises(OutputError, match="not a directory"), StagedOutput(tmp_path / "file"):
         pass
+
+
+@pytest.mark.parametrize("width", [1, 2, 3, 5])
+def test_a_polyline_is_drawn_as_its_segments_drawn_one_by_one(width: int) -> None:
+    # _draw_path draws a run of path segments in one call: Pillow must draw it as the segments
+    from PIL import ImageDraw
+
+    rng = np.random.default_rng(width)
+    points = [tuple(p) for p in rng.uniform(-10.0, 90.0, (300, 2)).tolist()]
+    points += [points[-1], (points[-1][0] + 0.3, points[-1][1])]  # a repeated and a short step
+    one, each = Image.new("RGB", (80, 60)), Image.new("RGB", (80, 60))
+    ImageDraw.Draw(one).line(points, fill=PATH_RGB, width=width)
+    for a, b in zip(points[:-1], points[1:], strict=True):
+        ImageDraw.Draw(each).line([a, b], fill=PATH_RGB, width=width)
+    assert np.array_equal(np.asarray(one), np.asarray(each)) and np.asarray(one).any()

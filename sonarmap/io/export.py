@@ -205,7 +205,8 @@ LABEL_PGM_TABLE = _lookup(LABEL_PGM)
 
 def _pixels(cells: npt.NDArray[np.uint8], scale: int) -> npt.NDArray[np.uint8]:
     """Grid rows (row 0 = lowest y) to image rows (row 0 = top), each cell ``scale`` px a side."""
-    return np.ascontiguousarray(cells[::-1].repeat(scale, axis=0).repeat(scale, axis=1))
+    # widened first, then each widened row copied whole (the other order copies cell by cell twice)
+    return cells[::-1].repeat(scale, axis=1).repeat(scale, axis=0)
 
 
 def _label_pixels(result: FuseResult, lo: int, hi: int, table: npt.NDArray[np.uint8],
@@ -287,12 +288,18 @@ def _draw_path(image: Image.Image, result: FuseResult, scale: int, top_px: int =
         px = (path[:, 0] - grid.origin_x_m) / grid.resolution_m * scale
         py = (grid.height - (path[:, 1] - grid.origin_y_m) / grid.resolution_m) * scale - top_px
         if len(px) > 1:
-            near = ((np.minimum(py[:-1], py[1:]) <= high) & (np.maximum(py[:-1], py[1:]) >= low))
-            for k in np.flatnonzero(near).tolist():
-                draw.line([(px[k], py[k]), (px[k + 1], py[k + 1])], fill=PATH_RGB, width=width)
-        for x, y in zip(px.tolist(), py.tolist(), strict=True):
-            if low <= y <= high:
-                draw.ellipse((x - radius, y - radius, x + radius, y + radius), fill=PATH_RGB)
+            near = np.flatnonzero((np.minimum(py[:-1], py[1:]) <= high)
+                                  & (np.maximum(py[:-1], py[1:]) >= low))
+            # a run of segments as one polyline: Pillow draws it segment by segment, each as a line
+            # of its own (tests/test_export.py checks), in one call rather than one a segment
+            for run in np.split(near, np.flatnonzero(np.diff(near) != 1) + 1):
+                if run.size:
+                    ends = slice(int(run[0]), int(run[-1]) + 2)
+                    draw.line(list(zip(px[ends].tolist(), py[ends].tolist(), strict=True)), fill=PATH_RGB,
+                              width=width)
+        inside = (low <= py) & (py <= high)
+        for x, y in zip(px[inside].tolist(), py[inside].tolist(), strict=True):
+            draw.ellipse((x - radius, y - radius, x + radius, y + radius), fill=PATH_RGB)
 
 
 def write_probability_png(path: Path, result: FuseResult) -> None:
