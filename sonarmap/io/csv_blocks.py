@@ -143,25 +143,28 @@ def _fields(data: npt.NDArray[np.uint8], width: int) -> _Fields | None:
 
 @numba.njit(cache=True, nogil=True)
 def _scan_fields(data, allowed, width, widest):  # type: ignore[no-untyped-def]
-    """:func:`_fields`' loop: its six arrays, or ``None``."""
-    rows = 0
-    for at in range(data.size):
-        if not allowed[data[at]]:
-            return None
-        rows += data[at] == 10
+    """:func:`_fields`' loop: its six arrays, or ``None``.  Indices unsigned: numba adds no
+    wraparound to them."""
+    size, width_u, widest_u, one = np.uint64(data.size), np.uint64(width), np.uint64(widest), np.uint64(1)
+    rows, refused = 0, False
+    for byte in range(size):  # no early exit: the loop stays branch-free
+        refused |= not allowed[data[byte]]
+        rows += data[byte] == 10
+    if refused:
+        return None
     starts = np.empty((width, rows), dtype=np.int64)
     lengths = np.empty((width, rows), dtype=np.int64)
     mantissa = np.zeros((width, rows), dtype=np.int64)
     digits = np.zeros((width, rows), dtype=np.uint8)
     points = np.zeros((width, rows), dtype=np.uint8)
     fraction = np.zeros((width, rows), dtype=np.uint8)
-    at = 0
-    for row in range(rows):
-        for column in range(width):
+    at = np.uint64(0)
+    for row in range(np.uint64(rows)):
+        for column in range(width_u):
             start = at
             m, count, point, after = np.int64(0), 0, 0, 0
             while data[at] != 44 and data[at] != 10:  # "," and a line end end a field
-                if at - start < widest:
+                if at - start < widest_u:
                     digit = np.int64(data[at]) - 48
                     if 0 <= digit < 10:
                         m = m * 10 + digit
@@ -169,13 +172,13 @@ def _scan_fields(data, allowed, width, widest):  # type: ignore[no-untyped-def]
                         after += point > 0
                     elif data[at] == 46:  # "."
                         point += 1
-                at += 1
-            if (data[at] == 10) != (column == width - 1):
+                at += one
+            if (data[at] == 10) != (column == width_u - one):
                 return None  # a line of another number of fields
             starts[column, row], lengths[column, row] = start, at - start
             mantissa[column, row], digits[column, row] = m, count
             points[column, row], fraction[column, row] = point, after
-            at += 1
+            at += one
     return starts, lengths, mantissa, digits, points, fraction
 
 
