@@ -109,6 +109,18 @@ def _outside_lobe(dx: float, dy: float, delta: float, ux: float, uy: float, half
 
 
 @register_jitable
+def _sector_rows(yaw: float, half_width: float, radius: float, pad: float) -> tuple[float, float]:
+    """[lo, hi] of dy over the points within ``pad`` of the sector ``radius`` long, yaw ± half_width:
+    its arc's ends, the arc's top or bottom where the arc holds it, and the apex."""
+    low, high = radius * math.sin(yaw - half_width), radius * math.sin(yaw + half_width)
+    lo, hi = min(0.0, low, high), max(0.0, low, high)
+    for top in (0.5 * math.pi, -0.5 * math.pi):
+        if abs((top - yaw + math.pi) % (2.0 * math.pi) - math.pi) <= half_width + _SPAN_MARGIN:
+            lo, hi = min(lo, radius * math.sin(top)), max(hi, radius * math.sin(top))
+    return lo - pad, hi + pad
+
+
+@register_jitable
 def _corroborated(sx: float, sy: float, yaw: float, range_m: float, half_width: float, max_error: float,
                   row_start: IndexArray, columns: IndexArray, row_offset: int, width: int,
                   origin_x: float, origin_y: float, resolution: float) -> bool:
@@ -175,6 +187,8 @@ def _nearest_surface(sx: float, sy: float, yaw: float, range_m: float, half_widt
     pad = r + _SPAN_MARGIN
     rows = row_start.size - 1
     centre = int(math.floor((sy - origin_y) / resolution))
+    # a cell in the lobe has its centre within r of the sector: the rows it can be in
+    dy_lo, dy_hi = _sector_rows(yaw, half_width, range_m, pad)
     reach = range_m
     step = 0
     while True:
@@ -186,7 +200,7 @@ def _nearest_surface(sx: float, sy: float, yaw: float, range_m: float, half_widt
             if abs(dy) > span + pad:
                 continue
             ahead = True
-            if not row_offset <= j < row_offset + rows:
+            if not (row_offset <= j < row_offset + rows and dy_lo <= dy <= dy_hi):
                 continue
             first, last = row_start[j - row_offset], row_start[j - row_offset + 1]
             if first == last:
