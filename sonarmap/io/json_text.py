@@ -15,7 +15,6 @@ decimal with its trailing zeros dropped as long as a unit in the last place is f
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
@@ -68,10 +67,13 @@ def records(constants: Sequence[str], holes: Sequence[str], *,
     first_choice = np.cumsum([0, *(len(options) for options in texts)])
     encoded = [text.encode() for text in constants]
     joints = [text.encode() for text in (head, separator, tail)]
+    values = _columns(decimals.values(), count, np.float64)
+    # each decimal as its sign, whole units and fraction (units of 10**-places), with numpy
+    whole, fraction = np.divmod(np.rint(np.abs(values) * float(10**places)).astype(np.uint64),
+                                np.uint64(10**places))
     out, ends = _fill(
         np.frombuffer(b"".join(encoded), dtype=np.uint8), np.cumsum([0, *map(len, encoded)]),
-        kinds, which, _columns(integers.values(), count, np.int64),
-        _columns(decimals.values(), count, np.float64),
+        kinds, which, _columns(integers.values(), count, np.int64), np.signbit(values), whole, fraction,
         _columns([which_text for _, which_text in choices.values()], count, np.int64),
         np.frombuffer(b"".join(text for options in texts for text in options) or b" ", np.uint8),
         choice_bounds, first_choice, places,
@@ -119,9 +121,10 @@ def _copy(out, at, text, lo, hi):  # type: ignore[no-untyped-def]
 
 
 @numba.njit(cache=True, nogil=True)
-def _fill(constants, constant_bounds, kinds, which, integers, decimals, choices,  # type: ignore[no-untyped-def]
-          choice_text, choice_bounds, first_choice, places, groups, joints, joint_bounds):
-    """:func:`records`' loop: (the texts as bytes, each group's end); ``joints`` holds the
+def _fill(constants, constant_bounds, kinds, which, integers, negative, whole, fraction,  # type: ignore[no-untyped-def]
+          choices, choice_text, choice_bounds, first_choice, places, groups, joints, joint_bounds):
+    """:func:`records`' loop: (the texts as bytes, each group's end); a decimal is given as its
+    sign, its whole part and its fraction in units of 10**-``places``; ``joints`` holds the
     head, the separator and the tail, ``joint_bounds`` where each begins and ends."""
     rows, holes = integers.shape[0], kinds.size
     widest = 0
@@ -130,8 +133,6 @@ def _fill(constants, constant_bounds, kinds, which, integers, decimals, choices,
     width = constants.size + holes * max(_WIDEST_NUMBER + places + 1, widest) + joint_bounds[2]
     out = np.empty(rows * width + groups.size * joint_bounds[3], dtype=np.uint8)
     ends = np.empty(groups.size, dtype=np.int64)
-    scale = 10**places
-    scale_f = float(scale)
     at, group, first = 0, 0, True
     for r in range(rows):
         at = _copy(out, at, joints, joint_bounds[0 if first else 1], joint_bounds[1 if first else 2])
@@ -143,7 +144,8 @@ def _fill(constants, constant_bounds, kinds, which, integers, decimals, choices,
             if kind == _INTEGER:
                 at = _write_integer(out, at, integers[r, column])
             elif kind == _DECIMAL:
-                at = _write_decimal(out, at, decimals[r, column], scale, scale_f, places)
+                at = _write_decimal(out, at, negative[r, column], whole[r, column], fraction[r, column],
+                                    places)
             else:
                 text = first_choice[column] + choices[r, column]
                 at = _copy(out, at, choice_text, choice_bounds[text], choice_bounds[text + 1])
@@ -156,17 +158,15 @@ def _fill(constants, constant_bounds, kinds, which, integers, decimals, choices,
 
 
 @numba.njit(cache=True, nogil=True)
-def _write_decimal(out, at, value, scale, scale_f, places):  # type: ignore[no-untyped-def]
-    """``value``, a multiple of 1/``scale`` = 10**-``places``, as ``repr`` writes it, into out[at:];
-    the end."""
-    if math.copysign(1.0, value) < 0.0:  # -0.0 too, as repr writes it
+def _write_decimal(out, at, negative, whole, fraction, places):  # type: ignore[no-untyped-def]
+    """A decimal, its sign, whole part and fraction (in units of 10**-``places``), as ``repr``
+    writes it, into out[at:]; the end."""
+    if negative:  # -0.0 too, as repr writes it
         out[np.uint64(at)] = 45  # "-"
         at += 1
-    units = np.uint64(np.rint(abs(value) * scale_f))
-    whole = units // np.uint64(scale)
     at = _write_integer(out, at, whole)
     out[np.uint64(at)] = 46  # "."
-    fraction, kept = units - whole * np.uint64(scale), places
+    kept = places
     while kept > 1 and fraction % np.uint64(10) == 0:  # trailing zeros, keeping one digit
         fraction //= np.uint64(10)
         kept -= 1
