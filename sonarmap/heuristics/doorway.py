@@ -323,8 +323,10 @@ def _recognise(readings, nearest, nearest_ok, other_side, other_ok, ex, ey, sens
                 continue
             r = nearest[k] if side == 0 else other_side[k]
             for slot in range(5):  # filled in place: no arrays allocated a window
-                for row, values in enumerate((ex, ey, sensor_x_m, sensor_y_m, yaw, reach, half_width)):
-                    window[row, slot] = values[r[slot]]
+                m = r[slot]
+                window[0, slot], window[1, slot], window[2, slot] = ex[m], ey[m], sensor_x_m[m]
+                window[3, slot], window[4, slot] = sensor_y_m[m], yaw[m]
+                window[5, slot], window[6, slot] = reach[m], half_width[m]
             px, py, sx, sy, yaws, sr, sh = window
             place_on_arcs(px, py, sx, sy, yaws, sr, sh, 1, 3)
             t_b, alpha = _axis_crossing(px[1], py[1], px[3], py[3], sensor_x_m[k], sensor_y_m[k],
