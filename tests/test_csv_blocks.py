@@ -178,6 +178,13 @@ def test_anything_the_reference_may_read_differently_is_declined(rows: list[str]
     assert parse_block(block(*rows), COLUMNS, 20, MAX_INDEX + 1, -math.inf, -math.inf) is None
 
 
+def test_a_short_last_field_is_not_read_past_the_block() -> None:
+    # "+1" goes to float(); matching it against the word "-inf" must not read the bytes after
+    # it, of which the block has only its line end (found by hypothesis: an IndexError)
+    values = parse_block(block("0,0,0,0,1,+1"), COLUMNS, 20, MAX_INDEX + 1, -math.inf, -math.inf)
+    assert values is not None and values["range"].tolist() == [1.0]
+
+
 def test_ordering_carries_across_blocks() -> None:
     rows = block("1.0,0,0,0,1,1.0,5")
     columns = [*COLUMNS, "scan"]

@@ -95,11 +95,14 @@ class _Column:
         others = ~read & ~self.blank
         if others.any():
             for word, value in _WORDS:  # as writers write them, without a float() each
-                match = others & (self.lengths == len(word))
+                # only fields of the word's length are read, so no byte past a field's end (nor
+                # past the block's, after a short last field) is
+                candidates = np.flatnonzero(others & (self.lengths == len(word)))
+                same = np.ones(len(candidates), dtype=np.bool_)
                 for offset, byte in enumerate(word):
-                    match &= self.data[self.starts + offset] == byte
-                values[match] = value
-                others &= ~match
+                    same &= self.data[self.starts[candidates] + offset] == byte
+                values[candidates[same]] = value
+                others[candidates[same]] = False
         others = np.flatnonzero(others)
         if len(others):
             starts = self.starts[others]
