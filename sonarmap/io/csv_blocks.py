@@ -37,9 +37,10 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-import numba
 import numpy as np
 import numpy.typing as npt
+
+from sonarmap.text_kernels import scan_fields
 
 Floats = npt.NDArray[np.float64]
 Ints = npt.NDArray[np.int64]
@@ -140,49 +141,8 @@ _ALLOWED_BYTES[np.frombuffer(_ALLOWED, np.uint8)] = True
 def _fields(data: npt.NDArray[np.uint8], width: int) -> _Fields | None:
     """The fields of the block ``data`` (whole lines), ``None`` unless every byte is allowed
     (:data:`_ALLOWED`) and every line has ``width`` fields."""
-    scanned = _scan_fields(data, _ALLOWED_BYTES, width, _WIDEST)
+    scanned = scan_fields(data, _ALLOWED_BYTES, width, _WIDEST)
     return None if scanned is None else _Fields(*scanned)
-
-
-@numba.njit(cache=True, nogil=True)
-def _scan_fields(data, allowed, width, widest):  # type: ignore[no-untyped-def]
-    """:func:`_fields`' loop: its six arrays, or ``None``.  Indices unsigned: numba adds no
-    wraparound to them."""
-    size, width_u, widest_u, one = np.uint64(data.size), np.uint64(width), np.uint64(widest), np.uint64(1)
-    rows, refused = 0, False
-    for byte in range(size):  # no early exit: the loop stays branch-free
-        refused |= not allowed[data[byte]]
-        rows += data[byte] == 10
-    if refused:
-        return None
-    starts = np.empty((width, rows), dtype=np.int64)
-    lengths = np.empty((width, rows), dtype=np.int64)
-    mantissa = np.zeros((width, rows), dtype=np.int64)
-    digits = np.zeros((width, rows), dtype=np.uint8)
-    points = np.zeros((width, rows), dtype=np.uint8)
-    fraction = np.zeros((width, rows), dtype=np.uint8)
-    at = np.uint64(0)
-    for row in range(np.uint64(rows)):
-        for column in range(width_u):
-            start = at
-            m, count, point, after = np.int64(0), 0, 0, 0
-            while data[at] != 44 and data[at] != 10:  # "," and a line end end a field
-                if at - start < widest_u:
-                    digit = np.int64(data[at]) - 48
-                    if 0 <= digit < 10:
-                        m = m * 10 + digit
-                        count += 1
-                        after += point > 0
-                    elif data[at] == 46:  # "."
-                        point += 1
-                at += one
-            if (data[at] == 10) != (column == width_u - one):
-                return None  # a line of another number of fields
-            starts[column, row], lengths[column, row] = start, at - start
-            mantissa[column, row], digits[column, row] = m, count
-            points[column, row], fraction[column, row] = point, after
-            at += one
-    return starts, lengths, mantissa, digits, points, fraction
 
 
 def _rounded(mantissa: Ints, fraction: npt.NDArray[np.uint8]) -> tuple[Floats, npt.NDArray[np.bool_]]:
