@@ -29,7 +29,7 @@ from sonarmap.heuristics.surfaces import surface_safe_radii
 from sonarmap.readings import RangeKind, SonarLog, classify_ranges, concat_logs
 from sonarmap.ring import ring_mounts
 from sonarmap.scans import ScanGrouper
-from sonarmap.sweep import sector_bounds
+from sonarmap.sector import sector_bounds
 
 FloatArray = npt.NDArray[np.float64]
 

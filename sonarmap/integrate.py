@@ -21,7 +21,7 @@ of it: the tiles covering the call's beams (their circles' boxes, a cell wider),
 assembled with absent tiles at the initial value; the kernel computes every cell
 from the whole grid's origin and resolution and only indexes the window with
 offsets, so the cells and their values are the dense grid's bit for bit.  The
-kernel marks the tiles its scan-line spans reach (:func:`sonarmap.sweep.sector_spans`);
+kernel marks the tiles its scan-line spans reach (:func:`sonarmap.sector.sector_spans`);
 exactly those go back into the state.  Should a span ever reach beyond the window
 (it cannot, short of a bug in the boxes), the call is run again on a window that
 holds it, from the unchanged tiles.  A call whose beams spread so far that the
@@ -107,7 +107,7 @@ def row_work(batch: BeamBatch, grid: GridGeometry, max_error_m: float,
 
     A beam's cells, its sector's area ω r_max²/2 over Δ², go to the rows whose centres lie
     between the sector's lowest and highest y (its apex, edge ends and arc poles, as
-    :func:`sonarmap.sweep.sector_y_range`), in proportion to a tent: 0 at those extremes,
+    :func:`sonarmap.sector.sector_y_range`), in proportion to a tent: 0 at those extremes,
     highest at the middle one of the heights of the apex and the two edge ends.  That is
     the width profile of the triangle of those three points, which the sector is but for
     its thin arc cap: a beam along x puts its cells in the few rows of its width, at the
@@ -146,7 +146,7 @@ def _spread_over_rows(sensor_y_m: Any, yaw_rad: Any, range_m: Any, occ_weight: A
         low = -r if -up >= cos_half else r * min(0.0, left, right)
         high = r if up >= cos_half else r * max(0.0, left, right)
         peak = min(max(r * max(min(left, right), min(max(left, right), 0.0)), low), high)
-        # heights in rows from row 0's centre; the rows of centres in [low, high] as sweep.centre_span
+        # heights in rows from row 0's centre; the rows of centres in [low, high] as sector.centre_span
         base = (sensor_y_m[k] - origin_y_m) * per_m - 0.5
         low, high, peak = base + low * per_m, base + high * per_m, base + peak * per_m
         first, last = math.ceil(low), math.floor(high)

@@ -17,7 +17,8 @@ from sonarmap.grid import GridGeometry
 from sonarmap.integrate import Integration, beam_tiles, call_tiles, row_bands, row_work
 from sonarmap.integrators import INTEGRATORS
 from sonarmap.io import LogOptions, read_log
-from sonarmap.sweep import reach_m, sector_rows, sector_spans
+from sonarmap.sector import sector_rows, sector_spans
+from sonarmap.sweep import reach_m
 from sonarmap.tiles import TiledState, unknown_state
 
 LAB = Path(__file__).resolve().parents[1] / "samples" / "laboratory.csv"
@@ -79,7 +80,7 @@ def test_row_bands_balance_the_cells_the_kernel_updates(world: str, jobs: int) -
 
 def test_row_work_spreads_each_sector_over_the_rows_the_kernel_walks() -> None:
     """Per beam: its estimate is its sector's area ω r_max²/2 in cells, spread over the rows
-    sweep.sector_spans walks (each but the two end rows, where the tent may reach 0, gets a
+    sector.sector_spans walks (each but the two end rows, where the tent may reach 0, gets a
     share); beams of every direction, echoes and no-echo readings."""
     rng = np.random.default_rng(4)
     grid = GridGeometry(-0.3, 0.2, 0.05, 400, 400)

@@ -21,7 +21,8 @@ from sonarmap.decay import decay_parameters
 from sonarmap.gap import LEFT_GAP_CELLS_PER_ROW, MARGIN, PLACED_GAP_CELLS_PER_ROW, gap_cuts, gap_pays
 from sonarmap.integrate import kernel_constants
 from sonarmap.integrators import INTEGRATORS
-from sonarmap.sweep import _FASTMATH, compose_sweep, sector_bounds, whole_grid
+from sonarmap.sector import sector_bounds
+from sonarmap.sweep import _FASTMATH, compose_sweep, whole_grid
 
 sys.path.insert(0, str(Path(__file__).resolve().parent / "bench"))
 

@@ -13,7 +13,8 @@ from sonarmap.batch import BeamBatch
 from sonarmap.config import BeamModelName, DecayConfig, DecayKind, IntegratorName
 from sonarmap.decay import decay_parameters
 from sonarmap.integrators import INTEGRATORS
-from sonarmap.sweep import build_sweep, centre_span, sector_bounds, sector_interval, whole_grid
+from sonarmap.sector import centre_span, sector_bounds, sector_interval
+from sonarmap.sweep import build_sweep, whole_grid
 
 OMEGA = math.radians(30.0)
 EPS = 0.1

@@ -75,7 +75,8 @@ from sonarmap.io.native_mcap import write_native_mcap
 from sonarmap.io.scene_update import McapTimes, beam_updates, encode_json
 from sonarmap.readings import SonarLog
 from sonarmap.ring import ring_mounts
-from sonarmap.sweep import Sweep, build_sweep, sector_bounds, whole_grid
+from sonarmap.sector import sector_bounds
+from sonarmap.sweep import Sweep, build_sweep, whole_grid
 
 ROOM_M = 10.0
 WALL_CLEARANCE_M = 0.5  # robot centres stay this far from the walls, so the ring is inside
