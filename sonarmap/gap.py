@@ -114,21 +114,20 @@ def gap_cuts(x0: float, dy: float, resolution_m: float, n: int, empty_end_m: flo
 
 
 @register_jitable
-def row_gap_cuts(cuts: Any, spans: Any, j0: int, j1: int, sx: float, sy: float, origin_x_m: float,
-                 origin_y_m: float, resolution_m: float, empty_end_m: float, gap_end_m: float) -> None:
-    """:func:`gap_cuts` of rows j0..j1 of a beam from (sx, sy) into cuts[0:4, j], each row's
-    cells spans[0:2, j] of a grid from (origin_x_m, origin_y_m).
+def row_gap_cuts(cuts: Any, spans: Any, rows: Any, j0: int, j1: int, resolution_m: float,
+                 empty_end_m: float, gap_end_m: float) -> None:
+    """:func:`gap_cuts` of rows j0..j1 of a beam into cuts[0:4, j], each row's spans[3, j] cells
+    from x offset rows[0, j] at height rows[1, j] (:func:`sonarmap.sweep.row_setup`).
 
     One loop over the rows, which the compiler vectorises (cut one row at a time, the square
-    roots of each row's two circles were a chain of latencies: 15 % of the walker at 0.1 m).
+    roots of each row's two circles were a chain of latencies: 15 % of the walker at 0.1 m),
+    in whole vectors of :data:`LANES` rows as :func:`sonarmap.sector.sector_spans`' (the arrays
+    hold that many rows past j1).
     """
-    for j in range(j0, j1 + 1):
-        row = np.uint64(j)  # j0 >= 0: unsigned, so that numba does not wrap the index
-        n = max(spans[1, row] - spans[0, row] + 1, 0)
-        x0 = origin_x_m + (spans[0, row] + 0.5) * resolution_m - sx
-        dy = origin_y_m + (j + 0.5) * resolution_m - sy
+    for t in range(padded_count(j1 - j0 + 1)):
+        row = np.uint64(j0 + t)  # j0 >= 0: unsigned, so that numba does not wrap the index
         cuts[0, row], cuts[1, row], cuts[2, row], cuts[3, row] = gap_cuts(
-            x0, dy, resolution_m, n, empty_end_m, gap_end_m)
+            rows[0, row], rows[1, row], resolution_m, spans[3, row], empty_end_m, gap_end_m)
 
 
 @register_jitable(inline='always')

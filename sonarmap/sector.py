@@ -18,6 +18,8 @@ import numpy as np
 import numpy.typing as npt
 from numba.extending import register_jitable
 
+from sonarmap.gap import padded_count
+
 if TYPE_CHECKING:
     from sonarmap.batch import BeamBatch
 
@@ -114,18 +116,22 @@ def sector_spans(spans: Any, touched: Any, sx: float, sy: float, r_max: float, l
     window of ``rows`` x ``cols`` cells whose corner is cell (row_offset, col_offset).
     The spans are then clipped to that window, which the kernel writes: it only ever
     restricts, never moves, a cell; spans[2, j] is where the clipped span starts in the
-    window, its cells taken row after row.  Returns (j0, j1, cells): the window's rows
-    crossing the sector, the cells of their clipped spans.
+    window, its cells taken row after row, spans[3, j] its count of cells.  Returns (j0, j1,
+    cells): the window's rows crossing the sector, the cells of their clipped spans.
 
     The spans in a loop over the rows the compiler vectorises (each row's span a function
     of the row alone, whatever the band and the window), then the tiles, then the window.
+    The two vectorised loops run in whole vectors of :data:`sonarmap.gap.LANES` rows, so
+    that none ends one row at a time: ``spans`` holds that many rows past the grid's last,
+    and the rows past j1 get values no one reads (a count of 0 past the window's last).
     """
     if r_max <= 0.0:  # a no-echo reading shorter than ε: no empty region, no cells
         return 0, -1, 0
     j0, j1 = max(sector_first_row, row_lo), min(sector_last_row, row_hi - 1)
     k0, k1 = max(j0, row_offset), min(j1, row_offset + rows - 1)
     right = col_offset + cols - 1
-    for j in range(j0, j1 + 1):
+    for t in range(padded_count(j1 - j0 + 1)):
+        j = j0 + t
         lo, hi = sector_interval(origin_y_m + (j + 0.5) * resolution_m - sy, r_max, lx, ly, rx, ry)
         row = np.uint64(j)  # j0 >= 0: unsigned, so that numba does not wrap the index
         spans[0, row], spans[1, row] = centre_span(sx + lo, sx + hi, origin_x_m, resolution_m, width)
@@ -138,12 +144,14 @@ def sector_spans(spans: Any, touched: Any, sx: float, sy: float, r_max: float, l
             for ti in range(ti0 + 1, ti1):
                 touched[tj, np.uint64(ti)] = 1
     cells = 0
-    for j in range(k0, k1 + 1):  # vectorised too
+    for t in range(padded_count(k1 - k0 + 1)):  # vectorised too
+        j = k0 + t
         row = np.uint64(j)
         first, last = max(spans[0, row], col_offset), min(spans[1, row], right)
         spans[0, row], spans[1, row] = first, last
         spans[2, row] = (j - row_offset) * cols + first - col_offset
-        cells += max(0, last - first + 1)
+        spans[3, row] = max(0, last - first + 1) if j <= k1 else 0
+        cells += spans[3, row]
     return k0, k1, cells
 
 

@@ -55,37 +55,62 @@ def reach_m(range_m: float, max_error_m: float, occ_weight: float) -> float:
 
 
 @register_jitable
-def geometry_run(geometry: Any, q: int, cells: int, x_first: float, dy: float, ux: float, uy: float,
-                 range_sq: float, end_sq: float, weight: Any, resolution_m: float) -> None:
+def row_setup(rows: Any, spans: Any, j0: int, j1: int, sx: float, sy: float, ux: float, uy: float,
+              origin_x_m: float, origin_y_m: float, resolution_m: float) -> None:
+    """Per row j0..j1 of a beam from (sx, sy) along (ux, uy), what its cells' geometry shares:
+    rows[0, j], the x offset x0 of the first cell's centre (spans[0, j]) from the transducer,
+    rows[1, j], the row's y offset dy, and rows[2:5, j] = dy², ux·dy, uy·dy.
+
+    One loop over the rows, which the compiler vectorises (set up one row at a time, before
+    each row's run, this was a chain of scalar conversions and products per row), in whole
+    vectors of :data:`LANES` rows as :func:`sonarmap.sector.sector_spans`' (the arrays hold that
+    many rows past j1).
+    """
+    for t in range(padded_count(j1 - j0 + 1)):
+        j = j0 + t
+        row = np.uint64(j)  # j0 >= 0: unsigned, so that numba does not wrap the index
+        dy = origin_y_m + (j + 0.5) * resolution_m - sy
+        rows[0, row] = origin_x_m + (spans[0, row] + 0.5) * resolution_m - sx
+        rows[1, row] = dy
+        rows[2, row] = dy * dy
+        rows[3, row] = ux * dy
+        rows[4, row] = uy * dy
+
+
+@register_jitable
+def geometry_run(geometry: Any, q: int, cells: int, x_first: float, rows: Any, row: Any, ux: float,
+                 uy: float, range_sq: float, end_sq: float, weight: Any, resolution_m: float) -> None:
     """The geometry of :func:`fill_geometry` of ``cells`` cells of a row from x offset ``x_first``,
     into geometry[:, q:]: a whole number of vectors, the excess for the next run to overwrite.
+    ``rows[2:5, row]`` are the row's dy², ux·dy and uy·dy (:func:`row_setup`).
 
     Indexed with unsigned integers, so the compiler knows no index is negative (numba wraps
     negative ones) and vectorises the run without setting up a view per run.
     """
     start = np.uint64(q)
+    dy_sq, ux_dy, uy_dy = rows[2, row], rows[3, row], rows[4, row]
     for t in range(padded_count(cells)):
         dx = x_first + t * resolution_m
-        dist_sq = dx * dx + dy * dy
+        dist_sq = dx * dx + dy_sq
         at = start + np.uint64(t)
         geometry[0, at] = dist_sq
-        geometry[1, at] = ux * dy - uy * dx
-        geometry[2, at] = ux * dx + uy * dy
+        geometry[1, at] = ux_dy - uy * dx
+        geometry[2, at] = ux * dx + uy_dy
         geometry[3, at] = dist_sq - range_sq
         geometry[4, at] = weight if dist_sq <= end_sq else np.float32(0.0)
 
 
 @register_jitable(inline='always')
-def fill_geometry(geometry: Any, spans: Any, cuts: Any, j0: int, j1: int, sx: float, sy: float,
-                  ux: float, uy: float, range_m: float, empty_end_m: float, gap_end_m: float,
-                  empty_weight: float, origin_x_m: float, origin_y_m: float, resolution_m: float
-                  ) -> int:
+def fill_geometry(geometry: Any, spans: Any, rows: Any, cuts: Any, j0: int, j1: int, ux: float,
+                  uy: float, range_m: float, empty_end_m: float, gap_end_m: float,
+                  empty_weight: float, resolution_m: float) -> int:
     """Per beam cell q outside the gap, row by row, the float32 inputs of the evidence, from float64.
 
     geometry[0..4, q]: δ², cross and dot of the axis with the offset v from the transducer
     (|v| sin θ, |v| cos θ), δ² - R² (from which δ - R follows without cancellation), and
     the empty-region weight (``empty_weight`` if δ <= ``empty_end_m``, else 0; decided on
-    the exact δ², so a cell on the region's edge is where float64 puts it).  The gap
+    the exact δ², so a cell on the region's edge is where float64 puts it).  The rows j0..j1
+    have spans[3, j] cells, set up in ``rows`` (:func:`row_setup`).  The gap
     (:mod:`sonarmap.gap`) lies between ``empty_end_m`` and ``gap_end_m`` (none if
     ``gap_end_m`` is no larger); each row's cuts go to ``cuts[0:4, j]``.  Returns the number
     of cells written.
@@ -97,22 +122,18 @@ def fill_geometry(geometry: Any, spans: Any, cuts: Any, j0: int, j1: int, sx: fl
     if not (gap_end_m > 0.0 and gap_end_m > empty_end_m):  # no gap: a row is one run
         for j in range(j0, j1 + 1):
             row = np.uint64(j)
-            n = max(spans[1, row] - spans[0, row] + 1, 0)
-            x0 = origin_x_m + (spans[0, row] + 0.5) * resolution_m - sx
-            geometry_run(geometry, q, n, x0, origin_y_m + (j + 0.5) * resolution_m - sy, ux, uy,
-                         range_sq, end_sq, weight, resolution_m)
+            n = spans[3, row]
+            geometry_run(geometry, q, n, rows[0, row], rows, row, ux, uy, range_sq, end_sq, weight,
+                         resolution_m)
             q += n
         return q
-    row_gap_cuts(cuts, spans, j0, j1, sx, sy, origin_x_m, origin_y_m, resolution_m, empty_end_m,
-                 gap_end_m)
+    row_gap_cuts(cuts, spans, rows, j0, j1, resolution_m, empty_end_m, gap_end_m)
     for j in range(j0, j1 + 1):
         row = np.uint64(j)
-        n = max(spans[1, row] - spans[0, row] + 1, 0)
-        x0 = origin_x_m + (spans[0, row] + 0.5) * resolution_m - sx
-        dy = origin_y_m + (j + 0.5) * resolution_m - sy
+        n, x0 = spans[3, row], rows[0, row]
         c0, c1, c2, c3 = cuts[0, row], cuts[1, row], cuts[2, row], cuts[3, row]
         for t0, stop in ((0, c0), (c1, c2), (c3, n)):  # the cells outside the gap
-            geometry_run(geometry, q, stop - t0, x0 + t0 * resolution_m, dy, ux, uy, range_sq,
+            geometry_run(geometry, q, stop - t0, x0 + t0 * resolution_m, rows, row, ux, uy, range_sq,
                          end_sq, weight, resolution_m)
             q += stop - t0
     return q
@@ -187,8 +208,11 @@ def compose_sweep(model: BeamModelName, integrator: Integrator, safety_circle: b
         # reading instead of three
         cos_half, sin_half = math.cos(0.5 * beam_width_rad), math.sin(0.5 * beam_width_rad)
         width32, error32, confidence32 = F32(beam_width_rad), F32(max_error_m), F32(max_confidence)
-        spans = np.zeros((3, height), dtype=np.int64)
-        cuts = np.zeros((4, height), dtype=np.int64)
+        # per grid row (and LANES more: the row loops run in whole vectors) of a beam: its
+        # span (sector_spans), its set-up (row_setup), its gap's cuts (fill_geometry)
+        spans = np.zeros((4, height + LANES), dtype=np.int64)
+        rows = np.zeros((5, height + LANES), dtype=np.float64)
+        cuts = np.zeros((4, height + LANES), dtype=np.int64)
         gap_evidence = evidence(F32(0.0), F32(0.0), confidence32)
         # a gap no update changes: its cells are left alone, not given the evidence of (0, 0)
         leave_gap = inert_gap and not decay_amplitude > 0.0
@@ -226,8 +250,9 @@ def compose_sweep(model: BeamModelName, integrator: Integrator, safety_circle: b
             # decided on the whole sector's rows: every band decides as one job does
             if not gap_pays(end, gap_end, beam_width_rad, resolution_m, b1 - b0 + 1, gap_cells_per_row):
                 gap_end = -1.0  # fill_geometry then takes every cell
-            kept = fill_geometry(work, spans, cuts, j0, j1, sx, sy, ux, uy, r, end, gap_end,
-                                 empty_weight[k], origin_x_m, origin_y_m, resolution_m)
+            row_setup(rows, spans, j0, j1, sx, sy, ux, uy, origin_x_m, origin_y_m, resolution_m)
+            kept = fill_geometry(work, spans, rows, cuts, j0, j1, ux, uy, r, end, gap_end,
+                                 empty_weight[k], resolution_m)
             placed = kept < count and not leave_gap  # the gap's evidence to be laid out for the update
             ev0, ev1 = (7, 8) if placed else (5, 6)
             r32, m32, wo32 = F32(r), F32(safe_radius_m[k]), F32(occ_weight[k])
@@ -251,14 +276,14 @@ def compose_sweep(model: BeamModelName, integrator: Integrator, safety_circle: b
             if placed:
                 p, q = 0, 0
                 for j in range(j0, j1 + 1):
-                    n = max(spans[1, j] - spans[0, j] + 1, 0)
+                    n = spans[3, j]
                     p = place_row_evidence(work, (7, 8), (5, 6), p, q, n, cuts, j, gap_evidence)
                     q += n
             done = np.uint64(0)  # cells updated so far: evidence 0 and 1 of the next are at done
             if kept < count and leave_gap:  # only the runs outside the gap, from the flat run
                 for j in range(j0, j1 + 1):
                     row = np.uint64(j)
-                    n = max(spans[1, row] - spans[0, row] + 1, 0)
+                    n = spans[3, row]
                     at = np.uint64(spans[2, row])
                     for t0, stop in ((0, cuts[0, row]), (cuts[1, row], cuts[2, row]), (cuts[3, row], n)):
                         start, m = at + np.uint64(t0), np.uint64(stop - t0)
@@ -271,7 +296,7 @@ def compose_sweep(model: BeamModelName, integrator: Integrator, safety_circle: b
                 continue
             for j in range(j0, j1 + 1):
                 row = np.uint64(j)
-                n = max(spans[1, row] - spans[0, row] + 1, 0)
+                n = spans[3, row]
                 # the state as one row, at an unsigned offset (numba wraps negative signed
                 # indices, and a strided view hides that the row is contiguous): the compiler
                 # then sees consecutive cells and vectorises the update

@@ -13,6 +13,7 @@ from sonarmap import integrate
 from sonarmap.batch import BeamBatch, beams_from_logs
 from sonarmap.config import load_config
 from sonarmap.fuse import first_fusion, fuse_logs
+from sonarmap.gap import LANES
 from sonarmap.grid import GridGeometry
 from sonarmap.integrate import Integration, beam_tiles, call_tiles, row_bands, row_work
 from sonarmap.integrators import INTEGRATORS
@@ -89,7 +90,7 @@ def test_row_work_spreads_each_sector_over_the_rows_the_kernel_walks() -> None:
     sx, sy = rng.uniform(7.0, 8.0, count), rng.uniform(7.0, 13.0, count)
     batch = BeamBatch(sx, sy, rng.uniform(-math.pi, math.pi, count), rng.uniform(0.05, 6.0, count),
                       np.ones(count), np.where(echo, 1.0, 0.0), sx, sy, np.full(count, np.inf))
-    spans = np.zeros((3, grid.height), dtype=np.int64)
+    spans = np.zeros((4, grid.height + LANES), dtype=np.int64)
     touched = np.zeros((-(-grid.height // 64), -(-grid.width // 64)), dtype=np.uint8)
     for k in range(count):
         beam = batch[k:k + 1]
