@@ -113,23 +113,6 @@ def gap_cuts(x0: float, dy: float, resolution_m: float, n: int, empty_end_m: flo
     return ia, c1, c2, ib
 
 
-@register_jitable
-def row_gap_cuts(cuts: Any, spans: Any, rows: Any, j0: int, j1: int, resolution_m: float,
-                 empty_end_m: float, gap_end_m: float) -> None:
-    """:func:`gap_cuts` of rows j0..j1 of a beam into cuts[0:4, j], each row's spans[3, j] cells
-    from x offset rows[0, j] at height rows[1, j] (:func:`sonarmap.sweep.row_setup`).
-
-    One loop over the rows, which the compiler vectorises (cut one row at a time, the square
-    roots of each row's two circles were a chain of latencies: 15 % of the walker at 0.1 m),
-    in whole vectors of :data:`LANES` rows as :func:`sonarmap.sector.sector_spans`' (the arrays
-    hold that many rows past j1).
-    """
-    for t in range(padded_count(j1 - j0 + 1)):
-        row = np.uint64(j0 + t)  # j0 >= 0: unsigned, so that numba does not wrap the index
-        cuts[0, row], cuts[1, row], cuts[2, row], cuts[3, row] = gap_cuts(
-            rows[0, row], rows[1, row], resolution_m, spans[3, row], empty_end_m, gap_end_m)
-
-
 @register_jitable(inline='always')
 def place_row_evidence(work: Any, sources: tuple[int, int], targets: tuple[int, int], p: int,
                        q: int, n: int, cuts: Any, j: int, gap_evidence: tuple[Any, Any]) -> int:

@@ -33,10 +33,10 @@ from sonarmap.gap import (
     LANES,
     LEFT_GAP_CELLS_PER_ROW,
     PLACED_GAP_CELLS_PER_ROW,
+    gap_cuts,
     gap_pays,
     padded_count,
     place_row_evidence,
-    row_gap_cuts,
 )
 from sonarmap.integrators import INTEGRATORS, Integrator
 from sonarmap.kernel_cache import cached_kernel
@@ -54,27 +54,32 @@ def reach_m(range_m: float, max_error_m: float, occ_weight: float) -> float:
     return range_m + max_error_m if occ_weight > 0.0 else range_m - max_error_m
 
 
-@register_jitable
-def row_setup(rows: Any, spans: Any, j0: int, j1: int, sx: float, sy: float, ux: float, uy: float,
-              origin_x_m: float, origin_y_m: float, resolution_m: float) -> None:
+@register_jitable(inline='always')
+def row_setup(rows: Any, cuts: Any, spans: Any, j0: int, j1: int, sx: float, sy: float, ux: float,
+              uy: float, origin_x_m: float, origin_y_m: float, resolution_m: float,
+              empty_end_m: float, gap_end_m: float, gap: bool) -> None:
     """Per row j0..j1 of a beam from (sx, sy) along (ux, uy), what its cells' geometry shares:
     rows[0, j], the x offset x0 of the first cell's centre (spans[0, j]) from the transducer,
-    rows[1, j], the row's y offset dy, and rows[2:5, j] = dy², ux·dy, uy·dy.
+    rows[1, j], the row's y offset dy, and rows[2:5, j] = dy², ux·dy, uy·dy; with ``gap``, also
+    the cuts (:func:`sonarmap.gap.gap_cuts`) of the gap between ``empty_end_m`` and
+    ``gap_end_m`` in the row's spans[3, j] cells, into cuts[0:4, j].
 
     One loop over the rows, which the compiler vectorises (set up one row at a time, before
-    each row's run, this was a chain of scalar conversions and products per row), in whole
-    vectors of :data:`LANES` rows as :func:`sonarmap.sector.sector_spans`' (the arrays hold that
-    many rows past j1).
+    each row's run, this was a chain of scalar conversions and products per row; cut one row
+    at a time, the square roots of each row's two circles were a chain of latencies, 15 % of
+    the walker at 0.1 m), in whole vectors of :data:`LANES` rows as
+    :func:`sonarmap.sector.sector_spans`' (the arrays hold that many rows past j1).
     """
     for t in range(padded_count(j1 - j0 + 1)):
         j = j0 + t
         row = np.uint64(j)  # j0 >= 0: unsigned, so that numba does not wrap the index
         dy = origin_y_m + (j + 0.5) * resolution_m - sy
-        rows[0, row] = origin_x_m + (spans[0, row] + 0.5) * resolution_m - sx
-        rows[1, row] = dy
-        rows[2, row] = dy * dy
-        rows[3, row] = ux * dy
-        rows[4, row] = uy * dy
+        x0 = origin_x_m + (spans[0, row] + 0.5) * resolution_m - sx
+        rows[0, row], rows[1, row] = x0, dy
+        rows[2, row], rows[3, row], rows[4, row] = dy * dy, ux * dy, uy * dy
+        if gap:
+            cuts[0, row], cuts[1, row], cuts[2, row], cuts[3, row] = gap_cuts(
+                x0, dy, resolution_m, spans[3, row], empty_end_m, gap_end_m)
 
 
 @register_jitable
@@ -101,16 +106,17 @@ def geometry_run(geometry: Any, q: int, cells: int, x_first: float, rows: Any, r
 
 
 @register_jitable(inline='always')
-def fill_geometry(geometry: Any, spans: Any, rows: Any, cuts: Any, j0: int, j1: int, ux: float,
-                  uy: float, range_m: float, empty_end_m: float, gap_end_m: float,
-                  empty_weight: float, resolution_m: float) -> int:
+def fill_geometry(geometry: Any, spans: Any, rows: Any, cuts: Any, j0: int, j1: int, sx: float,
+                  sy: float, ux: float, uy: float, range_m: float, empty_end_m: float,
+                  gap_end_m: float, empty_weight: float, origin_x_m: float, origin_y_m: float,
+                  resolution_m: float) -> int:
     """Per beam cell q outside the gap, row by row, the float32 inputs of the evidence, from float64.
 
     geometry[0..4, q]: δ², cross and dot of the axis with the offset v from the transducer
     (|v| sin θ, |v| cos θ), δ² - R² (from which δ - R follows without cancellation), and
     the empty-region weight (``empty_weight`` if δ <= ``empty_end_m``, else 0; decided on
     the exact δ², so a cell on the region's edge is where float64 puts it).  The rows j0..j1
-    have spans[3, j] cells, set up in ``rows`` (:func:`row_setup`).  The gap
+    have spans[3, j] cells, set up first in ``rows`` (:func:`row_setup`).  The gap
     (:mod:`sonarmap.gap`) lies between ``empty_end_m`` and ``gap_end_m`` (none if
     ``gap_end_m`` is no larger); each row's cuts go to ``cuts[0:4, j]``.  Returns the number
     of cells written.
@@ -119,7 +125,10 @@ def fill_geometry(geometry: Any, spans: Any, rows: Any, cuts: Any, j0: int, j1: 
     range_sq = range_m * range_m
     weight = np.float32(empty_weight)
     q = 0
-    if not (gap_end_m > 0.0 and gap_end_m > empty_end_m):  # no gap: a row is one run
+    gap = gap_end_m > 0.0 and gap_end_m > empty_end_m
+    row_setup(rows, cuts, spans, j0, j1, sx, sy, ux, uy, origin_x_m, origin_y_m, resolution_m,
+              empty_end_m, gap_end_m, gap)
+    if not gap:  # a row is one run
         for j in range(j0, j1 + 1):
             row = np.uint64(j)
             n = spans[3, row]
@@ -127,7 +136,6 @@ def fill_geometry(geometry: Any, spans: Any, rows: Any, cuts: Any, j0: int, j1: 
                          resolution_m)
             q += n
         return q
-    row_gap_cuts(cuts, spans, rows, j0, j1, resolution_m, empty_end_m, gap_end_m)
     for j in range(j0, j1 + 1):
         row = np.uint64(j)
         n, x0 = spans[3, row], rows[0, row]
@@ -250,9 +258,8 @@ def compose_sweep(model: BeamModelName, integrator: Integrator, safety_circle: b
             # decided on the whole sector's rows: every band decides as one job does
             if not gap_pays(end, gap_end, beam_width_rad, resolution_m, b1 - b0 + 1, gap_cells_per_row):
                 gap_end = -1.0  # fill_geometry then takes every cell
-            row_setup(rows, spans, j0, j1, sx, sy, ux, uy, origin_x_m, origin_y_m, resolution_m)
-            kept = fill_geometry(work, spans, rows, cuts, j0, j1, ux, uy, r, end, gap_end,
-                                 empty_weight[k], resolution_m)
+            kept = fill_geometry(work, spans, rows, cuts, j0, j1, sx, sy, ux, uy, r, end, gap_end,
+                                 empty_weight[k], origin_x_m, origin_y_m, resolution_m)
             placed = kept < count and not leave_gap  # the gap's evidence to be laid out for the update
             ev0, ev1 = (7, 8) if placed else (5, 6)
             r32, m32, wo32 = F32(r), F32(safe_radius_m[k]), F32(occ_weight[k])
