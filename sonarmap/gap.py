@@ -37,7 +37,9 @@ LANES = 8
 """Cells per SIMD vector of the walker's loops (8 float64 in AVX-512, 8 float32 in AVX): the
 geometry of each run of cells and the evidence of each beam are computed for a whole number
 of vectors, into padding at the end of the work array, so no loop ends in scalar iterations
-(at 0.1 m a row has about 20 cells: its last few, one at a time, cost as much as the rest)."""
+(at 0.1 m a row has about 20 cells: its last few, one at a time, cost as much as the rest); the
+loops over a beam's rows (:func:`sonarmap.sector.sector_spans`, :func:`sonarmap.sweep.row_setup`)
+likewise run a whole number of vectors of rows."""
 
 
 PLACED_GAP_CELLS_PER_ROW = 24.0
