@@ -12,8 +12,9 @@ from reference import fuse_reference, random_readings
 from sonarmap.batch import BeamBatch
 from sonarmap.config import BeamModelName, DecayConfig, DecayKind, IntegratorName
 from sonarmap.decay import decay_parameters
+from sonarmap.gap import LANES
 from sonarmap.integrators import INTEGRATORS
-from sonarmap.sector import centre_span, sector_bounds, sector_interval
+from sonarmap.sector import centre_span, sector_bounds, sector_interval, sector_rows, sector_spans
 from sonarmap.sweep import build_sweep, whole_grid
 
 OMEGA = math.radians(30.0)
@@ -164,6 +165,33 @@ def test_sector_bounds_contain_every_cell_a_reading_touches() -> None:
         for j, i in np.argwhere(state[0] + state[1] > 0):
             x, y = (i + 0.5) * 0.1, (j + 0.5) * 0.1
             assert x0 - 1e-9 <= x <= x1 + 1e-9 and y0 - 1e-9 <= y <= y1 + 1e-9
+
+
+def test_sector_spans_count_each_windowed_rows_cells_and_none_past_the_window() -> None:
+    """spans[3, j] is the clipped span's count of cells, the counts sum to the cells returned, and
+    the padding rows the loops run into (up to LANES past the window's last row) count none."""
+    rng = np.random.default_rng(11)
+    height, width, res = 60, 70, 0.1
+    for _ in range(200):
+        sx, sy = rng.uniform(0.0, width * res), rng.uniform(0.0, height * res)
+        yaw, r_max = rng.uniform(-math.pi, math.pi), rng.uniform(0.05, 4.0)
+        ux, uy = unit(yaw)
+        c, s = math.cos(OMEGA / 2), math.sin(OMEGA / 2)
+        lx, ly, rx, ry = ux * c - uy * s, uy * c + ux * s, ux * c + uy * s, uy * c - ux * s
+        first, last = sector_rows(sy, r_max, uy, ly, ry, c, 0.0, res, height)
+        row_offset, col_offset = int(rng.integers(0, 20)), int(rng.integers(0, 20))
+        rows = int(rng.integers(1, height - row_offset + 1))
+        cols = int(rng.integers(1, width - col_offset + 1))
+        spans = np.full((4, height + LANES), -7, dtype=np.int64)
+        touched = np.zeros((1, 2), dtype=np.uint8)
+        j0, j1, cells = sector_spans(spans, touched, sx, sy, r_max, lx, ly, rx, ry, first, last, 0.0,
+                                     0.0, res, width, 0, height, 6, row_offset, col_offset, rows, cols)
+        counts = spans[3, j0:j1 + 1]
+        assert np.array_equal(counts, np.maximum(0, spans[1, j0:j1 + 1] - spans[0, j0:j1 + 1] + 1))
+        assert counts.sum() == cells
+        if j1 >= j0:  # the rows the clip's loop ran into: up to a whole vector of rows
+            past = spans[3, j1 + 1:j0 + (j1 - j0 + LANES) // LANES * LANES]
+            assert not past.any()
 
 
 def test_walkers_of_earlier_sources_are_removed_unless_recent(tmp_path) -> None:
