@@ -100,7 +100,7 @@ def max_sector_cells(r_max_m: float, beam_width_rad: float, resolution_m: float)
     return int(grown + 0.5 * math.pi) + 1
 
 
-@register_jitable
+@register_jitable(inline='always')  # into the walker, whose request for the widest vectors it then shares
 def sector_spans(spans: Any, touched: Any, sx: float, sy: float, r_max: float, lx: float,
                  ly: float, rx: float, ry: float, sector_first_row: int, sector_last_row: int,
                  origin_x_m: float, origin_y_m: float, resolution_m: float, width: int, row_lo: int,
