@@ -37,7 +37,9 @@ LANES = 8
 """Cells per SIMD vector of the walker's loops (8 float64 in AVX-512, 8 float32 in AVX): the
 geometry of each run of cells and the evidence of each beam are computed for a whole number
 of vectors, into padding at the end of the work array, so no loop ends in scalar iterations
-(at 0.1 m a row has about 20 cells: its last few, one at a time, cost as much as the rest)."""
+(at 0.1 m a row has about 20 cells: its last few, one at a time, cost as much as the rest); the
+loops over a beam's rows (:func:`sonarmap.sector.sector_spans`, :func:`sonarmap.sweep.row_setup`)
+likewise run a whole number of vectors of rows."""
 
 
 PLACED_GAP_CELLS_PER_ROW = 24.0
@@ -111,24 +113,6 @@ def gap_cuts(x0: float, dy: float, resolution_m: float, n: int, empty_end_m: flo
     c1 = min(max(ea, ia), ib)
     c2 = min(max(eb, c1), ib)
     return ia, c1, c2, ib
-
-
-@register_jitable
-def row_gap_cuts(cuts: Any, spans: Any, j0: int, j1: int, sx: float, sy: float, origin_x_m: float,
-                 origin_y_m: float, resolution_m: float, empty_end_m: float, gap_end_m: float) -> None:
-    """:func:`gap_cuts` of rows j0..j1 of a beam from (sx, sy) into cuts[0:4, j], each row's
-    cells spans[0:2, j] of a grid from (origin_x_m, origin_y_m).
-
-    One loop over the rows, which the compiler vectorises (cut one row at a time, the square
-    roots of each row's two circles were a chain of latencies: 15 % of the walker at 0.1 m).
-    """
-    for j in range(j0, j1 + 1):
-        row = np.uint64(j)  # j0 >= 0: unsigned, so that numba does not wrap the index
-        n = max(spans[1, row] - spans[0, row] + 1, 0)
-        x0 = origin_x_m + (spans[0, row] + 0.5) * resolution_m - sx
-        dy = origin_y_m + (j + 0.5) * resolution_m - sy
-        cuts[0, row], cuts[1, row], cuts[2, row], cuts[3, row] = gap_cuts(
-            x0, dy, resolution_m, n, empty_end_m, gap_end_m)
 
 
 @register_jitable(inline='always')

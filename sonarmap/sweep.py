@@ -6,7 +6,8 @@ The walker visits exactly the cells whose centres lie in that sector, by the
 paper's scan-line arc filling (§6): for each grid row crossing the sector, the
 sector cuts the row's centre line in one interval (the sector is convex for
 ω < 180°), which gives a contiguous span of columns.  No cell outside the beam
-is touched, and the cost per reading is the number of cells in the beam.
+is touched, and the cost per reading is the number of cells in the beam
+(:mod:`sonarmap.sector` finds the rows and their spans).
 
 ``build_sweep(model, method, safety_circle)`` composes a beam model of :mod:`sonarmap.beams`
 with an integrator of :mod:`sonarmap.integrators` into one compiled kernel.
@@ -19,7 +20,7 @@ from __future__ import annotations
 import functools
 import math
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -32,22 +33,19 @@ from sonarmap.gap import (
     LANES,
     LEFT_GAP_CELLS_PER_ROW,
     PLACED_GAP_CELLS_PER_ROW,
+    gap_cuts,
     gap_pays,
     padded_count,
     place_row_evidence,
-    row_gap_cuts,
 )
 from sonarmap.integrators import INTEGRATORS, Integrator
 from sonarmap.kernel_cache import cached_kernel
 from sonarmap.lanes import update_run
+from sonarmap.sector import max_sector_cells, sector_rows, sector_spans
 from sonarmap.tiles import TILE_SHIFT
 from sonarmap.vecmath import bearing_of_half_tangent32, prefer_widest_vectors, two_quotients32
 
-if TYPE_CHECKING:
-    from sonarmap.batch import BeamBatch
-
 F32 = np.float32
-
 
 
 @register_jitable
@@ -56,164 +54,69 @@ def reach_m(range_m: float, max_error_m: float, occ_weight: float) -> float:
     return range_m + max_error_m if occ_weight > 0.0 else range_m - max_error_m
 
 
-@register_jitable
-def sector_interval(
-    dy: float, r_max: float, lx: float, ly: float, rx: float, ry: float
-) -> tuple[float, float]:
-    """The x interval (relative to the transducer) of the sector on the line y = dy.
+@register_jitable(inline='always')
+def row_setup(rows: Any, cuts: Any, spans: Any, j0: int, j1: int, sx: float, sy: float, ux: float,
+              uy: float, origin_x_m: float, origin_y_m: float, resolution_m: float,
+              empty_end_m: float, gap_end_m: float, gap: bool) -> None:
+    """Per row j0..j1 of a beam from (sx, sy) along (ux, uy), what its cells' geometry shares:
+    rows[0, j], the x offset x0 of the first cell's centre (spans[0, j]) from the transducer,
+    rows[1, j], the row's y offset dy, and rows[2:5, j] = dy², ux·dy, uy·dy; with ``gap``, also
+    the cuts (:func:`sonarmap.gap.gap_cuts`) of the gap between ``empty_end_m`` and
+    ``gap_end_m`` in the row's spans[3, j] cells, into cuts[0:4, j].
 
-    (lx, ly) and (rx, ry) are unit vectors along the sector's left (axis + ω/2) and
-    right (axis - ω/2) edges.  A point v is inside iff |v| <= r_max,
-    cross(right, v) >= 0 and cross(v, left) >= 0.  Returns lo > hi when empty.
-
-    Free of branches (each edge's side is chosen by a select on its direction, the same
-    for every row), so the compiler vectorises a loop over rows; the divisions by ry and
-    ly, the same for every row, it turns into multiplications.
+    One loop over the rows, which the compiler vectorises (set up one row at a time, before
+    each row's run, this was a chain of scalar conversions and products per row; cut one row
+    at a time, the square roots of each row's two circles were a chain of latencies, 15 % of
+    the walker at 0.1 m), in whole vectors of :data:`LANES` rows as
+    :func:`sonarmap.sector.sector_spans`' (the arrays hold that many rows past j1).
     """
-    dy_sq, r_sq = dy * dy, r_max * r_max
-    half_chord = math.sqrt(max(r_sq - dy_sq, 0.0))
-    lo, hi = -half_chord, half_chord
-    # cross(right, v) = rx·dy - ry·x >= 0: an upper bound on x if ry > 0, a lower one if ry < 0
-    right = rx * dy / (ry if ry != 0.0 else 1.0)
-    hi = min(hi, right) if ry > 0.0 else hi
-    lo = max(lo, right) if ry < 0.0 else lo
-    # cross(v, left) = x·ly - dy·lx >= 0: a lower bound on x if ly > 0, an upper one if ly < 0
-    left = lx * dy / (ly if ly != 0.0 else 1.0)
-    lo = max(lo, left) if ly > 0.0 else lo
-    hi = min(hi, left) if ly < 0.0 else hi
-    empty = dy_sq > r_sq or (ry == 0.0 and rx * dy < 0.0) or (ly == 0.0 and lx * dy > 0.0)
-    return (1.0, -1.0) if empty else (lo, hi)
-
-
-@register_jitable
-def centre_span(lo_m: float, hi_m: float, origin_m: float, resolution_m: float, count: int
-                ) -> tuple[int, int]:
-    """Indices first..last of the cells whose centres lie in [lo, hi], clipped to the grid."""
-    first = math.ceil((lo_m - origin_m) / resolution_m - 0.5)
-    last = math.floor((hi_m - origin_m) / resolution_m - 0.5)
-    return max(first, 0), min(last, count - 1)
-
-
-@register_jitable
-def sector_y_range(sy: float, r_max: float, uy: float, ly: float, ry: float, cos_half: float
-                   ) -> tuple[float, float]:
-    """Lowest and highest y of the sector: its apex, edge ends and, if inside, the arc's poles.
-
-    ``cos_half`` is cos(ω/2).
-    """
-    y_lo = min(sy, sy + r_max * ly, sy + r_max * ry)
-    y_hi = max(sy, sy + r_max * ly, sy + r_max * ry)
-    if uy >= cos_half:
-        y_hi = sy + r_max
-    if -uy >= cos_half:
-        y_lo = sy - r_max
-    return y_lo, y_hi
-
-
-@register_jitable
-def sector_rows(sy: float, r_max: float, uy: float, ly: float, ry: float, cos_half: float,
-                origin_y_m: float, resolution_m: float, height: int) -> tuple[int, int]:
-    """The grid rows first..last whose centres lie between the sector's lowest and highest y
-    (:func:`sector_y_range`), clipped to the grid's ``height`` rows: every row it can have cells in."""
-    y_lo, y_hi = sector_y_range(sy, r_max, uy, ly, ry, cos_half)
-    return centre_span(y_lo, y_hi, origin_y_m, resolution_m, height)
-
-
-@register_jitable
-def max_sector_cells(r_max_m: float, beam_width_rad: float, resolution_m: float) -> int:
-    """An upper bound on the number of cell centres inside a sector of radius r_max.
-
-    Each such cell (a square of side Δ) lies inside the sector grown by Δ/√2, and
-    cells do not overlap, so their number is at most the grown area over Δ²;
-    for a convex set that area is A + P·Δ/√2 + πΔ²/2 (Steiner's formula), with
-    A = ω r²/2 and P = (2 + ω) r.
-    """
-    rho = max(r_max_m, 0.0) / resolution_m
-    grown = 0.5 * beam_width_rad * rho * rho + (2.0 + beam_width_rad) * rho / math.sqrt(2.0)
-    return int(grown + 0.5 * math.pi) + 1
-
-
-@register_jitable
-def sector_spans(spans: Any, touched: Any, sx: float, sy: float, r_max: float, lx: float,
-                 ly: float, rx: float, ry: float, sector_first_row: int, sector_last_row: int,
-                 origin_x_m: float, origin_y_m: float, resolution_m: float, width: int, row_lo: int,
-                 row_hi: int, tile_shift: int, row_offset: int, col_offset: int, rows: int,
-                 cols: int) -> tuple[int, int, int]:
-    """Scan-line arc filling (§6): per grid row j, the columns first..last = spans[0:2, j].
-
-    ``sector_first_row``..``sector_last_row`` are the sector's rows (:func:`sector_rows`);
-    only rows row_lo <= j < row_hi of them are taken (a band of the grid, see
-    :func:`build_sweep`).  ``touched[tj, ti]`` is set for every tile
-    (2^tile_shift cells a side, of the whole grid) holding a cell of those rows' spans:
-    it tells exactly which tiles the beam reaches, and whether any lies outside the
-    window of ``rows`` x ``cols`` cells whose corner is cell (row_offset, col_offset).
-    The spans are then clipped to that window, which the kernel writes: it only ever
-    restricts, never moves, a cell; spans[2, j] is where the clipped span starts in the
-    window, its cells taken row after row.  Returns (j0, j1, cells): the window's rows
-    crossing the sector, the cells of their clipped spans.
-
-    The spans in a loop over the rows the compiler vectorises (each row's span a function
-    of the row alone, whatever the band and the window), then the tiles, then the window.
-    """
-    if r_max <= 0.0:  # a no-echo reading shorter than ε: no empty region, no cells
-        return 0, -1, 0
-    j0, j1 = max(sector_first_row, row_lo), min(sector_last_row, row_hi - 1)
-    k0, k1 = max(j0, row_offset), min(j1, row_offset + rows - 1)
-    right = col_offset + cols - 1
-    for j in range(j0, j1 + 1):
-        lo, hi = sector_interval(origin_y_m + (j + 0.5) * resolution_m - sy, r_max, lx, ly, rx, ry)
+    for t in range(padded_count(j1 - j0 + 1)):
+        j = j0 + t
         row = np.uint64(j)  # j0 >= 0: unsigned, so that numba does not wrap the index
-        spans[0, row], spans[1, row] = centre_span(sx + lo, sx + hi, origin_x_m, resolution_m, width)
-    for j in range(j0, j1 + 1):
-        first, last = spans[0, np.uint64(j)], spans[1, np.uint64(j)]
-        if first <= last:
-            tj, ti0, ti1 = np.uint64(j >> tile_shift), first >> tile_shift, last >> tile_shift
-            touched[tj, np.uint64(ti0)] = 1
-            touched[tj, np.uint64(ti1)] = 1
-            for ti in range(ti0 + 1, ti1):
-                touched[tj, np.uint64(ti)] = 1
-    cells = 0
-    for j in range(k0, k1 + 1):  # vectorised too
-        row = np.uint64(j)
-        first, last = max(spans[0, row], col_offset), min(spans[1, row], right)
-        spans[0, row], spans[1, row] = first, last
-        spans[2, row] = (j - row_offset) * cols + first - col_offset
-        cells += max(0, last - first + 1)
-    return k0, k1, cells
+        dy = origin_y_m + (j + 0.5) * resolution_m - sy
+        x0 = origin_x_m + (spans[0, row] + 0.5) * resolution_m - sx
+        rows[0, row], rows[1, row] = x0, dy
+        rows[2, row], rows[3, row], rows[4, row] = dy * dy, ux * dy, uy * dy
+        if gap:
+            cuts[0, row], cuts[1, row], cuts[2, row], cuts[3, row] = gap_cuts(
+                x0, dy, resolution_m, spans[3, row], empty_end_m, gap_end_m)
 
 
 @register_jitable
-def geometry_run(geometry: Any, q: int, cells: int, x_first: float, dy: float, ux: float, uy: float,
-                 range_sq: float, end_sq: float, weight: Any, resolution_m: float) -> None:
+def geometry_run(geometry: Any, q: int, cells: int, x_first: float, rows: Any, row: Any, ux: float,
+                 uy: float, range_sq: float, end_sq: float, weight: Any, resolution_m: float) -> None:
     """The geometry of :func:`fill_geometry` of ``cells`` cells of a row from x offset ``x_first``,
     into geometry[:, q:]: a whole number of vectors, the excess for the next run to overwrite.
+    ``rows[2:5, row]`` are the row's dy², ux·dy and uy·dy (:func:`row_setup`).
 
     Indexed with unsigned integers, so the compiler knows no index is negative (numba wraps
     negative ones) and vectorises the run without setting up a view per run.
     """
     start = np.uint64(q)
+    dy_sq, ux_dy, uy_dy = rows[2, row], rows[3, row], rows[4, row]
     for t in range(padded_count(cells)):
         dx = x_first + t * resolution_m
-        dist_sq = dx * dx + dy * dy
+        dist_sq = dx * dx + dy_sq
         at = start + np.uint64(t)
         geometry[0, at] = dist_sq
-        geometry[1, at] = ux * dy - uy * dx
-        geometry[2, at] = ux * dx + uy * dy
+        geometry[1, at] = ux_dy - uy * dx
+        geometry[2, at] = ux * dx + uy_dy
         geometry[3, at] = dist_sq - range_sq
         geometry[4, at] = weight if dist_sq <= end_sq else np.float32(0.0)
 
 
 @register_jitable(inline='always')
-def fill_geometry(geometry: Any, spans: Any, cuts: Any, j0: int, j1: int, sx: float, sy: float,
-                  ux: float, uy: float, range_m: float, empty_end_m: float, gap_end_m: float,
-                  empty_weight: float, origin_x_m: float, origin_y_m: float, resolution_m: float
-                  ) -> int:
+def fill_geometry(geometry: Any, spans: Any, rows: Any, cuts: Any, j0: int, j1: int, sx: float,
+                  sy: float, ux: float, uy: float, range_m: float, empty_end_m: float,
+                  gap_end_m: float, empty_weight: float, origin_x_m: float, origin_y_m: float,
+                  resolution_m: float) -> int:
     """Per beam cell q outside the gap, row by row, the float32 inputs of the evidence, from float64.
 
     geometry[0..4, q]: δ², cross and dot of the axis with the offset v from the transducer
     (|v| sin θ, |v| cos θ), δ² - R² (from which δ - R follows without cancellation), and
     the empty-region weight (``empty_weight`` if δ <= ``empty_end_m``, else 0; decided on
-    the exact δ², so a cell on the region's edge is where float64 puts it).  The gap
+    the exact δ², so a cell on the region's edge is where float64 puts it).  The rows j0..j1
+    have spans[3, j] cells, set up first in ``rows`` (:func:`row_setup`).  The gap
     (:mod:`sonarmap.gap`) lies between ``empty_end_m`` and ``gap_end_m`` (none if
     ``gap_end_m`` is no larger); each row's cuts go to ``cuts[0:4, j]``.  Returns the number
     of cells written.
@@ -222,25 +125,23 @@ def fill_geometry(geometry: Any, spans: Any, cuts: Any, j0: int, j1: int, sx: fl
     range_sq = range_m * range_m
     weight = np.float32(empty_weight)
     q = 0
-    if not (gap_end_m > 0.0 and gap_end_m > empty_end_m):  # no gap: a row is one run
+    gap = gap_end_m > 0.0 and gap_end_m > empty_end_m
+    row_setup(rows, cuts, spans, j0, j1, sx, sy, ux, uy, origin_x_m, origin_y_m, resolution_m,
+              empty_end_m, gap_end_m, gap)
+    if not gap:  # a row is one run
         for j in range(j0, j1 + 1):
             row = np.uint64(j)
-            n = max(spans[1, row] - spans[0, row] + 1, 0)
-            x0 = origin_x_m + (spans[0, row] + 0.5) * resolution_m - sx
-            geometry_run(geometry, q, n, x0, origin_y_m + (j + 0.5) * resolution_m - sy, ux, uy,
-                         range_sq, end_sq, weight, resolution_m)
+            n = spans[3, row]
+            geometry_run(geometry, q, n, rows[0, row], rows, row, ux, uy, range_sq, end_sq, weight,
+                         resolution_m)
             q += n
         return q
-    row_gap_cuts(cuts, spans, j0, j1, sx, sy, origin_x_m, origin_y_m, resolution_m, empty_end_m,
-                 gap_end_m)
     for j in range(j0, j1 + 1):
         row = np.uint64(j)
-        n = max(spans[1, row] - spans[0, row] + 1, 0)
-        x0 = origin_x_m + (spans[0, row] + 0.5) * resolution_m - sx
-        dy = origin_y_m + (j + 0.5) * resolution_m - sy
+        n, x0 = spans[3, row], rows[0, row]
         c0, c1, c2, c3 = cuts[0, row], cuts[1, row], cuts[2, row], cuts[3, row]
         for t0, stop in ((0, c0), (c1, c2), (c3, n)):  # the cells outside the gap
-            geometry_run(geometry, q, stop - t0, x0 + t0 * resolution_m, dy, ux, uy, range_sq,
+            geometry_run(geometry, q, stop - t0, x0 + t0 * resolution_m, rows, row, ux, uy, range_sq,
                          end_sq, weight, resolution_m)
             q += stop - t0
     return q
@@ -315,8 +216,11 @@ def compose_sweep(model: BeamModelName, integrator: Integrator, safety_circle: b
         # reading instead of three
         cos_half, sin_half = math.cos(0.5 * beam_width_rad), math.sin(0.5 * beam_width_rad)
         width32, error32, confidence32 = F32(beam_width_rad), F32(max_error_m), F32(max_confidence)
-        spans = np.zeros((3, height), dtype=np.int64)
-        cuts = np.zeros((4, height), dtype=np.int64)
+        # per grid row (and LANES more: the row loops run in whole vectors) of a beam: its
+        # span (sector_spans), its set-up (row_setup), its gap's cuts (fill_geometry)
+        spans = np.zeros((4, height + LANES), dtype=np.int64)
+        rows = np.zeros((5, height + LANES), dtype=np.float64)
+        cuts = np.zeros((4, height + LANES), dtype=np.int64)
         gap_evidence = evidence(F32(0.0), F32(0.0), confidence32)
         # a gap no update changes: its cells are left alone, not given the evidence of (0, 0)
         leave_gap = inert_gap and not decay_amplitude > 0.0
@@ -354,7 +258,7 @@ def compose_sweep(model: BeamModelName, integrator: Integrator, safety_circle: b
             # decided on the whole sector's rows: every band decides as one job does
             if not gap_pays(end, gap_end, beam_width_rad, resolution_m, b1 - b0 + 1, gap_cells_per_row):
                 gap_end = -1.0  # fill_geometry then takes every cell
-            kept = fill_geometry(work, spans, cuts, j0, j1, sx, sy, ux, uy, r, end, gap_end,
+            kept = fill_geometry(work, spans, rows, cuts, j0, j1, sx, sy, ux, uy, r, end, gap_end,
                                  empty_weight[k], origin_x_m, origin_y_m, resolution_m)
             placed = kept < count and not leave_gap  # the gap's evidence to be laid out for the update
             ev0, ev1 = (7, 8) if placed else (5, 6)
@@ -379,14 +283,14 @@ def compose_sweep(model: BeamModelName, integrator: Integrator, safety_circle: b
             if placed:
                 p, q = 0, 0
                 for j in range(j0, j1 + 1):
-                    n = max(spans[1, j] - spans[0, j] + 1, 0)
+                    n = spans[3, j]
                     p = place_row_evidence(work, (7, 8), (5, 6), p, q, n, cuts, j, gap_evidence)
                     q += n
             done = np.uint64(0)  # cells updated so far: evidence 0 and 1 of the next are at done
             if kept < count and leave_gap:  # only the runs outside the gap, from the flat run
                 for j in range(j0, j1 + 1):
                     row = np.uint64(j)
-                    n = max(spans[1, row] - spans[0, row] + 1, 0)
+                    n = spans[3, row]
                     at = np.uint64(spans[2, row])
                     for t0, stop in ((0, cuts[0, row]), (cuts[1, row], cuts[2, row]), (cuts[3, row], n)):
                         start, m = at + np.uint64(t0), np.uint64(stop - t0)
@@ -399,7 +303,7 @@ def compose_sweep(model: BeamModelName, integrator: Integrator, safety_circle: b
                 continue
             for j in range(j0, j1 + 1):
                 row = np.uint64(j)
-                n = max(spans[1, row] - spans[0, row] + 1, 0)
+                n = spans[3, row]
                 # the state as one row, at an unsigned offset (numba wraps negative signed
                 # indices, and a strided view hides that the row is contiguous): the compiler
                 # then sees consecutive cells and vectorises the update
@@ -434,26 +338,3 @@ def whole_grid(state: npt.NDArray[np.float32], tile_shift: int = TILE_SHIFT) -> 
     tile = 1 << tile_shift
     touched = np.zeros((-(-height // tile), -(-width // tile)), dtype=np.uint8)
     return 0, 0, height, width, touched, tile_shift
-
-
-def sector_bounds(batch: BeamBatch, beam_width_rad: float | npt.NDArray[np.float64],
-                  max_error_m: float) -> tuple[float, float, float, float]:
-    """(x_min, x_max, y_min, y_max) of every cell any reading of ``batch`` can touch.
-
-    ``beam_width_rad`` is ω, one for all readings or one per reading.
-    """
-    half = 0.5 * beam_width_rad
-    r_max = np.maximum(0.0, np.where(batch.occ_weight > 0, batch.range_m + max_error_m,
-                                     batch.range_m - max_error_m))
-    xs = [batch.sensor_x_m]
-    ys = [batch.sensor_y_m]
-    for edge in (-half, half):
-        xs.append(batch.sensor_x_m + r_max * np.cos(batch.sensor_yaw_rad + edge))
-        ys.append(batch.sensor_y_m + r_max * np.sin(batch.sensor_yaw_rad + edge))
-    cos_half = np.cos(half)
-    ux, uy = np.cos(batch.sensor_yaw_rad), np.sin(batch.sensor_yaw_rad)
-    for pole, facing, coords, base in ((1, ux, xs, batch.sensor_x_m), (-1, -ux, xs, batch.sensor_x_m),
-                                       (1, uy, ys, batch.sensor_y_m), (-1, -uy, ys, batch.sensor_y_m)):
-        coords.append(np.where(facing >= cos_half, base + pole * r_max, base))
-    x_all, y_all = np.concatenate(xs), np.concatenate(ys)
-    return float(x_all.min()), float(x_all.max()), float(y_all.min()), float(y_all.max())
