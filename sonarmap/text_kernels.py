@@ -108,27 +108,29 @@ def write_records(constants, constant_bounds, kinds, which, integers, negative, 
     width = constants.size + holes * max(WIDEST_NUMBER + places + 1, widest) + joint_bounds[2]
     out = np.empty(rows * width + groups.size * joint_bounds[3], dtype=np.uint8)
     ends = np.empty(groups.size, dtype=np.int64)
-    at, group, first = 0, 0, True
-    for r in range(rows):
-        at = _copy(out, at, joints, joint_bounds[0 if first else 1], joint_bounds[1 if first else 2])
-        for h in range(holes + 1):
-            at = _copy(out, at, constants, constant_bounds[h], constant_bounds[h + 1])
-            if h == holes:
-                break
-            kind, column = kinds[h], which[h]
-            if kind == INTEGER_HOLE:
-                at = _write_integer(out, at, integers[r, column])
-            elif kind == DECIMAL_HOLE:
-                at = _write_decimal(out, at, negative[r, column], whole[r, column], fraction[r, column],
-                                    places)
-            else:
-                text = first_choice[column] + choices[r, column]
-                at = _copy(out, at, choice_text, choice_bounds[text], choice_bounds[text + 1])
-        first = r + 1 == groups[group]
-        if first:
-            at = _copy(out, at, joints, joint_bounds[2], joint_bounds[3])
-            ends[group] = at
-            group += 1
+    at, start = 0, 0
+    for group in range(groups.size):  # an empty one too: its head and its tail
+        for r in range(start, groups[group]):
+            head = r == start  # else the separator
+            at = _copy(out, at, joints, joint_bounds[0 if head else 1], joint_bounds[1 if head else 2])
+            for h in range(holes + 1):
+                at = _copy(out, at, constants, constant_bounds[h], constant_bounds[h + 1])
+                if h == holes:
+                    break
+                kind, column = kinds[h], which[h]
+                if kind == INTEGER_HOLE:
+                    at = _write_integer(out, at, integers[r, column])
+                elif kind == DECIMAL_HOLE:
+                    at = _write_decimal(out, at, negative[r, column], whole[r, column], fraction[r, column],
+                                        places)
+                else:
+                    text = first_choice[column] + choices[r, column]
+                    at = _copy(out, at, choice_text, choice_bounds[text], choice_bounds[text + 1])
+        if start == groups[group]:
+            at = _copy(out, at, joints, joint_bounds[0], joint_bounds[1])
+        at = _copy(out, at, joints, joint_bounds[2], joint_bounds[3])
+        ends[group] = at
+        start = groups[group]
     return out[:at], ends
 
 

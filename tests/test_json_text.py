@@ -57,3 +57,16 @@ def test_groups_of_records_are_written_between_a_head_and_a_tail() -> None:
                                    separator=",", tail="]")
     assert split(text, ends) == [json.dumps(group, separators=(",", ":")) for group in
                                  ([{"n": 1}], [{"n": 2}, {"n": 3}, {"n": 4}], [{"n": 5}, {"n": 6}])]
+
+
+@pytest.mark.parametrize("groups", [[0], [0, 2], [1, 1, 3], [3, 3], [0, 0, 3, 3]])
+def test_an_empty_group_is_its_head_and_tail(groups: list[int]) -> None:
+    # groups are only ascending: an empty one (no records at all, or two equal ends) is written as
+    # head + tail like any other, and every group's end is given
+    values = np.arange(groups[-1], dtype=np.int64)
+    text, ends = json_text.records(["{\"n\":", "}"], ["n"], integers={"n": values}, decimals={},
+                                   choices={}, places=3, groups=np.array(groups), head="[",
+                                   separator=",", tail="]")
+    starts = [0, *groups[:-1]]
+    assert split(text, ends) == [json.dumps([{"n": n} for n in range(a, b)], separators=(",", ":"))
+                                 for a, b in zip(starts, groups, strict=True)]

@@ -51,7 +51,8 @@ def records(constants: Sequence[str], holes: Sequence[str], *,
 
     With ``groups`` (where each group of consecutive records ends, ascending, the last one the
     number of records), each group is written as ``head``, its records with ``separator``
-    between them, and ``tail`` (a JSON array's members, say), and the ends are the groups'.
+    between them, and ``tail`` (a JSON array's members, say; an empty group is its head and
+    tail), and the ends are the groups'.
     """
     assert len(constants) == len(holes) + 1, "a constant before, between and after the holes"
     names = {kind: list(columns) for kind, columns in
@@ -65,6 +66,10 @@ def records(constants: Sequence[str], holes: Sequence[str], *,
     choice_bounds = np.cumsum([0, *(len(text) for options in texts for text in options)])
     first_choice = np.cumsum([0, *(len(options) for options in texts)])
     encoded = [text.encode() for text in constants]
+    bounds = np.arange(1, count + 1, dtype=np.int64) if groups is None else np.asarray(groups, dtype=np.int64)
+    # the compiled loop reads record groups[-1] - 1 last: none past the columns
+    assert (np.diff(bounds, prepend=0) >= 0).all() and (bounds[-1] if bounds.size else 0) == count, \
+        "groups ascending, the last one the number of records"
     joints = [text.encode() for text in (head, separator, tail)]
     values = _columns(decimals.values(), count, np.float64)
     # each decimal as its sign, whole units and fraction (units of 10**-places), with numpy
@@ -76,7 +81,7 @@ def records(constants: Sequence[str], holes: Sequence[str], *,
         _columns([which_text for _, which_text in choices.values()], count, np.int64),
         np.frombuffer(b"".join(text for options in texts for text in options) or b" ", np.uint8),
         choice_bounds, first_choice, places,
-        np.arange(1, count + 1, dtype=np.int64) if groups is None else np.asarray(groups, dtype=np.int64),
+        bounds,
         np.frombuffer(b"".join(joints) or b" ", np.uint8), np.cumsum([0, *map(len, joints)]))
     return memoryview(out), ends
 
