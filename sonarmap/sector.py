@@ -23,6 +23,7 @@ from sonarmap.gap import padded_count
 if TYPE_CHECKING:
     from sonarmap.batch import BeamBatch
 
+
 @register_jitable
 def sector_interval(
     dy: float, r_max: float, lx: float, ly: float, rx: float, ry: float

@@ -328,8 +328,6 @@ def compose_sweep(model: BeamModelName, integrator: Integrator, safety_circle: b
     return kernel
 
 
-
-
 def whole_grid(state: npt.NDArray[np.float32], tile_shift: int = TILE_SHIFT) -> tuple[Any, ...]:
     """The kernel's trailing window arguments for a ``state`` that is the whole, dense grid:
     (row_offset, col_offset, height, width, touched, tile_shift), no rows given,

@@ -52,6 +52,7 @@ FloatArray = npt.NDArray[np.float64]
 BoolGrid = npt.NDArray[np.bool_]
 IndexArray = npt.NDArray[np.int64]
 
+
 @register_jitable
 def _edge_normals(yaw: float, half_width: float) -> tuple[float, float, float, float]:
     """The outward normals (x, y) of the wedge yaw ± half_width's two edges, a right angle beyond each."""

@@ -151,6 +151,7 @@ _FLOAT32, _INT8 = 7, 2
 GRID_CELL = np.dtype({"names": ["occupancy", "label"], "formats": ["<f4", "i1"],
                       "offsets": [0, 4], "itemsize": 5})  # packed: foxglove reads unaligned
 
+
 class MapMcapWriter:
     """Context manager writing map.mcap as fusion goes; a :class:`sonarmap.fuse.BeamSink`.
 
@@ -285,6 +286,7 @@ def _schema(name: str) -> bytes:
 def _add_json(writer: Writer, channel: int, stamp_ns: int, message: dict[str, Any]) -> None:
     writer.add_message(channel, stamp_ns, encode_json(message), stamp_ns)
 
+
 def occupancy_grid_cdr(encode: Any, result: FuseResult, stamp_ns: int, made_ns: int) -> bytes:
     """``nav_msgs/msg/OccupancyGrid`` of ``result.labels()`` in CDR, stamped ``stamp_ns``.
 
@@ -318,7 +320,8 @@ def occupancy_grid_cdr(encode: Any, result: FuseResult, stamp_ns: int, made_ns: 
 
 
 def foxglove_grid(result: FuseResult, stamp_ns: int) -> dict[str, Any]:
-    """``foxglove.Grid`` of the occupancy (float32) and the labels (int8), cell (0, 0) at the corner."""
+    """``foxglove.Grid`` of the occupancy (float32) and the labels (int8), cell (0, 0) at the corner:
+    the plain form of :func:`foxglove_grid_json`, which the tests check it against."""
     return {**_grid_fields(result, stamp_ns), "data": base64.b64encode(grid_cells(result)).decode("ascii")}
 
 

@@ -125,7 +125,7 @@ def path_update_json(result: FuseResult, stamp_ns: int) -> bytes:
         text, _ = json_text.records(_POINT_JSON, ("x", "y"), integers={}, decimals={"x": x, "y": y},
                                     choices={}, places=COORD_DECIMALS, groups=np.array([x.size]),
                                     separator=",")
-        texts.append(bytes(text))  # an empty path: no text (its group has no head or tail)
+        texts.append(bytes(text))  # an empty path: no text (its group is its empty head and tail)
     entities = [_entity(f"path/{k}", stamp_ns, lines=[_line(_LINE_STRIP, [_POINTS_MARK], PATH_RGBA, 3.0)])
                 for k in range(len(texts))]
     parts = encode_json({"deletions": [], "entities": entities}).split(f'"{_POINTS_MARK}"'.encode())
